@@ -1,0 +1,1 @@
+"""Controller components, free of rospy: admittance, IK, obstacle avoidance, payload estimation, polynomials."""

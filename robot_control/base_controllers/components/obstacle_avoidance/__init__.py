@@ -1,0 +1,1 @@
+"""Artificial potential-field planner (lab 8, section 3)."""

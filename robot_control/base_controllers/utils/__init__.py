@@ -1,0 +1,1 @@
+"""Math tools, plotting and rviz markers."""
