@@ -58,3 +58,19 @@ def base_offset(robot_name: str = "ur5") -> np.ndarray:
     """World position of ``base_link`` (m): a base-frame point p is the world point ``base_offset() + p``."""
     params = robot_params[robot_name]
     return np.array([params["spawn_x"], params["spawn_y"], params["spawn_z"]])
+
+
+def robot_constraints():
+    """What each ``robot_params`` value may be (checked at start-up)."""
+    from base_controllers.utils.parameters import Constraint
+
+    return {
+        "dt": Constraint(minimum=0.0, strict_minimum=True, maximum=0.1),
+        "kp": Constraint(minimum=0.0),
+        "kd": Constraint(minimum=0.0),
+        "ki": Constraint(minimum=0.0),
+        "q_0": Constraint(minimum=-6.283185307179586, maximum=6.283185307179586),
+        "control_mode": Constraint(choices=("point", "trajectory")),
+        "control_type": Constraint(choices=("position", "torque")),
+        "buffer_size": Constraint(minimum=1.0),
+    }

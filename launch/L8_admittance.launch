@@ -1,0 +1,124 @@
+<?xml version="1.0"?>
+<!--
+  Lab 8 of Locosim on PyBullet: the simulator (unless sim:=false) and the lab node.
+    roslaunch launch/L8_admittance.launch exercise:=2.3 Kx:=600 duration:=15
+  Every L8_conf.py / params.py value can be given under its own name; an empty
+  value keeps the default. Lists as "[a,b,c]"; a scalar gain means that value
+  times identity. The lab node is required: the launch ends when it ends.
+-->
+<launch>
+  <arg name="exercise" default="1.1" doc="1.1, 1.2, 1.3, 1.4, 1.5, 2.3, 2.4, 2.5 or 3"/>
+  <arg name="control_type" default="" doc="position or torque (default: torque for exercise 3, else position)"/>
+  <arg name="gui" default="false" doc="PyBullet window"/>
+  <arg name="world" default="" doc="empty, tavolo or tavolo_obstacles (default: tavolo_obstacles for 3, else tavolo)"/>
+  <arg name="sim" default="true" doc="false: use an already running simulator"/>
+  <arg name="lockstep" default="true"/>
+  <arg name="max_rtf" default="$(eval 1.0 if arg('gui') else 0.0)" doc="pace cap against the wall clock (0: as fast as possible)"/>
+  <arg name="payload_mass" default="" doc="kg attached at the tool (default: 1.5 for exercise 2.5, else 0)"/>
+  <arg name="results_dir" default="" doc="default: results/L8_EXERCISE in the repository"/>
+  <arg name="record" default="false" doc="rosbag of every lab topic into the results folder"/>
+  <arg name="rviz" default="false"/>
+  <arg name="viewer" default="" doc="web: live 3D view in the browser (meshcat, 127.0.0.1)"/>
+  <arg name="video" default="false" doc="animated GIF of the run in the results folder"/>
+  <arg name="robot_name" default="ur5"/>
+  <arg name="duration" default=""/>
+  <arg name="homing_velocity" default=""/>
+  <arg name="amplitude" default=""/>
+  <arg name="frequency" default=""/>
+  <arg name="ee_reference" default=""/>
+  <arg name="ee_orient_reference" default=""/>
+  <arg name="poly_type" default=""/>
+  <arg name="poly_duration" default=""/>
+  <arg name="w_postural" default=""/>
+  <arg name="Kx" default=""/>
+  <arg name="Dx" default=""/>
+  <arg name="max_displacement" default=""/>
+  <arg name="push_force" default=""/>
+  <arg name="push_time" default=""/>
+  <arg name="push_duration" default=""/>
+  <arg name="payload_process_noise" default=""/>
+  <arg name="payload_measurement_noise" default=""/>
+  <arg name="payload_settle_time" default=""/>
+  <arg name="des_ee_goal" default=""/>
+  <arg name="k_a" default=""/>
+  <arg name="d_attr" default=""/>
+  <arg name="k_r" default=""/>
+  <arg name="d_0" default=""/>
+  <arg name="planner_damping" default=""/>
+  <arg name="publish_decimation" default=""/>
+  <arg name="dt" default=""/>
+  <arg name="kp" default=""/>
+  <arg name="kd" default=""/>
+  <arg name="ki" default=""/>
+  <arg name="q_0" default=""/>
+  <arg name="control_mode" default=""/>
+  <arg name="real_robot" default=""/>
+  <arg name="buffer_size" default=""/>
+
+  <arg name="_control_type" value="$(eval arg('control_type') or ('torque' if arg('exercise') == '3' else 'position'))"/>
+  <arg name="_world" value="$(eval arg('world') or ('tavolo_obstacles' if arg('exercise') == '3' else 'tavolo'))"/>
+  <arg name="_payload_mass" value="$(eval arg('payload_mass') or ('1.5' if arg('exercise') == '2.5' else '0.0'))"/>
+  <arg name="_default_results" value="$(dirname)/../results/L8_$(arg exercise)"/>
+  <arg name="_results_dir" value="$(eval arg('results_dir') or (arg('_default_results')))"/>
+
+  <param name="/use_sim_time" value="true"/>
+
+  <include if="$(arg sim)" file="$(dirname)/ros_impedance_controller_ur5.launch">
+    <arg name="control_type" value="$(arg _control_type)"/>
+    <arg name="gui" value="$(arg gui)"/>
+    <arg name="world" value="$(arg _world)"/>
+    <arg name="lockstep" value="$(arg lockstep)"/>
+    <arg name="max_rtf" value="$(arg max_rtf)"/>
+    <arg name="payload_mass" value="$(arg _payload_mass)"/>
+    <arg name="robot_name" value="$(arg robot_name)"/>
+  </include>
+
+  <node name="L8_admittance" pkg="robot_control" type="L8_admittance.py" output="screen" required="true">
+    <param name="start_simulator" value="false"/>
+    <param name="exercise" type="str" value="$(arg exercise)"/>
+    <param name="control_type" value="$(arg _control_type)"/>
+    <param name="payload_mass" value="$(arg _payload_mass)"/>
+    <param name="results_dir" value="$(arg _results_dir)"/>
+    <param if="$(eval arg('duration') != '')" name="duration" value="$(arg duration)"/>
+    <param if="$(eval arg('homing_velocity') != '')" name="homing_velocity" value="$(arg homing_velocity)"/>
+    <param if="$(eval arg('amplitude') != '')" name="amplitude" value="$(arg amplitude)"/>
+    <param if="$(eval arg('frequency') != '')" name="frequency" value="$(arg frequency)"/>
+    <param if="$(eval arg('ee_reference') != '')" name="ee_reference" value="$(arg ee_reference)"/>
+    <param if="$(eval arg('ee_orient_reference') != '')" name="ee_orient_reference" value="$(arg ee_orient_reference)"/>
+    <param if="$(eval arg('poly_type') != '')" name="poly_type" value="$(arg poly_type)"/>
+    <param if="$(eval arg('poly_duration') != '')" name="poly_duration" value="$(arg poly_duration)"/>
+    <param if="$(eval arg('w_postural') != '')" name="w_postural" value="$(arg w_postural)"/>
+    <param if="$(eval arg('Kx') != '')" name="Kx" value="$(arg Kx)"/>
+    <param if="$(eval arg('Dx') != '')" name="Dx" value="$(arg Dx)"/>
+    <param if="$(eval arg('max_displacement') != '')" name="max_displacement" value="$(arg max_displacement)"/>
+    <param if="$(eval arg('push_force') != '')" name="push_force" value="$(arg push_force)"/>
+    <param if="$(eval arg('push_time') != '')" name="push_time" value="$(arg push_time)"/>
+    <param if="$(eval arg('push_duration') != '')" name="push_duration" value="$(arg push_duration)"/>
+    <param if="$(eval arg('payload_process_noise') != '')" name="payload_process_noise" value="$(arg payload_process_noise)"/>
+    <param if="$(eval arg('payload_measurement_noise') != '')" name="payload_measurement_noise" value="$(arg payload_measurement_noise)"/>
+    <param if="$(eval arg('payload_settle_time') != '')" name="payload_settle_time" value="$(arg payload_settle_time)"/>
+    <param if="$(eval arg('des_ee_goal') != '')" name="des_ee_goal" value="$(arg des_ee_goal)"/>
+    <param if="$(eval arg('k_a') != '')" name="k_a" value="$(arg k_a)"/>
+    <param if="$(eval arg('d_attr') != '')" name="d_attr" value="$(arg d_attr)"/>
+    <param if="$(eval arg('k_r') != '')" name="k_r" value="$(arg k_r)"/>
+    <param if="$(eval arg('d_0') != '')" name="d_0" value="$(arg d_0)"/>
+    <param if="$(eval arg('planner_damping') != '')" name="planner_damping" value="$(arg planner_damping)"/>
+    <param if="$(eval arg('publish_decimation') != '')" name="publish_decimation" value="$(arg publish_decimation)"/>
+    <param if="$(eval arg('dt') != '')" name="dt" value="$(arg dt)"/>
+    <param if="$(eval arg('kp') != '')" name="kp" value="$(arg kp)"/>
+    <param if="$(eval arg('kd') != '')" name="kd" value="$(arg kd)"/>
+    <param if="$(eval arg('ki') != '')" name="ki" value="$(arg ki)"/>
+    <param if="$(eval arg('q_0') != '')" name="q_0" value="$(arg q_0)"/>
+    <param if="$(eval arg('control_mode') != '')" name="control_mode" value="$(arg control_mode)"/>
+    <param if="$(eval arg('real_robot') != '')" name="real_robot" value="$(arg real_robot)"/>
+    <param if="$(eval arg('buffer_size') != '')" name="buffer_size" value="$(arg buffer_size)"/>
+  </node>
+
+  <include if="$(arg record)" file="$(dirname)/L8_record.launch">
+    <arg name="results_dir" value="$(arg _results_dir)"/>
+    <arg name="robot_name" value="$(arg robot_name)"/>
+  </include>
+  <include if="$(arg rviz)" file="$(dirname)/L8_rviz.launch">
+    <arg name="robot_name" value="$(arg robot_name)"/>
+  </include>
+</launch>

@@ -1,0 +1,318 @@
+"""BaseControllerFixed: Locosim's generic controller for fixed-base manipulators.
+
+The controller's robot I/O goes through a :class:`RobotTransport`: ROS topics
+of ``ros_impedance_controller`` (default) or in-process calls to the PyBullet
+simulator core (``transport="in_process"``: no master, for tests and sweeps).
+The loop keeps Locosim's shape::
+
+    while not controller.is_shutdown():
+        controller.updateKinematicsDynamics()
+        ...  # compute q_des, qd_des, tau_ffwd
+        controller.send_des_jstate(q_des, qd_des, tau_ffwd)
+        controller.logData()
+        controller.rate.sleep()   # waits for the joint state of the next tick
+
+In lockstep ``rate.sleep()`` waits for the next joint state, not for the
+clock, so no tick is lost. Kinematic quantities are in the base frame
+(``base_link``, world-aligned, at ``params.base_offset()`` in the world), as
+in Locosim.
+"""
+from __future__ import annotations
+
+import logging
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+import base_controllers.params as conf
+from base_controllers.transports.robot_transport import JointStateSample, RobotTransport, TransportError
+from base_controllers.utils.log_buffer import LogBuffer
+from base_controllers.utils.robot_model import getRobotModel, urdf_path
+
+logger = logging.getLogger(__name__)
+
+#: Name of the simulator node; Locosim's controller checks for it.
+SIMULATOR_NODE = "/{robot}/ros_impedance_controller"
+#: Wait for the first joint state at start-up, s (wall).
+FIRST_STATE_TIMEOUT = 30.0
+#: Wait for each following joint state, s (wall).
+TICK_TIMEOUT = 5.0
+
+
+class StateRate:
+    """Locosim's ``rate`` object: ``sleep()`` ends the tick by waiting for the next joint state."""
+
+    def __init__(self, controller: "BaseControllerFixed") -> None:
+        self._controller = controller
+
+    def sleep(self) -> None:
+        self._controller.wait_next_state()
+
+
+class BaseControllerFixed:
+    """Generic fixed-base controller (Locosim's API).
+
+    Args:
+        robot_name: key of ``params.robot_params``.
+        params: validated values overriding ``robot_params[robot_name]``.
+        transport: ``"ros"`` (default), ``"in_process"``, or a ready :class:`RobotTransport`.
+        sim_options: extra keyword arguments of the simulator core's ``SimConfig``
+            (world, payload_mass, ...), used by ``startSimulator`` in process.
+    """
+
+    def __init__(
+        self,
+        robot_name: str = "ur5",
+        params: dict[str, Any] | None = None,
+        transport: str | RobotTransport = "ros",
+        sim_options: dict[str, Any] | None = None,
+    ) -> None:
+        self.robot_name = robot_name
+        self.params: dict[str, Any] = dict(conf.robot_params[robot_name])
+        self.params.update(params or {})
+        self.joint_names: list[str] = list(self.params["joint_names"])
+        self.dt: float = float(self.params["dt"])
+        self.ee_frame: str = self.params["ee_frame"]
+        self.base_offset = np.array([self.params["spawn_x"], self.params["spawn_y"], self.params["spawn_z"]])
+        self.sim_options = dict(sim_options or {})
+        self.transport: RobotTransport | None = transport if isinstance(transport, RobotTransport) else None
+        self.transport_kind = transport if isinstance(transport, str) else "custom"
+        if self.transport_kind not in ("ros", "in_process", "custom"):
+            raise ValueError(f"transport must be 'ros' or 'in_process', got {transport!r}")
+        self.rate = StateRate(self)
+        self._launch = None
+        self.initVars()
+
+    # ------------------------------------------------------------------ set-up
+    @property
+    def use_ros(self) -> bool:
+        return self.transport_kind == "ros"
+
+    def startSimulator(self, world_name: str | None = None, use_torque_control: bool = True,
+                       additional_args: list[str] | None = None) -> None:
+        """Make sure a simulator runs: start ``ros_impedance_controller`` unless one does.
+
+        Over ROS the simulator launch file is started through the roslaunch API
+        when no node ``/<robot>/ros_impedance_controller`` is registered; in
+        process a PyBullet simulator core is created.
+        """
+        control_type = "torque" if use_torque_control else "position"
+        if self.transport_kind == "custom":
+            return
+        if self.transport_kind == "in_process":
+            from ros_impedance_controller.simulator_core import PyBulletSimulator, SimConfig
+
+            options = {"world": world_name or "empty", **self.sim_options}
+            config = SimConfig(
+                urdf_path=str(urdf_path(self.robot_name)),
+                joint_names=self.joint_names,
+                spawn=self.base_offset,
+                dt=self.dt,
+                control_type=control_type,
+                kp=np.asarray(self.params["kp"], dtype=float),
+                kd=np.asarray(self.params["kd"], dtype=float),
+                ki=np.asarray(self.params["ki"], dtype=float),
+                **options,
+            )
+            from base_controllers.transports.in_process_transport import InProcessTransport
+
+            self.transport = InProcessTransport(PyBulletSimulator(config))
+            return
+        self._start_ros_simulator(world_name, control_type, additional_args or [])
+
+    def _start_ros_simulator(self, world_name: str | None, control_type: str, extra: list[str]) -> None:
+        import rosnode
+        import roslaunch
+        import rospy
+
+        node = SIMULATOR_NODE.format(robot=self.robot_name)
+        try:
+            running = node in rosnode.get_node_names()
+        except rosnode.ROSNodeIOException:
+            running = False
+        if running:
+            rospy.loginfo(f"using the running simulator {node}")
+            return
+        from base_controllers.utils.robot_model import repository_root
+
+        launch_file = str(repository_root() / "launch" / "ros_impedance_controller_ur5.launch")
+        args = [f"control_type:={control_type}", f"robot_name:={self.robot_name}", *extra]
+        if world_name:
+            args.append(f"world:={world_name}")
+        uuid = roslaunch.rlutil.get_or_generate_uuid(None, False)
+        roslaunch.configure_logging(uuid)
+        self._launch = roslaunch.parent.ROSLaunchParent(uuid, [(launch_file, args)])
+        self._launch.start()
+        rospy.loginfo(f"started the simulator: {launch_file} {' '.join(args)}")
+
+    def loadModelAndPublishers(self) -> None:
+        """Robot model (Pinocchio) and the ROS transport's topics (over ROS)."""
+        self.robot = getRobotModel(self.robot_name)
+        self.model = self.robot.model
+        self.data = self.robot.data
+        self.ee_frame_id = self.model.getFrameId(self.ee_frame)
+        if self.transport is None and self.transport_kind == "ros":
+            import rospy
+
+            from base_controllers.transports.ros_transport import RosTransport
+
+            self.transport = RosTransport(self.joint_names, self.robot_name)
+            rospy.on_shutdown(self._wake_on_shutdown)
+        if self.transport is None:
+            raise TransportError("no transport: call startSimulator() first (in process)")
+
+    def _wake_on_shutdown(self) -> None:
+        if self.transport is not None:
+            self.transport.shutdown()
+
+    def initVars(self) -> None:
+        """State, references and logs (Locosim's names: q, qd, tau, q_des, qd_des, tau_ffwd, x_ee, ...)."""
+        n = len(self.joint_names)
+        self.q = np.zeros(n)
+        self.qd = np.zeros(n)
+        self.tau = np.zeros(n)
+        self.q_des = np.array(self.params["q_0"], dtype=float)
+        self.qd_des = np.zeros(n)
+        self.tau_ffwd = np.zeros(n)
+        self.wrench = np.zeros(6)
+        self.x_ee = np.zeros(3)
+        self.w_R_e = np.eye(3)
+        self.J6 = np.zeros((6, n))
+        self.J = np.zeros((3, n))
+        self.g = np.zeros(n)
+        self.h = np.zeros(n)
+        self.time = 0.0
+        self.start_time = 0.0
+        self.ticks = 0
+        self.missed_ticks = 0
+        self._last_state_time: float | None = None
+        self._last_valid_command: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self.log = LogBuffer(int(self.params["buffer_size"]))
+
+    def startupProcedure(self) -> None:
+        """Wait for the robot, hold where it is; in torque mode set the PD gains through /set_pids."""
+        self._receive_jstate(self.transport.wait_for_state(FIRST_STATE_TIMEOUT))
+        self.start_time = self.time
+        self.q_des = self.q.copy()
+        if self.params["control_type"] == "torque":
+            self.setPdGains(self.params["kp"], self.params["kd"], self.params["ki"])
+
+    def setPdGains(self, kp: np.ndarray, kd: np.ndarray, ki: np.ndarray | None = None) -> None:
+        """Joint gains of the simulator's torque loop (Locosim's PidManager), TransportError if refused."""
+        ki = np.zeros(len(self.joint_names)) if ki is None else ki
+        if not self.transport.set_pids(np.asarray(kp, float), np.asarray(kd, float), np.asarray(ki, float)):
+            raise TransportError("the simulator refused the PD gains (/set_pids ack false)")
+
+    # ------------------------------------------------------------------ I/O
+    def _receive_jstate(self, sample: JointStateSample) -> None:
+        """Store one measurement (Locosim's joint-state callback) and count missed ticks."""
+        if self._last_state_time is not None:
+            gap = sample.time - self._last_state_time
+            if gap > 1.5 * self.dt:
+                self.missed_ticks += int(round(gap / self.dt)) - 1
+        self._last_state_time = sample.time
+        self.time = sample.time
+        self.q = sample.q
+        self.qd = sample.qd
+        self.tau = sample.tau
+        self.wrench = sample.wrench
+
+    def wait_next_state(self) -> None:
+        """End of a tick: block until the joint state of the next tick arrives."""
+        self._receive_jstate(self.transport.wait_for_state(TICK_TIMEOUT))
+        self.ticks += 1
+
+    def send_des_jstate(self, q_des: np.ndarray, qd_des: np.ndarray, tau_ffwd: np.ndarray) -> None:
+        """Send joint set-points (rad, rad/s) and feed-forward torques (N m).
+
+        A non-finite or wrongly sized command is not sent: the last valid one
+        is repeated instead, so a bug in a controller never moves the arm.
+        """
+        n = len(self.joint_names)
+        command = (np.asarray(q_des, dtype=float), np.asarray(qd_des, dtype=float), np.asarray(tau_ffwd, dtype=float))
+        if any(c.shape != (n,) for c in command) or not all(np.isfinite(c).all() for c in command):
+            self._warn_bad_command(command)
+            if self._last_valid_command is None:
+                command = (self.q.copy(), np.zeros(n), self.g.copy())
+            else:
+                command = self._last_valid_command
+        self._last_valid_command = command
+        self.q_des, self.qd_des, self.tau_ffwd = command
+        self.transport.send_command(*command)
+
+    def _warn_bad_command(self, command: tuple[np.ndarray, ...]) -> None:
+        message = f"refusing a non-finite or malformed command: {[c.tolist() for c in command]}"
+        if self.use_ros:
+            import rospy
+
+            rospy.logerr_throttle(1.0, message)
+        else:
+            logger.error(message)
+
+    def is_shutdown(self) -> bool:
+        return self.transport is not None and self.transport.is_shutdown()
+
+    # ------------------------------------------------------------------ model
+    def updateKinematicsDynamics(self) -> None:
+        """x_ee, w_R_e (base frame), J6 / J (LOCAL_WORLD_ALIGNED), g(q), h = g + C qd at the current state."""
+        model, data = self.model, self.data
+        pin.forwardKinematics(model, data, self.q, self.qd)
+        pin.updateFramePlacement(model, data, self.ee_frame_id)
+        placement = data.oMf[self.ee_frame_id]
+        self.x_ee = placement.translation.copy()
+        self.w_R_e = placement.rotation.copy()
+        pin.computeJointJacobians(model, data, self.q)
+        self.J6 = pin.getFrameJacobian(model, data, self.ee_frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        self.J = self.J6[:3]
+        self.g = pin.computeGeneralizedGravity(model, data, self.q).copy()
+        self.h = pin.nonLinearEffects(model, data, self.q, self.qd).copy()
+
+    # ------------------------------------------------------------------ procedures
+    def homing_procedure(self, dt: float, v_des: float, q_home: np.ndarray, rate: StateRate,
+                         tolerance: float = 1e-3) -> None:
+        """Drive q_des from the measured q to ``q_home`` at joint speed ``v_des`` (rad/s), never a step.
+
+        Every joint moves along the straight line in joint space with a
+        trapezoid-free constant speed profile, all joints arriving together;
+        ends when the measured error is below ``tolerance`` rad (or after the
+        motion time plus 2 s of settling).
+        """
+        q_start = self.q.copy()
+        q_home = np.asarray(q_home, dtype=float)
+        delta = q_home - q_start
+        motion_time = float(np.max(np.abs(delta))) / v_des if v_des > 0 else 0.0
+        t0 = self.time
+        while not self.is_shutdown():
+            elapsed = self.time - t0
+            s = 1.0 if motion_time <= 0.0 else min(elapsed / motion_time, 1.0)
+            q_des = q_start + s * delta
+            qd_des = delta / motion_time if 0.0 < s < 1.0 else np.zeros_like(delta)
+            self.updateKinematicsDynamics()
+            self.send_des_jstate(q_des, qd_des, self.g)
+            self.logData()
+            rate.sleep()
+            if s >= 1.0 and (np.max(np.abs(self.q - q_home)) < tolerance or elapsed > motion_time + 2.0):
+                break
+
+    def logData(self) -> None:
+        """Append this tick's signals to ``self.log`` (Locosim's ``*_log`` arrays)."""
+        self.log.append(
+            time=self.time,
+            q=self.q,
+            qd=self.qd,
+            tau=self.tau,
+            q_des=self.q_des,
+            qd_des=self.qd_des,
+            tau_ffwd=self.tau_ffwd,
+            x_ee=self.x_ee,
+            wrench=self.wrench,
+        )
+
+    def deregister_node(self) -> None:
+        """Stop: release the transport and any simulator this controller started."""
+        if self.transport is not None:
+            self.transport.shutdown()
+        if self._launch is not None:
+            self._launch.shutdown()
+            self._launch = None

@@ -1,0 +1,149 @@
+"""Transport over the ROS topics and services of ``ros_impedance_controller``.
+
+Topics and services (DESIGN.md): ``/command`` (sensor_msgs/JointState out),
+``/<robot>/joint_states`` and ``/<robot>/wrench`` (in), ``/set_pids``,
+``/pybullet/apply_body_wrench``. The controller ticks on each arriving joint
+state: in lockstep the simulator publishes the state of step k, waits for the
+command of step k, then steps. Nothing here waits on ``/clock``.
+"""
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+import rospy
+from geometry_msgs.msg import Point, Vector3, Wrench, WrenchStamped
+from sensor_msgs.msg import JointState
+
+from base_controllers.transports.robot_transport import JointStateSample, RobotTransport, TransportError
+
+
+class RosTransport(RobotTransport):
+    """Joint states in, joint commands out, Locosim's services.
+
+    Args:
+        joint_names: the controller's joint order.
+        robot_name: namespace of the state topics (``/ur5/joint_states``).
+    """
+
+    def __init__(self, joint_names: list[str], robot_name: str = "ur5") -> None:
+        self.joint_names = list(joint_names)
+        self.robot_name = robot_name
+        self._cond = threading.Condition()
+        self._state: JointStateSample | None = None
+        self._seq = 0
+        self._returned_seq = 0
+        self._order: np.ndarray | None = None
+        self._wrench = np.zeros(6)
+        self._command = JointState()
+        self._command.name = list(self.joint_names)
+        self._pub = rospy.Publisher("/command", JointState, queue_size=1, tcp_nodelay=True)
+        self._sub_wrench = rospy.Subscriber(
+            f"/{robot_name}/wrench", WrenchStamped, self._on_wrench, queue_size=1, tcp_nodelay=True
+        )
+        self._sub_state = rospy.Subscriber(
+            f"/{robot_name}/joint_states", JointState, self._on_state, queue_size=1, tcp_nodelay=True
+        )
+
+    def _on_wrench(self, msg: WrenchStamped) -> None:
+        f, t = msg.wrench.force, msg.wrench.torque
+        self._wrench = np.array([f.x, f.y, f.z, t.x, t.y, t.z])
+
+    def _joint_order(self, names: list[str]) -> np.ndarray:
+        try:
+            return np.array([names.index(n) for n in self.joint_names])
+        except ValueError as exc:
+            raise TransportError(f"joint state lacks a joint of the controller: {exc}") from exc
+
+    def _on_state(self, msg: JointState) -> None:
+        if self._order is None or len(msg.name) != len(self._order):
+            self._order = self._joint_order(list(msg.name)) if msg.name else np.arange(len(self.joint_names))
+        order = self._order
+        sample = JointStateSample(
+            time=msg.header.stamp.to_sec(),
+            q=np.asarray(msg.position)[order],
+            qd=np.asarray(msg.velocity)[order],
+            tau=np.asarray(msg.effort)[order] if len(msg.effort) else np.zeros(len(order)),
+            wrench=self._wrench,
+        )
+        with self._cond:
+            self._state = sample
+            self._seq += 1
+            self._cond.notify()
+
+    def wait_for_state(self, timeout: float) -> JointStateSample:
+        with self._cond:
+            if not self._cond.wait_for(lambda: self._seq > self._returned_seq or rospy.is_shutdown(), timeout):
+                raise TransportError(
+                    f"no joint state on /{self.robot_name}/joint_states for {timeout:.1f} s: is the simulator running?"
+                )
+            if self._state is None:
+                raise TransportError("shut down before the first joint state")
+            self._returned_seq = self._seq
+            return self._state
+
+    def latest_state(self) -> JointStateSample | None:
+        return self._state
+
+    def send_command(self, q_des: np.ndarray, qd_des: np.ndarray, tau_ffwd: np.ndarray) -> None:
+        msg = self._command
+        msg.header.stamp = rospy.Time.from_sec(self._state.time) if self._state is not None else rospy.Time(0)
+        msg.position = q_des.tolist()
+        msg.velocity = qd_des.tolist()
+        msg.effort = tau_ffwd.tolist()
+        self._pub.publish(msg)
+
+    def set_pids(self, kp: np.ndarray, kd: np.ndarray, ki: np.ndarray) -> bool:
+        from ros_impedance_controller.msg import pid
+        from ros_impedance_controller.srv import set_pids
+
+        try:
+            rospy.wait_for_service("/set_pids", timeout=10.0)
+            proxy = rospy.ServiceProxy("/set_pids", set_pids)
+            data = [
+                pid(joint_name=name, p_value=float(p), i_value=float(i), d_value=float(d))
+                for name, p, i, d in zip(self.joint_names, kp, ki, kd)
+            ]
+            return bool(proxy(data).ack)
+        except (rospy.ROSException, rospy.ServiceException) as exc:
+            rospy.logerr(f"/set_pids failed: {exc}")
+            return False
+
+    def apply_body_wrench(
+        self,
+        body_name: str,
+        force: np.ndarray,
+        torque: np.ndarray,
+        duration: float,
+        start_time: float = 0.0,
+        reference_frame: str = "world",
+    ) -> bool:
+        from ros_impedance_controller.srv import ApplyBodyWrench, ApplyBodyWrenchRequest
+
+        request = ApplyBodyWrenchRequest(
+            body_name=body_name,
+            reference_frame=reference_frame,
+            reference_point=Point(0.0, 0.0, 0.0),
+            wrench=Wrench(force=Vector3(*map(float, force)), torque=Vector3(*map(float, torque))),
+            start_time=rospy.Time.from_sec(start_time),
+            duration=rospy.Duration.from_sec(duration),
+        )
+        try:
+            rospy.wait_for_service("/pybullet/apply_body_wrench", timeout=5.0)
+            response = rospy.ServiceProxy("/pybullet/apply_body_wrench", ApplyBodyWrench)(request)
+        except (rospy.ROSException, rospy.ServiceException) as exc:
+            rospy.logerr(f"/pybullet/apply_body_wrench failed: {exc}")
+            return False
+        if not response.success:
+            rospy.logerr(f"/pybullet/apply_body_wrench refused: {response.status_message}")
+        return bool(response.success)
+
+    def is_shutdown(self) -> bool:
+        return rospy.is_shutdown()
+
+    def shutdown(self) -> None:
+        self._sub_state.unregister()
+        self._sub_wrench.unregister()
+        self._pub.unregister()
+        with self._cond:
+            self._cond.notify_all()

@@ -1,0 +1,520 @@
+#!/usr/bin/env python3
+"""Lab 8 node: position control (1.1-1.5), admittance (2.3-2.4), payload estimation (2.5), potential fields (3).
+
+Run it the ROS way::
+
+    roslaunch launch/L8_admittance.launch exercise:=2.3 Kx:=600
+
+or in process, without a master (tests, sweeps)::
+
+    from lab_exercises.L8_admittance import run_lab
+    summary = run_lab({"exercise": "1.5", "duration": 5.0}, transport="in_process")
+
+The exercise is chosen by the ``exercise`` parameter; every value of
+``L8_conf.lab_params`` and ``params.robot_params['ur5']`` can be overridden by
+a private parameter of the same name. Frames: Cartesian references of section
+1-2 are in the base frame (``base_link``), the goal and obstacles of section 3
+in the world frame. At the end (duration reached or Ctrl-C) the node writes
+its plots and ``summary.json`` under ``results/L8_<exercise>/``.
+"""
+from __future__ import annotations
+
+import logging
+import math
+import sys
+import time as wallclock
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+import pinocchio as pin
+
+import base_controllers.params as conf
+from base_controllers.base_controller_fixed import BaseControllerFixed
+from base_controllers.components.inverse_kinematics.inv_kinematics_pinocchio import robotKinematics
+from base_controllers.components.polynomial_trajectory import PolynomialTrajectory
+from base_controllers.transports.robot_transport import TransportError
+from base_controllers.utils.math_tools import computeOrientationError, eul2Rot, rot2eul
+from base_controllers.utils.parameters import ConfigError, apply_overrides, refuse_unknown
+from base_controllers.utils.results import write_json_atomic
+from base_controllers.utils.robot_model import repository_root
+from lab_exercises import L8_conf as lab_conf
+from lab_exercises.L8_plots import write_plots
+
+logger = logging.getLogger("L8_admittance")
+
+ROBOT = "ur5"
+#: Exercises of section 2 (admittance), of the Cartesian position exercises, and of the planner.
+ADMITTANCE_EXERCISES = ("2.3", "2.4")
+CARTESIAN_EXERCISES = ("1.3", "1.4", "1.5")
+PLANNER_EXERCISE = "3"
+#: Node options that are not exercise values (set by the launch file).
+NODE_OPTIONS = {"start_simulator", "world", "robot_name"}
+
+
+def load_parameters(lookup: Callable[[str], Any], given: set[str] | None = None) -> tuple[dict, dict]:
+    """Lab and robot parameters: defaults overridden through ``lookup(name)`` (None = not given).
+
+    Raises:
+        ConfigError: an unknown name in ``given``, or a malformed / out-of-range value.
+    """
+    robot_defaults = conf.robot_params[ROBOT]
+    if given is not None:
+        refuse_unknown(given, set(lab_conf.lab_params) | set(robot_defaults) | NODE_OPTIONS, "the lab node's parameters")
+    lab = apply_overrides(lab_conf.lab_params, lookup, lab_conf.CONSTRAINTS)
+    robot = apply_overrides(robot_defaults, lookup, conf.robot_constraints())
+    _check_gains(lab)
+    if lab["exercise"] == PLANNER_EXERCISE and robot["control_type"] != "torque":
+        raise ConfigError("parameter 'control_type': exercise 3 (potential fields) needs control_type torque")
+    return lab, robot
+
+
+def _check_gains(lab: dict) -> None:
+    for name, positive_definite in (("Kx", True), ("Dx", False)):
+        matrix = lab[name]
+        if not np.allclose(matrix, matrix.T):
+            raise ConfigError(f"parameter '{name}': {matrix.tolist()} is not symmetric")
+        eigenvalues = np.linalg.eigvalsh(matrix)
+        if positive_definite and eigenvalues.min() <= 0.0:
+            raise ConfigError(f"parameter '{name}': {matrix.tolist()} must be positive definite (a stiffness > 0)")
+        if eigenvalues.min() < 0.0:
+            raise ConfigError(f"parameter '{name}': {matrix.tolist()} must be positive semi-definite")
+
+
+class LabAdmittanceController(BaseControllerFixed):
+    """The lab: one controller, the exercise chosen by ``lab['exercise']``.
+
+    Args:
+        lab: validated ``L8_conf.lab_params`` values.
+        robot_params: validated ``params.robot_params['ur5']`` values.
+        transport: ``"ros"`` or ``"in_process"``.
+        sim_options: simulator options in process (``world``, ``payload_mass``).
+    """
+
+    def __init__(self, lab: dict, robot_params: dict, transport: str = "ros",
+                 sim_options: dict | None = None) -> None:
+        self.lab = lab
+        self.exercise: str = lab["exercise"]
+        super().__init__(ROBOT, robot_params, transport, sim_options)
+        self.publishers = None
+
+    # ------------------------------------------------------------------ set-up
+    def initVars(self) -> None:
+        super().initVars()
+        self.q0 = np.array(self.params["q_0"], dtype=float)
+        self.p_nominal = np.zeros(3)
+        self.p_reference = np.zeros(3)
+        self.contact_force = np.zeros(3)
+        self.payload_estimate = math.nan
+        self.goal_error = math.nan
+        self.min_distance = math.nan
+        self.ik_success = True
+        self.out_of_workspace = False
+        self.force_bias = np.zeros(3)
+        self.exercise_start = 0.0
+        self.push_applied = False
+
+    def loadModelAndPublishers(self) -> None:
+        super().loadModelAndPublishers()
+        self.ikin = robotKinematics(self.robot, self.ee_frame)
+        if self.exercise in ADMITTANCE_EXERCISES:
+            from base_controllers.components.admittance_controller import AdmittanceControl
+
+            admittance_conf = {"dt": self.dt, "max_displacement": self.lab["max_displacement"],
+                               "w_postural": self.lab["w_postural"]}
+            self.admit = AdmittanceControl(self.ikin, self.lab["Kx"], self.lab["Dx"], admittance_conf)
+            self.admit.setPosturalTask(self.q0)
+        if self.exercise == "2.5":
+            from base_controllers.components.payload_estimator import PayloadEstimator
+
+            self.payload_filter = PayloadEstimator(
+                dt=self.dt,
+                process_noise=self.lab["payload_process_noise"],
+                measurement_noise=self.lab["payload_measurement_noise"],
+            )
+        if self.exercise == PLANNER_EXERCISE:
+            self._create_planner()
+        if self.use_ros:
+            from lab_exercises.L8_ros_io import LabPublishers
+
+            self.publishers = LabPublishers(self)
+
+    def _create_planner(self) -> None:
+        from base_controllers.components.obstacle_avoidance.obstacle_avoidance import ObstacleAvoidance
+
+        lab = self.lab
+        self.planner = ObstacleAvoidance(
+            robot=self.robot,
+            k_a=lab["k_a"],
+            d=lab["d_attr"],
+            k_r=lab["k_r"],
+            d0=lab["d_0"],
+            damping=lab["planner_damping"],
+            base_offset=self.base_offset,
+        )
+        self.planner.setCubeParameters(0.25, np.array([0.125, 0.75, 0.975]))
+        self.planner.setCylinderParameters(0.125, 0.3, np.array([0.6, 0.25, 1.0]))
+
+    # ------------------------------------------------------------------ helpers
+    def world(self, p_base: np.ndarray) -> np.ndarray:
+        """World point of a base-frame point, m."""
+        return self.base_offset + p_base
+
+    def fk(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Base-frame position and orientation of the tool at ``q`` (own data, leaves the state alone)."""
+        placement = self.robot.framePlacement(q, self.ee_frame_id, update_kinematics=True)
+        return placement.translation.copy(), placement.rotation.copy()
+
+    def _ik_position(self, p_des: np.ndarray, q_guess: np.ndarray, q_postural: np.ndarray) -> np.ndarray:
+        q, success, out = self.ikin.endeffectorInverseKinematicsLineSearch(
+            p_des, self.ee_frame, q_guess, verbose=False, use_error_as_termination_criteria=False,
+            postural_task=True, w_postural=self.lab["w_postural"], q_postural=q_postural,
+        )
+        self._note_ik(success, out)
+        return q
+
+    def _ik_frame(self, p_des: np.ndarray, R_des: np.ndarray, q_guess: np.ndarray) -> np.ndarray:
+        q, success, out = self.ikin.endeffectorFrameInverseKinematicsLineSearch(p_des, R_des, self.ee_frame, q_guess)
+        self._note_ik(success, out)
+        return q
+
+    def _note_ik(self, success: bool, out_of_workspace: bool) -> None:
+        if not success and self.ik_success:
+            self._warn(f"IK did not reach the target (out of workspace: {out_of_workspace}); "
+                       "commanding the closest reachable configuration")
+        self.ik_success = self.ik_success and bool(success)
+        self.out_of_workspace = self.out_of_workspace or bool(out_of_workspace)
+
+    def _warn(self, message: str) -> None:
+        if self.use_ros:
+            import rospy
+
+            rospy.logwarn(message)
+        else:
+            logger.warning(message)
+
+    def _info(self, message: str) -> None:
+        if self.use_ros:
+            import rospy
+
+            rospy.loginfo(message)
+        else:
+            logger.info(message)
+
+    # ------------------------------------------------------------------ exercise set-up
+    def prepareExercise(self) -> None:
+        """What each exercise computes once, after homing to q_0."""
+        lab = self.lab
+        self.exercise_start = self.time
+        self.p0, self.R0 = self.fk(self.q0)
+        self.p_nominal = self.p0.copy()
+        self.p_reference = self.p0.copy()
+        self.q_target = self.q0.copy()
+        self.R_target = self.R0.copy()
+        if self.exercise == "1.3":
+            self.q_target = self._ik_position(lab["ee_reference"], self.q0, self.q0)
+            self.p_nominal = lab["ee_reference"].copy()
+        elif self.exercise == "1.4":
+            self.R_target = eul2Rot(lab["ee_orient_reference"])
+            self.q_target = self._ik_frame(lab["ee_reference"], self.R_target, self.q0)
+            self.p_nominal = lab["ee_reference"].copy()
+        elif self.exercise == "1.5":
+            self.R_target = eul2Rot(lab["ee_orient_reference"])
+            rpy0 = rot2eul(self.R0)
+            rpy1 = rpy0 + _wrap(lab["ee_orient_reference"] - rpy0)
+            self.position_poly = PolynomialTrajectory(self.p0, lab["ee_reference"], lab["poly_duration"], lab["poly_type"])
+            self.orientation_poly = PolynomialTrajectory(rpy0, rpy1, lab["poly_duration"], lab["poly_type"])
+        elif self.exercise in ADMITTANCE_EXERCISES:
+            self.force_bias = self._measured_force_raw() if self.params["control_type"] == "position" else np.zeros(3)
+        if self.exercise == PLANNER_EXERCISE:
+            zeros = np.zeros(len(self.joint_names))
+            self.setPdGains(zeros, zeros, zeros)
+
+    # ------------------------------------------------------------------ references
+    def computeReference(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q_des, qd_des, tau_ffwd) of the running exercise at ``t`` s after its start."""
+        lab = self.lab
+        zeros = np.zeros(len(self.joint_names))
+        ex = self.exercise
+        if ex in ("1.1", "2.5"):
+            if ex == "2.5":
+                self._update_payload(t)
+            return self.q0, zeros, self.g
+        if ex == "1.2":
+            q, qd = self._sinusoid(t)
+            return q, qd, self.g
+        if ex in ("1.3", "1.4"):
+            return self.q_target, zeros, self.g
+        if ex == "1.5":
+            p, _, _ = self.position_poly.evaluate(t)
+            rpy, _, _ = self.orientation_poly.evaluate(t)
+            self.p_nominal = p
+            self.R_target = eul2Rot(rpy)
+            q = self._ik_frame(p, self.R_target, self.q_des)
+            return q, zeros, self.g
+        if ex in ADMITTANCE_EXERCISES:
+            return self._admittance_reference(t), zeros, self.g
+        return self._planner_reference()
+
+    def _sinusoid(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        omega = 2.0 * math.pi * self.lab["frequency"]
+        amplitude = self.lab["amplitude"]
+        q = self.q0 + amplitude * math.sin(omega * t)
+        qd = np.full(len(self.joint_names), amplitude * omega * math.cos(omega * t))
+        return q, qd
+
+    def _measured_force_raw(self) -> np.ndarray:
+        return np.array(self.wrench[:3], dtype=float)
+
+    def contactForce(self) -> np.ndarray:
+        """The contact force the admittance uses, world frame, N.
+
+        Position mode (real-robot style): the wrist F/T sensor minus its bias
+        taken after homing. Torque mode: estimated from the joint torques,
+        F = (J^T)^+ (h(q, qd) - tau) (lab 2.5's formula, with C qd when moving).
+        """
+        if self.params["control_type"] == "position":
+            return self._measured_force_raw() - self.force_bias
+        from base_controllers.components.payload_estimator import estimateContactForce
+
+        return estimateContactForce(self.robot, self.q, self.tau, self.ee_frame, qd=self.qd)
+
+    def _admittance_reference(self, t: float) -> np.ndarray:
+        if t >= self.lab["push_time"] and not self.push_applied:
+            self.applyForce()
+        q_postural = self.q0
+        if self.exercise == "2.4":
+            q_postural, _ = self._sinusoid(t)
+            self.p_nominal, _ = self.fk(q_postural)
+            self.admit.setPosturalTask(q_postural)
+        self.contact_force = self.contactForce()
+        q_des, self.p_reference = self.admit.computeAdmittanceReference(self.contact_force, self.p_nominal, self.q_des)
+        return q_des
+
+    def applyForce(self) -> None:
+        """Push tool0 with ``push_force`` (world, N) for ``push_duration`` s through the simulator's service."""
+        self.push_applied = True
+        force = self.lab["push_force"]
+        ok = self.transport.apply_body_wrench(f"{ROBOT}::tool0", force, np.zeros(3), self.lab["push_duration"])
+        if ok:
+            self._info(f"applied {force.tolist()} N on tool0 for {self.lab['push_duration']} s")
+        else:
+            self._warn("the simulator refused the push")
+
+    def _update_payload(self, t: float) -> None:
+        from base_controllers.components.payload_estimator import estimateContactForce
+
+        self.contact_force = estimateContactForce(self.robot, self.q, self.tau, self.ee_frame, qd=self.qd)
+        if t >= self.lab["payload_settle_time"]:
+            self.payload_estimate = float(self.payload_filter.update(self.contact_force))
+
+    def _planner_reference(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        goal = self.lab["des_ee_goal"]
+        self.planner.setJointState(self.q, self.qd)
+        tau = self.planner.computeTorques(self.world(self.x_ee), goal)
+        self.goal_error = float(np.linalg.norm(goal - self.world(self.x_ee)))
+        distances = self.planner.distances()
+        if distances.size:
+            tick_min = float(np.min(distances))
+            self.min_distance = tick_min if math.isnan(self.min_distance) else min(self.min_distance, tick_min)
+        return self.q.copy(), np.zeros(len(self.joint_names)), tau
+
+    # ------------------------------------------------------------------ logging
+    def logData(self) -> None:
+        self.log.append(
+            time=self.time,
+            q=self.q,
+            qd=self.qd,
+            tau=self.tau,
+            q_des=self.q_des,
+            qd_des=self.qd_des,
+            tau_ffwd=self.tau_ffwd,
+            x_ee=self.x_ee,
+            rpy_ee=rot2eul(self.w_R_e),
+            p_nominal=self.p_nominal,
+            p_reference=self.p_reference,
+            contact_force=self.contact_force,
+            wrench=self.wrench,
+            payload_estimate=self.payload_estimate,
+            goal_error=self.goal_error,
+        )
+        if self.publishers is not None:
+            self.publishers.publish(self.ticks)
+
+    # ------------------------------------------------------------------ run
+    def run(self) -> dict:
+        """Home to q_0, run the exercise until ``duration`` (or shutdown), write the results; the summary."""
+        wall_start = wallclock.perf_counter()
+        duration = self.lab["duration"]
+        error: str | None = None
+        try:
+            self.startupProcedure()
+            self.homing_procedure(self.dt, self.lab["homing_velocity"], self.q0, self.rate)
+            self.updateKinematicsDynamics()
+            self.prepareExercise()
+            while not self.is_shutdown():
+                t = self.time - self.exercise_start
+                if duration > 0.0 and t >= duration:
+                    break
+                self.updateKinematicsDynamics()
+                q_des, qd_des, tau_ffwd = self.computeReference(t)
+                self.send_des_jstate(q_des, qd_des, tau_ffwd)
+                self.logData()
+                self.rate.sleep()
+        except TransportError as exc:
+            if not self.is_shutdown():
+                error = str(exc)
+                self._warn(f"stopping: {exc}")
+        except KeyboardInterrupt:
+            self._info("interrupted: writing the results")
+        wall_time = wallclock.perf_counter() - wall_start
+        summary = self.summary(wall_time, error)
+        self.writeResults(summary)
+        return summary
+
+    def results_dir(self) -> Path:
+        given = self.lab["results_dir"]
+        if given:
+            return Path(given).expanduser()
+        return repository_root() / "results" / f"L8_{self.exercise}"
+
+    def summary(self, wall_time: float, error: str | None) -> dict:
+        """Figures of the run, SI units (see README: what summary.json holds)."""
+        sim_time = max(self.time - self.start_time, 0.0)
+        data: dict[str, Any] = {
+            "exercise": self.exercise,
+            "control_type": self.params["control_type"],
+            "transport": self.transport_kind,
+            "sim_time": sim_time,
+            "wall_time": wall_time,
+            "real_time_factor": sim_time / wall_time if wall_time > 0 else None,
+            "ticks": self.ticks,
+            "missed_ticks": self.missed_ticks,
+            "ik_success": self.ik_success,
+            "out_of_workspace": self.out_of_workspace,
+            "error": error,
+            "final_q": self.q,
+            "final_joint_error": float(np.max(np.abs(self.q - self.q_des))),
+        }
+        data.update(self._exercise_figures())
+        return data
+
+    def _exercise_figures(self) -> dict:
+        ex = self.exercise
+        figures: dict[str, Any] = {}
+        x_ee, R_e = self.fk(self.q)
+        if ex in ("1.1", "2.5"):
+            figures["final_joint_error"] = float(np.max(np.abs(self.q - self.q0)))
+        if ex in CARTESIAN_EXERCISES:
+            target = self.lab["ee_reference"]
+            figures["final_position_error"] = float(np.linalg.norm(x_ee - target))
+            figures["final_position"] = x_ee
+            if ex in ("1.4", "1.5"):
+                R_des = eul2Rot(self.lab["ee_orient_reference"])
+                figures["final_orientation_error"] = float(np.linalg.norm(computeOrientationError(R_e, R_des)))
+        if ex in ADMITTANCE_EXERCISES:
+            figures.update(self._push_figures())
+        if ex == "2.5":
+            figures["payload_estimate"] = self.payload_estimate
+            figures["payload_mass"] = float(self.sim_options.get("payload_mass", self.lab["payload_mass"]))
+        if ex == PLANNER_EXERCISE:
+            figures["goal_error"] = float(np.linalg.norm(self.lab["des_ee_goal"] - self.world(x_ee)))
+            figures["min_obstacle_distance"] = self.min_distance
+            figures["goal"] = self.lab["des_ee_goal"]
+        return figures
+
+    def _push_figures(self) -> dict:
+        """Means over the last second of the push: contact force, admittance shift, tool deflection."""
+        log = self.log
+        if len(log) == 0:
+            return {}
+        t = log["time"] - self.exercise_start
+        start = self.lab["push_time"] + max(self.lab["push_duration"] - 1.0, 0.0)
+        end = self.lab["push_time"] + self.lab["push_duration"]
+        window = (t >= start) & (t < end)
+        figures: dict[str, Any] = {"push_force": self.lab["push_force"]}
+        if not np.any(window):
+            return figures
+        figures["contact_force"] = log["contact_force"][window].mean(axis=0)
+        figures["admittance_shift"] = (log["p_reference"][window] - log["p_nominal"][window]).mean(axis=0)
+        figures["deflection"] = (log["x_ee"][window] - log["p_nominal"][window]).mean(axis=0)
+        after = t >= end + 2.0
+        if np.any(after):
+            figures["return_error"] = float(np.linalg.norm(log["x_ee"][after][-1] - log["p_nominal"][after][-1]))
+        return figures
+
+    def writeResults(self, summary: dict) -> Path:
+        """Plots (PNG) and summary.json into ``results_dir()``; summary last, written atomically."""
+        folder = self.results_dir()
+        folder.mkdir(parents=True, exist_ok=True)
+        try:
+            summary["plots"] = [p.name for p in write_plots(self, folder)]
+        except (ValueError, RuntimeError, KeyError) as exc:
+            summary["plots"] = []
+            self._warn(f"plots not written: {exc}")
+        write_json_atomic(folder / "summary.json", summary)
+        self._info(f"results written to {folder}")
+        return folder
+
+
+def _wrap(angles: np.ndarray) -> np.ndarray:
+    """Angles wrapped to [-pi, pi), rad."""
+    return (np.asarray(angles) + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def run_lab(overrides: dict | None = None, transport: str = "in_process", sim_options: dict | None = None) -> dict:
+    """Run one exercise in process (no ROS master): validated ``overrides``, the summary returned.
+
+    ``sim_options`` go to the simulator core (e.g. ``{"payload_mass": 1.5}``);
+    the world defaults to the exercise's (tavolo_obstacles for exercise 3).
+    """
+    overrides = dict(overrides or {})
+    lab, robot = load_parameters(lambda name: overrides.get(name), set(overrides))
+    options = {"world": "tavolo_obstacles" if lab["exercise"] == PLANNER_EXERCISE else "tavolo"}
+    if lab["payload_mass"] > 0.0:
+        options["payload_mass"] = lab["payload_mass"]
+    options.update(sim_options or {})
+    world = options.pop("world")
+    controller = LabAdmittanceController(lab, robot, transport, options)
+    controller.startSimulator(world, use_torque_control=robot["control_type"] == "torque")
+    controller.loadModelAndPublishers()
+    try:
+        return controller.run()
+    finally:
+        controller.deregister_node()
+
+
+def main() -> int:
+    """ROS entry point: parameters from the private namespace, exit code 2 on bad configuration."""
+    import rospy
+
+    rospy.init_node("L8_admittance", anonymous=False)
+    prefix = rospy.get_name() + "/"
+    given = {name[len(prefix):] for name in rospy.get_param_names() if name.startswith(prefix)}
+    given = {name for name in given if "/" not in name}
+
+    def lookup(name: str) -> Any:
+        return rospy.get_param("~" + name) if name in given else None
+
+    try:
+        lab, robot = load_parameters(lookup, given)
+    except ConfigError as exc:
+        rospy.logfatal(f"L8_admittance: refusing to start: {exc}")
+        return 2
+    controller = LabAdmittanceController(lab, robot, "ros")
+    if rospy.get_param("~start_simulator", True):
+        world = rospy.get_param("~world", "tavolo_obstacles" if lab["exercise"] == PLANNER_EXERCISE else "tavolo")
+        controller.startSimulator(world, use_torque_control=robot["control_type"] == "torque")
+    controller.loadModelAndPublishers()
+    try:
+        summary = controller.run()
+    finally:
+        controller.deregister_node()
+    if summary.get("error"):
+        rospy.logerr(f"L8_admittance: {summary['error']}")
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,78 @@
+"""ROS topics of the lab node (world frame): tool pose, its reference, contact force, payload, markers.
+
+Published every ``publish_decimation`` ticks (10 = 100 Hz at 1 kHz), markers
+at 10 Hz: the 1 kHz loop pays for serialisation only when someone listens.
+"""
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pinocchio as pin
+import rospy
+from geometry_msgs.msg import Point, Pose, Quaternion, WrenchStamped
+from std_msgs.msg import Float64
+from visualization_msgs.msg import MarkerArray
+
+from base_controllers.utils import rviz_markers as rm
+
+if TYPE_CHECKING:
+    from lab_exercises.L8_admittance import LabAdmittanceController
+
+MARKER_PERIOD_TICKS = 100
+GREEN = (0.1, 0.8, 0.1, 0.8)
+RED = (0.9, 0.1, 0.1, 0.9)
+BLUE = (0.1, 0.3, 0.9, 0.7)
+GREY = (0.2, 0.2, 0.2, 0.6)
+ORANGE = (1.0, 0.5, 0.0, 0.9)
+
+
+def _pose(position: np.ndarray, rotation: np.ndarray) -> Pose:
+    q = pin.Quaternion(rotation)
+    return Pose(position=Point(*map(float, position)), orientation=Quaternion(q.x, q.y, q.z, q.w))
+
+
+class LabPublishers:
+    """Publishers of the lab node; ``publish(tick)`` is called once per control tick."""
+
+    def __init__(self, lab: "LabAdmittanceController") -> None:
+        self.lab = lab
+        robot = lab.robot_name
+        self.decimation = int(lab.lab["publish_decimation"])
+        self.ee_pose = rospy.Publisher(f"/{robot}/ee_pose", Pose, queue_size=10)
+        self.ee_pose_des = rospy.Publisher(f"/{robot}/ee_pose_des", Pose, queue_size=10)
+        self.contact_force = rospy.Publisher(f"/{robot}/contact_force", WrenchStamped, queue_size=10)
+        self.payload = rospy.Publisher(f"/{robot}/payload_estimate", Float64, queue_size=10)
+        self.markers = rospy.Publisher("/vis", MarkerArray, queue_size=1, latch=True)
+        self._wrench = WrenchStamped()
+        self._wrench.header.frame_id = "world"
+
+    def publish(self, tick: int) -> None:
+        if tick % self.decimation:
+            return
+        lab = self.lab
+        self.ee_pose.publish(_pose(lab.world(lab.x_ee), lab.w_R_e))
+        self.ee_pose_des.publish(_pose(lab.world(lab.p_reference if lab.exercise in ("2.3", "2.4") else lab.p_nominal),
+                                       getattr(lab, "R_target", lab.w_R_e)))
+        msg = self._wrench
+        msg.header.stamp = rospy.Time.from_sec(lab.time)
+        force = lab.contact_force
+        msg.wrench.force.x, msg.wrench.force.y, msg.wrench.force.z = map(float, force)
+        self.contact_force.publish(msg)
+        if not math.isnan(lab.payload_estimate):
+            self.payload.publish(Float64(lab.payload_estimate))
+        if tick % MARKER_PERIOD_TICKS == 0:
+            self.markers.publish(rm.marker_array(self._markers()))
+
+    def _markers(self) -> list:
+        lab = self.lab
+        tool = lab.world(lab.x_ee)
+        markers = [
+            rm.sphere("target", 0, lab.world(lab.p_nominal), 0.04, GREEN),
+            rm.sphere("reference", 0, lab.world(lab.p_reference), 0.03, BLUE),
+            rm.arrow("contact_force", 0, tool, 0.01 * lab.contact_force, RED),
+        ]
+        if lab.exercise == "3":
+            markers.extend(lab.planner_markers())
+        return markers
