@@ -21,6 +21,7 @@
   <arg name="viewer" default="" doc="web: live 3D view in the browser (meshcat, 127.0.0.1)"/>
   <arg name="video" default="false" doc="animated GIF of the run in the results folder"/>
   <arg name="robot_name" default="ur5"/>
+  <arg name="required" default="true" doc="the launch ends when the lab node ends"/>
   <arg name="duration" default=""/>
   <arg name="homing_velocity" default=""/>
   <arg name="amplitude" default=""/>
@@ -61,6 +62,9 @@
   <arg name="_default_results" value="$(dirname)/../results/L8_$(arg exercise)"/>
   <arg name="_results_dir" value="$(eval arg('results_dir') or (arg('_default_results')))"/>
 
+  <!-- Checked before any node starts: a bad value makes roslaunch exit non-zero with the reason. -->
+  <param name="L8_admittance/checked_config" command="python3 -m lab_exercises.L8_check_config 'exercise=$(arg exercise)' 'control_type=$(arg _control_type)' 'payload_mass=$(arg _payload_mass)' 'duration=$(arg duration)' 'homing_velocity=$(arg homing_velocity)' 'amplitude=$(arg amplitude)' 'frequency=$(arg frequency)' 'ee_reference=$(arg ee_reference)' 'ee_orient_reference=$(arg ee_orient_reference)' 'poly_type=$(arg poly_type)' 'poly_duration=$(arg poly_duration)' 'w_postural=$(arg w_postural)' 'Kx=$(arg Kx)' 'Dx=$(arg Dx)' 'max_displacement=$(arg max_displacement)' 'push_force=$(arg push_force)' 'push_time=$(arg push_time)' 'push_duration=$(arg push_duration)' 'payload_process_noise=$(arg payload_process_noise)' 'payload_measurement_noise=$(arg payload_measurement_noise)' 'payload_settle_time=$(arg payload_settle_time)' 'des_ee_goal=$(arg des_ee_goal)' 'k_a=$(arg k_a)' 'd_attr=$(arg d_attr)' 'k_r=$(arg k_r)' 'd_0=$(arg d_0)' 'planner_damping=$(arg planner_damping)' 'publish_decimation=$(arg publish_decimation)' 'dt=$(arg dt)' 'kp=$(arg kp)' 'kd=$(arg kd)' 'ki=$(arg ki)' 'q_0=$(arg q_0)' 'control_mode=$(arg control_mode)' 'real_robot=$(arg real_robot)' 'buffer_size=$(arg buffer_size)'"/>
+
   <param name="/use_sim_time" value="true"/>
 
   <include if="$(arg sim)" file="$(dirname)/ros_impedance_controller_ur5.launch">
@@ -73,7 +77,7 @@
     <arg name="robot_name" value="$(arg robot_name)"/>
   </include>
 
-  <node name="L8_admittance" pkg="robot_control" type="L8_admittance.py" output="screen" required="true">
+  <node name="L8_admittance" pkg="robot_control" type="L8_admittance.py" output="screen" required="$(arg required)">
     <param name="start_simulator" value="false"/>
     <param name="exercise" type="str" value="$(arg exercise)"/>
     <param name="control_type" value="$(arg _control_type)"/>

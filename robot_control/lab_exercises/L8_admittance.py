@@ -386,6 +386,8 @@ class LabAdmittanceController(BaseControllerFixed):
             "control_type": self.params["control_type"],
             "transport": self.transport_kind,
             "sim_time": sim_time,
+            "start_time": self.start_time,
+            "exercise_start": self.exercise_start,
             "wall_time": wall_time,
             "real_time_factor": sim_time / wall_time if wall_time > 0 else None,
             "ticks": self.ticks,
