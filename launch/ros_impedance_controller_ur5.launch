@@ -1,0 +1,51 @@
+<?xml version="1.0"?>
+<!-- The PyBullet simulator in place of Gazebo + Locosim's ros_impedance_controller:
+     node /<robot_name>/ros_impedance_controller, /clock (use_sim_time), /command in,
+     /<robot_name>/joint_states and /<robot_name>/wrench out, /set_pids and /pybullet/* services.
+     Parameters: ros_impedance_controller/src/ros_impedance_controller/node_config.py. -->
+<launch>
+  <arg name="robot_name" default="ur5"/>
+  <!-- torque: PID + feed-forward at the joints; position: stiff position servo (real UR5 style) -->
+  <arg name="control_type" default="torque"/>
+  <!-- tavolo, tavolo_obstacles, empty, none, or a world .yaml file -->
+  <arg name="world" default="tavolo"/>
+  <arg name="gui" default="false"/>
+  <arg name="lockstep" default="true"/>
+  <arg name="lockstep_timeout" default="0.25"/>
+  <!-- empty: 1 with the GUI, 0 (no cap) without -->
+  <arg name="max_rtf" default=""/>
+  <arg name="dt" default="0.001"/>
+  <arg name="substeps" default="2"/>
+  <arg name="payload_mass" default="0.0"/>
+  <!-- initial joint positions (rad); the lab's homing (1.1) drives the arm from here to q0 -->
+  <arg name="q_init" default="[0.0, -0.8, 1.0, -1.8, -1.57, 0.0]"/>
+  <arg name="spawn_x" default="0.5"/>
+  <arg name="spawn_y" default="0.35"/>
+  <arg name="spawn_z" default="1.75"/>
+  <arg name="urdf_path" default="$(find robot_urdf)/ur5.urdf"/>
+  <arg name="gains_file" default="$(find ros_impedance_controller)/config/joint_gains_$(arg robot_name).yaml"/>
+
+  <param name="/use_sim_time" value="true"/>
+
+  <group ns="$(arg robot_name)">
+    <node name="ros_impedance_controller" pkg="ros_impedance_controller" type="ros_impedance_controller_node.py"
+          output="screen" required="true">
+      <rosparam command="load" file="$(arg gains_file)"/>
+      <param name="robot_name" value="$(arg robot_name)"/>
+      <param name="urdf_path" value="$(arg urdf_path)"/>
+      <param name="control_type" value="$(arg control_type)"/>
+      <param name="world" value="$(arg world)"/>
+      <param name="gui" value="$(arg gui)"/>
+      <param name="lockstep" value="$(arg lockstep)"/>
+      <param name="lockstep_timeout" value="$(arg lockstep_timeout)"/>
+      <param if="$(eval arg('max_rtf') != '')" name="max_rtf" value="$(arg max_rtf)"/>
+      <param name="dt" value="$(arg dt)"/>
+      <param name="substeps" value="$(arg substeps)"/>
+      <param name="payload_mass" value="$(arg payload_mass)"/>
+      <param name="q_init" type="yaml" value="$(arg q_init)"/>
+      <param name="spawn_x" value="$(arg spawn_x)"/>
+      <param name="spawn_y" value="$(arg spawn_y)"/>
+      <param name="spawn_z" value="$(arg spawn_z)"/>
+    </node>
+  </group>
+</launch>

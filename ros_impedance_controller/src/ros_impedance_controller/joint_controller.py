@@ -1,0 +1,104 @@
+"""The per-joint PID + feed-forward law of Locosim's ``ros_impedance_controller`` (no rospy).
+
+tau = kp (q_des - q) + kd (qd_des - qd) + ki * integral(q_des - q) + tau_ffwd,
+saturated at the joints' effort limits. Units: rad, rad/s, N m, s.
+"""
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+
+class JointPIDController:
+    """Joint-space PID with feed-forward and effort saturation, for ``joint_names``.
+
+    The integral term is clamped so that ``ki * integral`` never exceeds the
+    effort limit (anti-windup).
+    """
+
+    def __init__(
+        self,
+        joint_names: Sequence[str],
+        kp: np.ndarray,
+        ki: np.ndarray,
+        kd: np.ndarray,
+        effort_limits: np.ndarray,
+    ) -> None:
+        self._names = tuple(joint_names)
+        self._index = {name: i for i, name in enumerate(self._names)}
+        n = len(self._names)
+        self._limits = np.asarray(effort_limits, dtype=float).reshape(n)
+        if np.any(np.isnan(self._limits)) or np.any(self._limits <= 0.0):
+            raise ValueError(f"effort limits must be positive (inf for none), got {self._limits.tolist()}")
+        self._kp = np.zeros(n)
+        self._ki = np.zeros(n)
+        self._kd = np.zeros(n)
+        self._integral = np.zeros(n)
+        self._integral_bound = np.zeros(n)
+        self.set_gains(self._names, kp, ki, kd)
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        """Joint order of every vector of this controller."""
+        return self._names
+
+    @property
+    def gains(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Copies of (kp, ki, kd) in ``joint_names`` order."""
+        return self._kp.copy(), self._ki.copy(), self._kd.copy()
+
+    @property
+    def effort_limits(self) -> np.ndarray:
+        """Saturation torque of each joint, N m."""
+        return self._limits.copy()
+
+    def set_gains(self, joint_names: Sequence[str], kp: Sequence[float], ki: Sequence[float], kd: Sequence[float]) -> None:
+        """Set the gains of the named joints; all or nothing.
+
+        Raises ValueError (gains unchanged) on an unknown joint, a repeated
+        joint, mismatched lengths, or a negative or non-finite gain.
+        """
+        names = list(joint_names)
+        values = [np.asarray(v, dtype=float).reshape(-1) for v in (kp, ki, kd)]
+        if any(v.size != len(names) for v in values):
+            raise ValueError(
+                f"set_gains: {len(names)} joints but {[v.size for v in values]} kp/ki/kd values"
+            )
+        if len(set(names)) != len(names):
+            raise ValueError(f"set_gains: repeated joint in {names}")
+        unknown = [name for name in names if name not in self._index]
+        if unknown:
+            raise ValueError(f"set_gains: unknown joint(s) {unknown}; known: {list(self._names)}")
+        for label, vector in zip(("kp", "ki", "kd"), values):
+            bad = [(name, float(g)) for name, g in zip(names, vector) if not (np.isfinite(g) and g >= 0.0)]
+            if bad:
+                raise ValueError(f"set_gains: {label} must be finite and non-negative, got {bad}")
+        for i, name in enumerate(names):
+            j = self._index[name]
+            self._kp[j], self._ki[j], self._kd[j] = values[0][i], values[1][i], values[2][i]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            self._integral_bound = np.where(self._ki > 0.0, self._limits / self._ki, 0.0)
+
+    def reset_integral(self) -> None:
+        """Forget the accumulated position error."""
+        self._integral[:] = 0.0
+
+    def torque(
+        self,
+        q: np.ndarray,
+        qd: np.ndarray,
+        q_des: np.ndarray,
+        qd_des: np.ndarray,
+        tau_ffwd: np.ndarray,
+        dt: float,
+    ) -> np.ndarray:
+        """Saturated joint torque (N m) for one control interval of ``dt`` s.
+
+        The integral accumulates ``(q_des - q) dt`` before it is used.
+        """
+        error = q_des - q
+        self._integral += error * dt
+        np.clip(self._integral, -self._integral_bound, self._integral_bound, out=self._integral)
+        tau = self._kp * error + self._kd * (qd_des - qd) + self._ki * self._integral + tau_ffwd
+        return np.clip(tau, -self._limits, self._limits)

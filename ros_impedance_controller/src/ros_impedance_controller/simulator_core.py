@@ -1,0 +1,500 @@
+"""The simulator core: a fixed-base robot in PyBullet, stepped one command period at a time (no rospy).
+
+``PyBulletSimulator(config).step(q_des, qd_des, tau_ffwd)`` integrates
+``config.dt`` seconds and returns the measured ``SimState``. Frames: the
+robot's root link (``base_link``) sits world-aligned at ``config.spawn``;
+every pose, force and point here is in world coordinates unless a
+reference link is named.
+
+Physics choices (see the project's FACTS notes):
+
+* inertias are taken from the URDF (``URDF_USE_INERTIA_FROM_FILE``); without
+  it PyBullet derives them from the collision meshes and the dynamics no
+  longer match Pinocchio's;
+* PyBullet's default joint velocity motors are switched off, the default
+  link damping is zeroed; URDF ``<dynamics damping>`` is PyBullet's joint
+  damping and ``<dynamics friction>`` a Coulomb friction (a velocity motor
+  with target 0 whose force is the friction torque);
+* in torque mode the PID is recomputed on each of the ``substeps`` physics
+  sub-steps (a drive closes its loop faster than the command arrives);
+* in position mode a PyBullet position servo, limited to the URDF efforts,
+  tracks q_des / qd_des and tau_ffwd is ignored;
+* the wrist force/torque sensor is PyBullet's reaction at
+  ``config.sensor_joint``, turned into the wrench that the environment
+  applies on the tool (``ft_sensor``).
+"""
+from __future__ import annotations
+
+import math
+import tempfile
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import pybullet as pb
+
+from .body_wrench import BodyWrench, WrenchSchedule
+from .ft_sensor import environment_wrench
+from .joint_controller import JointPIDController
+from .sim_config import ControlType, SimConfig
+from .sim_state import SimState
+from .urdf_resources import resolve_package_uris
+from .world_builder import spawn_world
+from .world_description import World, load_world
+
+__all__ = ["ControlType", "PyBulletSimulator", "SimConfig", "SimState", "SimulatorError"]
+
+#: Joint types PyBullet can drive here.
+_ACTUATED_TYPES = (pb.JOINT_REVOLUTE, pb.JOINT_PRISMATIC)
+#: Velocity (rad/s) below which the position-mode Coulomb friction is scaled down linearly.
+_FRICTION_SMOOTHING_VELOCITY = 1e-3
+#: Prefix of Gazebo-style scoped link names ("ur5::tool0").
+_SCOPE_SEPARATOR = "::"
+
+
+class SimulatorError(RuntimeError):
+    """The simulator cannot be built or driven as asked."""
+
+
+class PyBulletSimulator:
+    """A fixed-base robot in its own PyBullet client, driven by joint commands.
+
+    One instance owns one PyBullet connection (``close()`` or use as a
+    context manager). Stepping is deterministic: the same configuration and
+    the same commands give the same states.
+    """
+
+    def __init__(self, config: SimConfig) -> None:
+        self._config = config
+        self._client = pb.connect(pb.GUI if config.gui else pb.DIRECT)
+        if self._client < 0:
+            raise SimulatorError("cannot connect to PyBullet" + (" with a GUI (is there a display?)" if config.gui else ""))
+        self._tmpdir = tempfile.TemporaryDirectory(prefix="pybullet_urdf_")
+        try:
+            self._build()
+        except BaseException:
+            self.close()
+            raise
+
+    # ------------------------------------------------------------------ building
+
+    def _build(self) -> None:
+        cfg = self._config
+        client = self._client
+        pb.resetSimulation(physicsClientId=client)
+        pb.setGravity(0.0, 0.0, -cfg.gravity, physicsClientId=client)
+        pb.setPhysicsEngineParameter(
+            fixedTimeStep=cfg.sub_dt,
+            numSubSteps=0,
+            deterministicOverlappingPairs=1,
+            jointFeedbackMode=pb.JOINT_FEEDBACK_IN_WORLD_SPACE,
+            physicsClientId=client,
+        )
+        if cfg.gui:
+            pb.configureDebugVisualizer(pb.COV_ENABLE_GUI, 0, physicsClientId=client)
+            pb.resetDebugVisualizerCamera(2.2, 45.0, -25.0, list(cfg.spawn[:2]) + [1.0], physicsClientId=client)
+        self._robot = self._load_robot()
+        self._index_robot()
+        self._configure_dynamics()
+        self._pid = JointPIDController(cfg.joint_names, cfg.kp, cfg.ki, cfg.kd, self._effort_limits)
+        for i, joint in enumerate(self._joints):
+            pb.resetJointState(self._robot, joint, float(cfg.q_init[i]), 0.0, physicsClientId=client)
+        pb.enableJointForceTorqueSensor(self._robot, self._sensor_joint, True, physicsClientId=client)
+        self._payload_mass = 0.0
+        self.set_payload_mass(cfg.payload_mass)
+        self._world = load_world(cfg.world) if cfg.world else World(name="empty", objects=())
+        self._world_bodies = spawn_world(client, self._world)
+        self._wrenches = WrenchSchedule()
+        self._steps = 0
+        n = len(self._joints)
+        q, qd = self._read_joints()
+        self._state = SimState(time=0.0, q=q, qd=qd, tau=np.zeros(n), wrench=np.zeros(6))
+
+    def _load_robot(self) -> int:
+        cfg = self._config
+        if not cfg.urdf_path.is_file():
+            raise SimulatorError(f"URDF not found: {cfg.urdf_path}")
+        text = resolve_package_uris(cfg.urdf_path.read_text())
+        resolved = Path(self._tmpdir.name) / cfg.urdf_path.name
+        resolved.write_text(text)
+        robot = pb.loadURDF(
+            str(resolved),
+            basePosition=list(cfg.spawn),
+            baseOrientation=[0.0, 0.0, 0.0, 1.0],
+            useFixedBase=True,
+            flags=pb.URDF_USE_INERTIA_FROM_FILE,
+            physicsClientId=self._client,
+        )
+        if robot < 0:
+            raise SimulatorError(f"PyBullet could not load {cfg.urdf_path}")
+        return robot
+
+    def _index_robot(self) -> None:
+        cfg = self._config
+        client = self._client
+        joints: dict[str, tuple] = {}
+        self._links: dict[str, int] = {pb.getBodyInfo(self._robot, physicsClientId=client)[0].decode(): -1}
+        for j in range(pb.getNumJoints(self._robot, physicsClientId=client)):
+            info = pb.getJointInfo(self._robot, j, physicsClientId=client)
+            joints[info[1].decode()] = info
+            self._links[info[12].decode()] = j
+        missing = [name for name in cfg.joint_names if name not in joints]
+        if missing:
+            raise SimulatorError(f"joints {missing} are not in {cfg.urdf_path.name}; it has {sorted(joints)}")
+        fixed = [name for name in cfg.joint_names if joints[name][2] not in _ACTUATED_TYPES]
+        if fixed:
+            raise SimulatorError(f"joints {fixed} are not revolute or prismatic")
+        self._joints = [int(joints[name][0]) for name in cfg.joint_names]
+        limits = np.array([float(joints[name][10]) for name in cfg.joint_names])
+        self._effort_limits = np.where(limits > 0.0, limits, np.inf)
+        self._urdf_damping = np.array([float(joints[name][6]) for name in cfg.joint_names])
+        self._urdf_friction = np.array([float(joints[name][7]) for name in cfg.joint_names])
+        if cfg.sensor_joint not in joints:
+            raise SimulatorError(f"sensor joint {cfg.sensor_joint!r} is not in {cfg.urdf_path.name}")
+        self._sensor_joint = int(joints[cfg.sensor_joint][0])
+        self._sensor_child = self._sensor_joint
+        for name in (cfg.tool_link, cfg.payload_link):
+            if name not in self._links:
+                raise SimulatorError(f"link {name!r} is not in {cfg.urdf_path.name}")
+        if self._links[cfg.tool_link] != self._sensor_child:
+            raise SimulatorError(f"sensor joint {cfg.sensor_joint!r} does not carry link {cfg.tool_link!r}")
+        local_com = pb.getDynamicsInfo(self._robot, self._sensor_child, physicsClientId=client)[3]
+        self._sensor_com_offset = np.asarray(local_com, dtype=float)
+
+    def _configure_dynamics(self) -> None:
+        cfg = self._config
+        client = self._client
+        self._damping = cfg.joint_damping if cfg.joint_damping is not None else self._urdf_damping
+        self._friction = cfg.joint_friction if cfg.joint_friction is not None else self._urdf_friction
+        for link in self._links.values():
+            pb.changeDynamics(self._robot, link, linearDamping=0.0, angularDamping=0.0, physicsClientId=client)
+        for i, joint in enumerate(self._joints):
+            pb.changeDynamics(self._robot, joint, jointDamping=float(self._damping[i]), physicsClientId=client)
+        # Off goes PyBullet's default velocity motor; in torque mode the same motor,
+        # with target 0 and the friction torque as its force, is the Coulomb friction.
+        friction = self._friction if cfg.control_type is ControlType.TORQUE else np.zeros(len(self._joints))
+        pb.setJointMotorControlArray(
+            self._robot,
+            self._joints,
+            pb.VELOCITY_CONTROL,
+            targetVelocities=[0.0] * len(self._joints),
+            forces=friction.tolist(),
+            physicsClientId=client,
+        )
+
+    # ------------------------------------------------------------------ properties
+
+    @property
+    def config(self) -> SimConfig:
+        """The configuration this simulator was built from."""
+        return self._config
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        """Order of every joint vector (commands, states, gains)."""
+        return self._config.joint_names
+
+    @property
+    def time(self) -> float:
+        """Simulated time, s."""
+        return self._state.time
+
+    @property
+    def dt(self) -> float:
+        """Command period, s."""
+        return self._config.dt
+
+    @property
+    def effort_limits(self) -> np.ndarray:
+        """Joint effort limits of the URDF, N m (inf where the URDF gives none)."""
+        return self._effort_limits.copy()
+
+    @property
+    def gains(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(kp, ki, kd) of the torque-mode joint loop, ``joint_names`` order."""
+        return self._pid.gains
+
+    @property
+    def payload_mass(self) -> float:
+        """Mass attached at the tool, kg."""
+        return self._payload_mass
+
+    @property
+    def joint_damping(self) -> np.ndarray:
+        """Viscous joint damping in effect, N m s/rad."""
+        return self._damping.copy()
+
+    @property
+    def joint_friction(self) -> np.ndarray:
+        """Coulomb joint friction in effect, N m."""
+        return self._friction.copy()
+
+    @property
+    def world(self) -> World:
+        """The static world around the robot."""
+        return self._world
+
+    @property
+    def world_bodies(self) -> dict[str, int]:
+        """PyBullet body id of each world object, by name."""
+        return dict(self._world_bodies)
+
+    @property
+    def robot_id(self) -> int:
+        """PyBullet body id of the robot."""
+        return self._robot
+
+    @property
+    def client(self) -> int:
+        """PyBullet physics client id of this simulator."""
+        return self._client
+
+    def get_state(self) -> SimState:
+        """The state after the last step (at time 0: the initial configuration, no torque, no wrench)."""
+        return self._state
+
+    def link_pose(self, link_name: str) -> tuple[np.ndarray, np.ndarray]:
+        """World position (m) and rotation matrix of the URDF frame of robot link ``link_name``."""
+        return self._link_frame(self._link_index(link_name))
+
+    # ------------------------------------------------------------------ stepping
+
+    def step(self, q_des: Sequence[float], qd_des: Sequence[float], tau_ffwd: Sequence[float]) -> SimState:
+        """Advance one command period ``dt`` with the given joint references; return the new state.
+
+        ``q_des`` (rad), ``qd_des`` (rad/s), ``tau_ffwd`` (N m) in
+        ``joint_names`` order. Raises ValueError on a wrong size or a
+        non-finite value (nothing is stepped then).
+        """
+        q_des_v = self._command_vector("q_des", q_des)
+        qd_des_v = self._command_vector("qd_des", qd_des)
+        tau_ffwd_v = self._command_vector("tau_ffwd", tau_ffwd)
+        cfg = self._config
+        tau_sum = np.zeros(len(self._joints))
+        wrench_sum = np.zeros(6)
+        if cfg.control_type is ControlType.POSITION:
+            self._command_servo(q_des_v, qd_des_v)
+        for k in range(cfg.substeps):
+            t = self._steps * cfg.dt + k * cfg.sub_dt
+            if cfg.control_type is ControlType.TORQUE:
+                q, qd = self._read_joints()
+                tau = self._pid.torque(q, qd, q_des_v, qd_des_v, tau_ffwd_v, cfg.sub_dt)
+                self._apply_joint_torques(tau)
+                tau_sum += tau
+            else:
+                self._apply_servo_friction()
+            self._apply_wrenches(t)
+            pb.stepSimulation(physicsClientId=self._client)
+            if cfg.control_type is ControlType.POSITION:
+                tau_sum += self._read_motor_torques()
+            wrench_sum += self._read_sensor()
+        self._steps += 1
+        q, qd = self._read_joints()
+        self._state = SimState(
+            time=self._steps * cfg.dt,
+            q=q,
+            qd=qd,
+            tau=tau_sum / cfg.substeps,
+            wrench=wrench_sum / cfg.substeps,
+        )
+        return self._state
+
+    def _command_vector(self, name: str, value: Sequence[float]) -> np.ndarray:
+        vector = np.asarray(value, dtype=float).reshape(-1)
+        if vector.shape != (len(self._joints),):
+            raise ValueError(f"{name} must have {len(self._joints)} values (joints {list(self.joint_names)}), got {vector.size}")
+        if not np.all(np.isfinite(vector)):
+            raise ValueError(f"{name} must be finite, got {vector.tolist()}")
+        return vector
+
+    def _read_joints(self) -> tuple[np.ndarray, np.ndarray]:
+        states = pb.getJointStates(self._robot, self._joints, physicsClientId=self._client)
+        return np.array([s[0] for s in states]), np.array([s[1] for s in states])
+
+    def _read_motor_torques(self) -> np.ndarray:
+        states = pb.getJointStates(self._robot, self._joints, physicsClientId=self._client)
+        return np.array([s[3] for s in states])
+
+    def _apply_joint_torques(self, tau: np.ndarray) -> None:
+        pb.setJointMotorControlArray(
+            self._robot, self._joints, pb.TORQUE_CONTROL, forces=tau.tolist(), physicsClientId=self._client
+        )
+
+    def _command_servo(self, q_des: np.ndarray, qd_des: np.ndarray) -> None:
+        n = len(self._joints)
+        pb.setJointMotorControlArray(
+            self._robot,
+            self._joints,
+            pb.POSITION_CONTROL,
+            targetPositions=q_des.tolist(),
+            targetVelocities=qd_des.tolist(),
+            positionGains=[self._config.position_gain] * n,
+            velocityGains=[self._config.velocity_gain] * n,
+            forces=np.minimum(self._effort_limits, 1e9).tolist(),
+            physicsClientId=self._client,
+        )
+
+    def _apply_servo_friction(self) -> None:
+        """Coulomb friction as a torque opposing motion (the servo motor is busy tracking)."""
+        if not np.any(self._friction > 0.0):
+            return
+        _, qd = self._read_joints()
+        tau = -self._friction * np.clip(qd / _FRICTION_SMOOTHING_VELOCITY, -1.0, 1.0)
+        self._apply_joint_torques(tau)
+
+    def _read_sensor(self) -> np.ndarray:
+        reaction = pb.getJointState(self._robot, self._sensor_joint, physicsClientId=self._client)[2]
+        if not self._sensor_com_offset.any():
+            return -np.asarray(reaction)
+        state = pb.getLinkState(self._robot, self._sensor_child, computeForwardKinematics=True, physicsClientId=self._client)
+        return environment_wrench(np.asarray(reaction), np.asarray(state[0]), np.asarray(state[4]))
+
+    # ------------------------------------------------------------------ links and wrenches
+
+    def _link_index(self, body_name: str) -> int:
+        name = body_name.split(_SCOPE_SEPARATOR)[-1]
+        if name not in self._links:
+            raise ValueError(f"unknown link {body_name!r}; the robot has {sorted(self._links)}")
+        return self._links[name]
+
+    def _link_frame(self, link: int) -> tuple[np.ndarray, np.ndarray]:
+        client = self._client
+        if link == -1:
+            com_pos, com_orn = pb.getBasePositionAndOrientation(self._robot, physicsClientId=client)
+            local = pb.getDynamicsInfo(self._robot, -1, physicsClientId=client)
+            inv_pos, inv_orn = pb.invertTransform(local[3], local[4])
+            pos, orn = pb.multiplyTransforms(com_pos, com_orn, inv_pos, inv_orn)
+        else:
+            state = pb.getLinkState(self._robot, link, computeForwardKinematics=True, physicsClientId=client)
+            pos, orn = state[4], state[5]
+        rotation = np.array(pb.getMatrixFromQuaternion(orn)).reshape(3, 3)
+        return np.array(pos), rotation
+
+    def apply_body_wrench(
+        self,
+        body_name: str,
+        force: Sequence[float],
+        torque: Sequence[float],
+        reference_frame: str = "world",
+        reference_point: Sequence[float] = (0.0, 0.0, 0.0),
+        start_time: float | None = None,
+        duration: float = -1.0,
+    ) -> BodyWrench:
+        """Push robot link ``body_name`` (``tool0`` or ``ur5::tool0``), as Gazebo's apply_body_wrench.
+
+        ``force`` (N) and ``torque`` (N m, a pure couple) are in the axes of
+        ``reference_frame``: "world" (or "") or a robot link, whose frame the
+        wrench then follows. The force acts at ``reference_point`` (m): with
+        "world", an offset from the origin of ``body_name`` in world axes;
+        with a link, a point of that link's frame. Zero reproduces Gazebo's
+        behaviour in both cases. It starts at ``start_time`` (s of simulated
+        time; None or 0 = now) and lasts ``duration`` s (negative = until
+        ``clear_body_wrenches``). Raises ValueError on an unknown link or a
+        non-finite value.
+        """
+        link = self._link_index(body_name)
+        frame_link = None if reference_frame in ("", "world") else self._link_index(reference_frame)
+        values = {}
+        for name, value in (("force", force), ("torque", torque), ("reference_point", reference_point)):
+            vector = np.asarray(value, dtype=float).reshape(-1)
+            if vector.shape != (3,) or not np.all(np.isfinite(vector)):
+                raise ValueError(f"{name} must be 3 finite numbers, got {value!r}")
+            values[name] = vector
+        start = self.time if start_time is None or start_time == 0.0 else float(start_time)
+        if not (math.isfinite(start) and math.isfinite(duration)):
+            raise ValueError(f"start_time and duration must be finite, got {start_time!r}, {duration!r}")
+        wrench = BodyWrench(
+            body_name=body_name.split(_SCOPE_SEPARATOR)[-1],
+            link_index=link,
+            force=values["force"],
+            torque=values["torque"],
+            point=values["reference_point"],
+            frame_link=frame_link,
+            start_time=start,
+            duration=float(duration),
+        )
+        self._wrenches.add(wrench)
+        return wrench
+
+    def clear_body_wrenches(self, body_name: str | None = None) -> int:
+        """Stop the wrenches on ``body_name`` (all when None); return how many were removed."""
+        name = None if body_name is None else body_name.split(_SCOPE_SEPARATOR)[-1]
+        return self._wrenches.clear(name)
+
+    def _apply_wrenches(self, t: float) -> None:
+        for wrench in self._wrenches.active(t):
+            if wrench.frame_link is None:
+                force, torque = wrench.force, wrench.torque
+                point = self._link_frame(wrench.link_index)[0] + wrench.point
+            else:
+                origin, rotation = self._link_frame(wrench.frame_link)
+                force, torque, point = rotation @ wrench.force, rotation @ wrench.torque, origin + rotation @ wrench.point
+            client = self._client
+            pb.applyExternalForce(
+                self._robot, wrench.link_index, force.tolist(), point.tolist(), pb.WORLD_FRAME, physicsClientId=client
+            )
+            if np.any(torque):
+                pb.applyExternalTorque(self._robot, wrench.link_index, torque.tolist(), pb.WORLD_FRAME, physicsClientId=client)
+
+    # ------------------------------------------------------------------ configuration
+
+    def set_pids(self, joint_names: Sequence[str], kp: Sequence[float], ki: Sequence[float], kd: Sequence[float]) -> None:
+        """Set torque-mode gains of the named joints (Locosim's /set_pids).
+
+        All or nothing: ValueError on an unknown joint or a negative or
+        non-finite gain, and the gains stay as they were.
+        """
+        self._pid.set_gains(joint_names, kp, ki, kd)
+
+    def set_model_configuration(self, joint_names: Sequence[str], positions: Sequence[float]) -> None:
+        """Teleport the named joints to ``positions`` (rad), at rest; the others keep their state.
+
+        The torque-mode integral is reset. ValueError (nothing changed) on an
+        unknown joint, mismatched lengths or a non-finite position.
+        """
+        names = list(joint_names)
+        values = np.asarray(positions, dtype=float).reshape(-1)
+        if values.size != len(names):
+            raise ValueError(f"set_model_configuration: {len(names)} joint names but {values.size} positions")
+        unknown = [name for name in names if name not in self.joint_names]
+        if unknown:
+            raise ValueError(f"set_model_configuration: unknown joint(s) {unknown}; known: {list(self.joint_names)}")
+        if not np.all(np.isfinite(values)):
+            raise ValueError(f"set_model_configuration: positions must be finite, got {values.tolist()}")
+        for name, value in zip(names, values):
+            joint = self._joints[self.joint_names.index(name)]
+            pb.resetJointState(self._robot, joint, float(value), 0.0, physicsClientId=self._client)
+        self._pid.reset_integral()
+        q, qd = self._read_joints()
+        self._state = SimState(time=self._state.time, q=q, qd=qd, tau=self._state.tau, wrench=self._state.wrench)
+
+    def set_payload_mass(self, mass: float) -> None:
+        """Attach a point mass of ``mass`` kg at the payload link (0 removes it)."""
+        if not (math.isfinite(mass) and mass >= 0.0):
+            raise ValueError(f"payload mass must be a non-negative number of kg, got {mass!r}")
+        pb.changeDynamics(
+            self._robot,
+            self._links[self._config.payload_link],
+            mass=float(mass),
+            localInertiaDiagonal=[0.0, 0.0, 0.0],
+            physicsClientId=self._client,
+        )
+        self._payload_mass = float(mass)
+
+    # ------------------------------------------------------------------ lifetime
+
+    def close(self) -> None:
+        """Disconnect from PyBullet and remove the temporary URDF; idempotent."""
+        if self._client >= 0:
+            try:
+                pb.disconnect(physicsClientId=self._client)
+            except pb.error:
+                pass
+            self._client = -1
+        self._tmpdir.cleanup()
+
+    def __enter__(self) -> "PyBulletSimulator":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
