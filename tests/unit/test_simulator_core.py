@@ -108,9 +108,14 @@ def test_pd_without_feedforward_settles_where_kp_error_balances_gravity(sim_fact
     assert np.abs(Q0 - state.q).max() > 0.01, "the sag must be visible, or the test proves nothing"
 
 
-def test_locosim_gains_converge_without_chatter(sim_factory, robot) -> None:
-    """From 0.1 rad off q0, Locosim's gains plus gravity feed-forward converge smoothly."""
-    sim = sim_factory(q_init=Q0 + 0.1, kp=LOCOSIM_KP, kd=LOCOSIM_KD)
+@pytest.mark.parametrize("substeps", [1, 2])
+def test_locosim_gains_converge_without_chatter(sim_factory, robot, substeps) -> None:
+    """From 0.1 rad off q0, Locosim's gains plus gravity feed-forward converge smoothly.
+
+    Even once per 1 ms: with the URDF's inertias the wrist is not the
+    1e-4 kg m^2 that PyBullet derives from the meshes, where this chatters.
+    """
+    sim = sim_factory(q_init=Q0 + 0.1, kp=LOCOSIM_KP, kd=LOCOSIM_KD, substeps=substeps)
     peak_speed = 0.0
     for _ in range(3000):
         g = gravity(robot, sim.get_state().q)
@@ -218,7 +223,7 @@ def test_wrench_in_the_tool_frame_follows_the_tool_orientation(sim_factory, robo
     _, rotation = tool_pose(robot, state.q)
     np.testing.assert_allclose(state.force, rotation @ local_force, atol=1e-4)
     np.testing.assert_allclose(state.torque, np.cross(rotation @ local_point, rotation @ local_force), atol=1e-4)
-    position, pb_rotation = sim.link_pose("tool0")
+    _, pb_rotation = sim.link_pose("tool0")
     np.testing.assert_allclose(pb_rotation, rotation, atol=1e-6)
 
 
