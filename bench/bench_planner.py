@@ -59,7 +59,8 @@ def many_obstacles(count: int) -> list[BoxObstacle | CylinderObstacle]:
         if index % 2 == 0:
             obstacles.append(BoxObstacle(center=center, size=rng.uniform(0.05, 0.3, 3), name=f"box{index}"))
         else:
-            obstacles.append(CylinderObstacle(center=center, radius=rng.uniform(0.03, 0.15), height=rng.uniform(0.1, 0.4), name=f"cylinder{index}"))
+            radius, height = rng.uniform(0.03, 0.15), rng.uniform(0.1, 0.4)
+            obstacles.append(CylinderObstacle(center=center, radius=radius, height=height, name=f"cylinder{index}"))
     return obstacles
 
 

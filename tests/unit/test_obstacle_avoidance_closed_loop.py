@@ -49,7 +49,9 @@ def lab_planner(robot: pin.RobotWrapper) -> ObstacleAvoidance:
     return planner
 
 
-def simulate(robot: pin.RobotWrapper, planner: ObstacleAvoidance, goal: np.ndarray, duration: float, q0: np.ndarray = Q0) -> Run:
+def simulate(
+    robot: pin.RobotWrapper, planner: ObstacleAvoidance, goal: np.ndarray, duration: float, q0: np.ndarray = Q0
+) -> Run:
     """Integrate the closed loop for ``duration`` simulated seconds from rest at q0."""
     model, data = robot.model, robot.model.createData()
     q, qd = q0.copy(), np.zeros(model.nv)
@@ -71,7 +73,8 @@ def simulate(robot: pin.RobotWrapper, planner: ObstacleAvoidance, goal: np.ndarr
         max_speed = max(max_speed, float(np.max(np.abs(qd))))
         assert np.all(np.isfinite(q)), f"diverged at t = {step * DT:.3f} s"
     final = planner.evaluatePotentials(goal, q=q, qd=qd)
-    return Run(final.goal_error, float(initial_error), min(min_distance, final.min_distance), max_speed, max_eigenvalue, q)
+    min_distance = min(min_distance, final.min_distance)
+    return Run(final.goal_error, float(initial_error), min_distance, max_speed, max_eigenvalue, q)
 
 
 @pytest.fixture(scope="module")

@@ -22,7 +22,9 @@ CYLINDER = CylinderObstacle(center=np.array([0.6, 0.25, 1.0]), radius=0.125, hei
 GOAL = np.array([0.7, 1.1, 1.2])
 
 
-def repulsion(obstacle: BoxObstacle | CylinderObstacle, p: np.ndarray, gains: FieldGains = GAINS) -> tuple[np.ndarray, float]:
+def repulsion(
+    obstacle: BoxObstacle | CylinderObstacle, p: np.ndarray, gains: FieldGains = GAINS
+) -> tuple[np.ndarray, float]:
     """(f_r, U_r) of one obstacle at one point."""
     proximity = obstacle.proximity(p)
     force = repulsive_forces(proximity.signed_distance, proximity.normal, gains)[0]
@@ -74,7 +76,8 @@ def test_attractive_field_is_continuous_at_d() -> None:
         f_in, f_out = attractive_force(inner, GOAL, GAINS), attractive_force(outer, GOAL, GAINS)
         assert np.linalg.norm(f_in - f_out) < 1e-8
         assert np.linalg.norm(f_out) == pytest.approx(GAINS.k_a * GAINS.d, rel=1e-8)
-        assert attractive_potential(inner, GOAL, GAINS) == pytest.approx(attractive_potential(outer, GOAL, GAINS), abs=1e-9)
+        u_in, u_out = attractive_potential(inner, GOAL, GAINS), attractive_potential(outer, GOAL, GAINS)
+        assert u_in == pytest.approx(u_out, abs=1e-9)
 
 
 def test_attractive_force_is_minus_the_gradient() -> None:

@@ -98,7 +98,9 @@ def cylinder_points(cyl: CylinderObstacle, rng: np.random.Generator, per_region:
             c + np.array([[0.0, 0.0, half], [0.0, 0.0, -half]]),
         )
     )
-    inside = at(radius * np.sqrt(rng.uniform(0.0, 0.999, 3 * n)), angles(3 * n), rng.uniform(-half + 1e-6, half - 1e-6, 3 * n))
+    inside = at(
+        radius * np.sqrt(rng.uniform(0.0, 0.999, 3 * n)), angles(3 * n), rng.uniform(-half + 1e-6, half - 1e-6, 3 * n)
+    )
     inside = np.vstack((inside, c, c + np.array([0.0, 0.0, 0.5 * half])))
     return {"outside": outside, "surface": surface, "inside": inside}
 
@@ -146,7 +148,8 @@ def sample_obstacle(obstacle: BoxObstacle | CylinderObstacle, rng: np.random.Gen
     """Points z of the obstacle: interior, boundary and extreme points."""
     if isinstance(obstacle, BoxObstacle):
         interior = rng.uniform(obstacle.lower, obstacle.upper, size=(n, 3))
-        vertices = np.array([np.where(np.array(bits, dtype=bool), obstacle.upper, obstacle.lower) for bits in np.ndindex(2, 2, 2)])
+        corners = np.ndindex(2, 2, 2)
+        vertices = np.array([np.where(np.array(bits, dtype=bool), obstacle.upper, obstacle.lower) for bits in corners])
         return np.vstack((interior, vertices))
     theta = rng.uniform(-np.pi, np.pi, n)
     radius = obstacle.radius * np.sqrt(rng.uniform(0.0, 1.0, n))
@@ -167,7 +170,13 @@ def sample_obstacle(obstacle: BoxObstacle | CylinderObstacle, rng: np.random.Gen
 
 # On the surface the optimum of eq. 6 is 0: there the norm objective is the accurate
 # form for an interior-point solver (see ParametricClosestPoint).
-SURFACE_CLARABEL = {"solver": "CLARABEL", "tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10, "tol_ktratio": 1e-8}
+SURFACE_CLARABEL = {
+    "solver": "CLARABEL",
+    "tol_gap_abs": 1e-10,
+    "tol_gap_rel": 1e-10,
+    "tol_feas": 1e-10,
+    "tol_ktratio": 1e-8,
+}
 
 
 @pytest.mark.parametrize("obstacle", BOXES + CYLINDERS, ids=lambda o: o.name)

@@ -69,14 +69,17 @@ def test_control_point_kinematics(robot: pin.RobotWrapper) -> None:
     planner = ObstacleAvoidance(robot)
     q = Q0 + 0.1
     planner.setJointState(q)
-    np.testing.assert_allclose(planner.control_point_positions, world_positions(robot, q, CONTROL_POINT_FRAMES), atol=1e-14)
+    expected = world_positions(robot, q, CONTROL_POINT_FRAMES)
+    np.testing.assert_allclose(planner.control_point_positions, expected, atol=1e-14)
     # Jacobians against finite differences of the world positions.
     step = 1e-7
     numeric = np.empty((len(CONTROL_POINT_FRAMES), 3, 6))
     for j in range(6):
         dq = np.zeros(6)
         dq[j] = step
-        numeric[:, :, j] = (world_positions(robot, q + dq, CONTROL_POINT_FRAMES) - world_positions(robot, q - dq, CONTROL_POINT_FRAMES)) / (2 * step)
+        up = world_positions(robot, q + dq, CONTROL_POINT_FRAMES)
+        down = world_positions(robot, q - dq, CONTROL_POINT_FRAMES)
+        numeric[:, :, j] = (up - down) / (2 * step)
     np.testing.assert_allclose(planner.control_point_jacobians, numeric, atol=1e-8)
 
 
@@ -109,7 +112,9 @@ def test_torques_do_the_virtual_work_of_the_forces(robot: pin.RobotWrapper) -> N
         forces = evaluation.control_point_forces
         for _ in range(3):
             dq = rng.normal(size=6)
-            dp = (world_positions(robot, q + step * dq, CONTROL_POINT_FRAMES) - world_positions(robot, q - step * dq, CONTROL_POINT_FRAMES)) / (2 * step)
+            up = world_positions(robot, q + step * dq, CONTROL_POINT_FRAMES)
+            down = world_positions(robot, q - step * dq, CONTROL_POINT_FRAMES)
+            dp = (up - down) / (2 * step)
             work = float(np.sum(forces * dp))
             assert evaluation.tau_field @ dq == pytest.approx(work, rel=1e-6, abs=1e-7)
 
@@ -153,7 +158,8 @@ def test_last_evaluation_bookkeeping(robot: pin.RobotWrapper) -> None:
         np.testing.assert_array_equal(evaluation.closest_points[k, 1], y_cyl)
         np.testing.assert_array_equal(evaluation.repulsive_forces[k, 0], planner.computeCubeRepulsiveForce(p))
         np.testing.assert_array_equal(evaluation.repulsive_forces[k, 1], planner.computeCylinderRepulsiveForce(p))
-    np.testing.assert_array_equal(evaluation.attractive_force, planner.computeAttractiveForce(evaluation.ee_position, GOAL))
+    expected_attraction = planner.computeAttractiveForce(evaluation.ee_position, GOAL)
+    np.testing.assert_array_equal(evaluation.attractive_force, expected_attraction)
     assert evaluation.goal_error == pytest.approx(np.linalg.norm(GOAL - evaluation.positions[0]))
     frame, obstacle, distance = evaluation.closest_pair()
     assert distance == evaluation.min_distance == evaluation.distances.min()
@@ -172,7 +178,9 @@ def test_any_number_of_obstacles_and_control_points(robot: pin.RobotWrapper) -> 
         CylinderObstacle(center=[0.7, 0.2, 1.2], radius=0.05, height=0.2, name="post"),
         BoxObstacle.cube(0.1, [1.1, -0.05, 1.5], name="lamp"),
     )
-    planner = ObstacleAvoidance(robot, control_points=frames, damping=0.0, gravity_compensation=False, obstacles=obstacles)
+    planner = ObstacleAvoidance(
+        robot, control_points=frames, damping=0.0, gravity_compensation=False, obstacles=obstacles
+    )
     q = Q0 + 0.05
     tau = planner.computeTorques(None, GOAL, q=q)
     data = robot.model.createData()

@@ -106,7 +106,7 @@ def _snap_contacts(p: np.ndarray, closest: np.ndarray, distance: np.ndarray, con
     distance[contact] = 0.0
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class BoxObstacle:
     """Axis-aligned box: centre (m) and full side lengths along x, y, z (m).
 
@@ -171,7 +171,7 @@ class BoxObstacle:
         signed[contact] = -np.maximum(margin[rows, axis], 0.0)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class CylinderObstacle:
     """Cylinder with its axis along z: centre (m, middle of the axis), radius (m), height (m).
 

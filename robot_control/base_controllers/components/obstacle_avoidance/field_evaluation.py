@@ -13,7 +13,7 @@ import numpy as np
 from .potential_fields import FieldGains, attractive_potential, repulsive_potential
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class FieldEvaluation:
     """Snapshot of one evaluation of the potential fields (fresh arrays, owned by the snapshot).
 

@@ -38,7 +38,9 @@ from .field_evaluation import FieldEvaluation
 from .potential_fields import FieldGains, attractive_force, repulsive_forces
 
 #: Per-joint damping B (N m s/rad) used by default. Converges faster than Locosim's
-#: (5, 5, 5, 1, 1, 0.1) and keeps dt B / I small enough for an explicit 1 ms update.
+#: (5, 5, 5, 1, 1, 0.1). Applied once per 1 ms tick (explicitly) it is far from the
+#: stability limit dt * max eig(M^-1 B) < 2: about 0.01 with the URDF's inertias.
+#: Locosim's alternative is B = 0 here and B as the joint loop's kd with kp = 0.
 DEFAULT_DAMPING: np.ndarray = np.array([2.0, 2.0, 2.0, 0.5, 0.5, 0.05])
 
 #: Largest accepted gap (m) between ``actual_pos`` and the end-effector's forward kinematics.
@@ -236,7 +238,8 @@ class ObstacleAvoidance:
         self, cyl_radius: float, cyl_height: float, cyl_center_pos: Sequence[float] | np.ndarray
     ) -> None:
         """Set the lab's vertical cylinder: radius, height and centre (m, world); replaces the previous one."""
-        self.setObstacle(CylinderObstacle(center=cyl_center_pos, radius=cyl_radius, height=cyl_height, name=CYLINDER_NAME))
+        cylinder = CylinderObstacle(center=cyl_center_pos, radius=cyl_radius, height=cyl_height, name=CYLINDER_NAME)
+        self.setObstacle(cylinder)
 
     # ----------------------------------------------------------------- single-point queries (world frame)
 
@@ -430,7 +433,10 @@ class ObstacleAvoidance:
 
     def _damping_vector(self, damping: float | Sequence[float] | np.ndarray) -> np.ndarray:
         values = np.asarray(damping, dtype=float)
-        vector = np.full(self._model.nv, float(values)) if values.ndim == 0 else _vector(values, self._model.nv, "damping")
+        if values.ndim == 0:
+            vector = np.full(self._model.nv, float(values))
+        else:
+            vector = _vector(values, self._model.nv, "damping")
         if np.any(vector < 0.0):
             raise ValueError(f"damping must be non-negative, got {vector}")
         return vector
