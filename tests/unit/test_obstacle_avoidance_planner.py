@@ -146,8 +146,11 @@ def test_at_rest_on_the_goal_far_from_obstacles_only_gravity_remains(robot: pin.
 def test_last_evaluation_bookkeeping(robot: pin.RobotWrapper) -> None:
     planner = lab_planner(robot)
     assert planner.last_evaluation is None
+    with pytest.raises(RuntimeError, match="no tick"):
+        planner.distances()
     planner.computeTorques(None, GOAL, q=Q0)
     evaluation = planner.last_evaluation
+    np.testing.assert_array_equal(planner.distances(), evaluation.distances)
     assert evaluation.obstacle_names == ("cube", "cylinder")
     assert evaluation.distances.shape == (5, 2) and evaluation.closest_points.shape == (5, 2, 3)
     for k, p in enumerate(evaluation.positions):
@@ -212,6 +215,13 @@ def test_obstacle_management(robot: pin.RobotWrapper) -> None:
     assert planner.obstacles == ()
     with pytest.raises(TypeError):
         planner.addObstacle(object())
+
+
+def test_gains_from_keywords(robot: pin.RobotWrapper) -> None:
+    planner = ObstacleAvoidance(robot, gains=FieldGains(rho_min=0.02), k_a=6.0, d=0.25, k_r=0.3, d0=0.4)
+    assert planner.gains == FieldGains(k_a=6.0, d=0.25, k_r=0.3, d_0=0.4, rho_min=0.02)
+    with pytest.raises(ValueError, match="rho_min"):
+        ObstacleAvoidance(robot, d0=0.005)
 
 
 def test_locosim_gain_attributes(robot: pin.RobotWrapper) -> None:

@@ -71,6 +71,8 @@ class ObstacleAvoidance:
         base_offset: world position of ``base_link``, m; default ``params.base_offset()``.
         ee_frame: the attracted frame.
         obstacles: initial obstacles (world frame), each with a unique ``name``.
+        k_a, d, k_b, k_r, d0, rho_min: when given, override the field of the same
+            name in ``gains`` (``d0`` is ``FieldGains.d_0``).
     """
 
     def __init__(
@@ -83,6 +85,13 @@ class ObstacleAvoidance:
         base_offset: Sequence[float] | np.ndarray | None = None,
         ee_frame: str = "tool0",
         obstacles: Iterable[ConvexObstacle] = (),
+        *,
+        k_a: float | None = None,
+        d: float | None = None,
+        k_b: float | None = None,
+        k_r: float | None = None,
+        d0: float | None = None,
+        rho_min: float | None = None,
     ) -> None:
         self._robot = getRobotModel() if robot is None else robot
         self._model = self._robot.model
@@ -92,7 +101,11 @@ class ObstacleAvoidance:
         if ee_frame not in self._frames:
             raise ValueError(f"the end-effector frame {ee_frame!r} must be one of the control points {self._frames}")
         self._ee_index = self._frames.index(ee_frame)
-        self._gains = FieldGains() if gains is None else gains
+        overrides = {"k_a": k_a, "d": d, "k_b": k_b, "k_r": k_r, "d_0": d0, "rho_min": rho_min}
+        self._gains = dataclasses.replace(
+            FieldGains() if gains is None else gains,
+            **{name: float(value) for name, value in overrides.items() if value is not None},
+        )
         self._damping = self._damping_vector(damping)
         self.gravity_compensation = bool(gravity_compensation)
         offset = default_base_offset() if base_offset is None else base_offset
@@ -311,6 +324,12 @@ class ObstacleAvoidance:
     def last_evaluation(self) -> FieldEvaluation | None:
         """What the last ``computeTorques`` / ``evaluatePotentials`` computed (None before)."""
         return self._last
+
+    def distances(self) -> np.ndarray:
+        """Distances (m) of the last tick, (n control points, m obstacles); see ``last_evaluation``."""
+        if self._last is None:
+            raise RuntimeError("no tick yet: call computeTorques (or evaluatePotentials) first")
+        return self._last.distances.copy()
 
     def evaluatePotentials(
         self,
