@@ -50,6 +50,9 @@ CARTESIAN_EXERCISES = ("1.3", "1.4", "1.5")
 PLANNER_EXERCISE = "3"
 #: Node options that are not exercise values (set by the launch file).
 NODE_OPTIONS = {"start_simulator", "world", "robot_name"}
+#: Where the simulator starts the arm in process: the default ``q_init`` of
+#: ros_impedance_controller_ur5.launch, away from q_0 so that homing (1.1) has work to do, rad.
+SIMULATOR_START = np.array([0.0, -0.8, 1.0, -1.8, -1.57, 0.0])
 
 
 def load_parameters(lookup: Callable[[str], Any], given: set[str] | None = None) -> tuple[dict, dict]:
@@ -472,7 +475,8 @@ def run_lab(overrides: dict | None = None, transport: str = "in_process", sim_op
     """
     overrides = dict(overrides or {})
     lab, robot = load_parameters(lambda name: overrides.get(name), set(overrides))
-    options = {"world": "tavolo_obstacles" if lab["exercise"] == PLANNER_EXERCISE else "tavolo"}
+    options = {"world": "tavolo_obstacles" if lab["exercise"] == PLANNER_EXERCISE else "tavolo",
+               "q_init": SIMULATOR_START.copy()}
     if lab["payload_mass"] > 0.0:
         options["payload_mass"] = lab["payload_mass"]
     options.update(sim_options or {})

@@ -23,7 +23,9 @@ import pinocchio as pin
 import rospy
 import rostest
 import yaml
+from geometry_msgs.msg import Pose, WrenchStamped
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
 
 from base_controllers.utils.math_tools import computeOrientationError, eul2Rot
 from base_controllers.utils.robot_model import getRobotModel
@@ -45,7 +47,29 @@ class Recorder:
         self.t: list[float] = []
         self.q: list[list[float]] = []
         self.qd: list[list[float]] = []
+        self.force_t: list[float] = []
+        self.force: list[list[float]] = []
+        self.pose_des: list[list[float]] = []
+        self.payload: list[float] = []
         rospy.Subscriber("/ur5/joint_states", JointState, self._on_state, queue_size=1000)
+        rospy.Subscriber("/ur5/contact_force", WrenchStamped, self._on_force, queue_size=1000)
+        rospy.Subscriber("/ur5/ee_pose_des", Pose, self._on_pose_des, queue_size=1000)
+        rospy.Subscriber("/ur5/payload_estimate", Float64, self._on_payload, queue_size=1000)
+
+    def _on_force(self, msg: WrenchStamped) -> None:
+        f = msg.wrench.force
+        with self._lock:
+            self.force_t.append(msg.header.stamp.to_sec())
+            self.force.append([f.x, f.y, f.z])
+
+    def _on_pose_des(self, msg: Pose) -> None:
+        p = msg.position
+        with self._lock:
+            self.pose_des.append([p.x, p.y, p.z])
+
+    def _on_payload(self, msg: Float64) -> None:
+        with self._lock:
+            self.payload.append(msg.data)
 
     def _on_state(self, msg: JointState) -> None:
         with self._lock:
@@ -76,6 +100,7 @@ class ExerciseCheck(unittest.TestCase):
         results = Path(rospy.get_param("~results_dir"))
         timeout = float(rospy.get_param("~timeout", 120.0))
         recorder = Recorder()
+        self.rec = recorder
         summary_file = results / "summary.json"
         deadline = time.monotonic() + timeout
         while not summary_file.exists() and time.monotonic() < deadline and not rospy.is_shutdown():
@@ -152,6 +177,91 @@ class ExerciseCheck(unittest.TestCase):
         self.assertAlmostEqual(peak, expected, delta=0.1 * expected,
                                msg=f"peak tool speed {peak:.4f} m/s, {kind} polynomial gives {expected:.4f}")
         rospy.loginfo(f"1.5 ({kind}): peak tool speed {peak:.4f} m/s vs {expected:.4f} m/s (L = {length:.3f} m)")
+
+    # ------------------------------------------------------------------ section 2
+    def _push_window(self, start: float) -> tuple[float, float, np.ndarray, float]:
+        push_time = float(_param("push_time", 5.0))
+        push_duration = float(_param("push_duration", 3.0))
+        force = np.array(_param("push_force"), dtype=float)
+        return start + push_time, start + push_time + push_duration, force, float(_param("Kx", 1000.0))
+
+    def _nominal(self, t_abs: np.ndarray, start: float) -> np.ndarray:
+        """Nominal tool position (base frame) at absolute times: FK(q_0), or FK of the 2.4 sinusoid."""
+        if str(rospy.get_param("~exercise")) == "2.4":
+            amplitude, frequency = float(_param("amplitude", 0.15)), float(_param("frequency", 0.25))
+            return np.array([self.tool(Q0 + amplitude * np.sin(2 * np.pi * frequency * (ti - start))).translation
+                             for ti in t_abs])
+        return np.tile(self.tool(Q0).translation, (len(t_abs), 1))
+
+    def check_2_3(self, t, q, qd, start) -> None:
+        t_on, t_off, force, stiffness = self._push_window(start)
+        offset = np.array([0.5, 0.35, 1.75])
+        saturate = float(_param("max_displacement", 0.1))
+        with self.recorder_lock():
+            ft, f_meas, pose_des = np.array(self.rec.force_t), np.array(self.rec.force), np.array(self.rec.pose_des)
+        steady = (ft >= t_off - 1.0) & (ft < t_off - 0.01)
+        self.assertGreater(np.count_nonzero(steady), 10, "no contact force published during the push")
+        mean_force = f_meas[steady].mean(axis=0)
+        expected_shift = force / stiffness
+        if np.linalg.norm(expected_shift) > saturate:
+            expected_shift = expected_shift * saturate / np.linalg.norm(expected_shift)
+        else:
+            rel = np.linalg.norm(mean_force - force) / np.linalg.norm(force)
+            self.assertLess(rel, 0.05, f"contact force {mean_force} vs applied {force}")
+        # Force and reference are published on the same ticks: align the two streams from their ends.
+        n = min(len(ft), len(pose_des))
+        self.assertGreater(n, 10, "no reference published on /ur5/ee_pose_des")
+        ft_a, pose_a = ft[-n:], pose_des[-n:]
+        rows = (ft_a >= t_off - 1.0) & (ft_a < t_off - 0.01)
+        shift = (pose_a[rows] - offset - self._nominal(ft_a[rows], start)).mean(axis=0)
+        rel = np.linalg.norm(shift - expected_shift) / np.linalg.norm(expected_shift)
+        self.assertLess(rel, 0.05, f"reference shift {shift} vs K^-1 F = {expected_shift}")
+        rospy.loginfo(f"2.x: reference shift {shift} (expected {expected_shift})")
+        push = (t >= t_off - 1.0) & (t < t_off)
+        deflection = np.array([self.tool(qi).translation for qi in q[push]]) - self._nominal(t[push], start)
+        direction = deflection.mean(axis=0)
+        cosine = direction @ force / (np.linalg.norm(direction) * np.linalg.norm(force))
+        self.assertGreater(cosine, 0.99, f"tool moved along {direction}, force {force}")
+        final = np.linalg.norm(self.tool(q[-1]).translation - self._nominal(t[-1:], start)[0])
+        self.assertLess(final, 0.002, f"the tool did not return: {final * 1000:.2f} mm off")
+        rospy.loginfo(f"2.x: contact force {mean_force} N (applied {force}), deflection {direction} m, "
+                      f"return error {final * 1000:.3f} mm")
+
+    check_2_4 = check_2_3
+
+    def check_2_5(self, t, q, qd, start) -> None:
+        mass = float(_param("payload_mass"))
+        with self.recorder_lock():
+            estimates = np.array(self.rec.payload)
+        self.assertGreater(len(estimates), 10, "no payload estimate published")
+        final = float(estimates[-1])
+        self.assertLess(abs(final - mass) / mass, 0.02, f"payload estimate {final:.4f} kg vs {mass} kg")
+        rospy.loginfo(f"2.5: payload estimate {final:.4f} kg (attached {mass} kg)")
+
+    # ------------------------------------------------------------------ section 3
+    def check_3(self, t, q, qd, start) -> None:
+        from base_controllers.components.obstacle_avoidance.convex_obstacles import BoxObstacle, CylinderObstacle
+
+        goal = np.array(_param("des_ee_goal", [0.7, 1.1, 1.2]), dtype=float)
+        offset = np.array([0.5, 0.35, 1.75])
+        error = float(np.linalg.norm(offset + self.tool(q[-1]).translation - goal))
+        self.assertLess(error, 0.02, f"tool0 {error * 100:.2f} cm from the goal")
+        obstacles = [BoxObstacle(center=np.array([0.125, 0.75, 0.975]), side=0.25),
+                     CylinderObstacle(center=np.array([0.6, 0.25, 1.0]), radius=0.125, height=0.3)]
+        frames = ["tool0", "upper_arm_link_middle", "forearm_link", "forearm_link_middle", "forearm_link_end"]
+        ids = [self.robot.model.getFrameId(f) for f in frames]
+        closest = np.inf
+        for qi in q[::20]:
+            pin.framesForwardKinematics(self.robot.model, self.robot.data, qi)
+            for fid in ids:
+                p = offset + self.robot.data.oMf[fid].translation
+                for obstacle in obstacles:
+                    closest = min(closest, obstacle.distance(p)[0])
+        self.assertGreater(closest, 0.02, f"a control point came {closest * 100:.2f} cm from an obstacle")
+        rospy.loginfo(f"3: goal error {error * 100:.2f} cm, closest control point {closest * 100:.2f} cm")
+
+    def recorder_lock(self):
+        return self.rec._lock
 
 
 if __name__ == "__main__":

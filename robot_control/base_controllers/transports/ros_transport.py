@@ -18,6 +18,10 @@ from sensor_msgs.msg import JointState
 from base_controllers.transports.robot_transport import JointStateSample, RobotTransport, TransportError
 
 
+#: Longest wait for the wrench of a step after its joint state, s (wall); no sensor: never arrives.
+WRENCH_WAIT = 0.002
+
+
 class RosTransport(RobotTransport):
     """Joint states in, joint commands out, Locosim's services.
 
@@ -35,6 +39,7 @@ class RosTransport(RobotTransport):
         self._returned_seq = 0
         self._order: np.ndarray | None = None
         self._wrench = np.zeros(6)
+        self._wrench_time = -1.0
         self._command = JointState()
         self._command.name = list(self.joint_names)
         self._pub = rospy.Publisher("/command", JointState, queue_size=1, tcp_nodelay=True)
@@ -47,7 +52,11 @@ class RosTransport(RobotTransport):
 
     def _on_wrench(self, msg: WrenchStamped) -> None:
         f, t = msg.wrench.force, msg.wrench.torque
-        self._wrench = np.array([f.x, f.y, f.z, t.x, t.y, t.z])
+        wrench = np.array([f.x, f.y, f.z, t.x, t.y, t.z])
+        with self._cond:
+            self._wrench = wrench
+            self._wrench_time = msg.header.stamp.to_sec()
+            self._cond.notify()
 
     def _joint_order(self, names: list[str]) -> np.ndarray:
         try:
@@ -64,7 +73,6 @@ class RosTransport(RobotTransport):
             q=np.asarray(msg.position)[order],
             qd=np.asarray(msg.velocity)[order],
             tau=np.asarray(msg.effort)[order] if len(msg.effort) else np.zeros(len(order)),
-            wrench=self._wrench,
         )
         with self._cond:
             self._state = sample
@@ -79,8 +87,13 @@ class RosTransport(RobotTransport):
                 )
             if self._state is None:
                 raise TransportError("shut down before the first joint state")
+            state = self._state
+            # The simulator publishes the wrench of a step just before its joint state, on
+            # another connection: wait briefly for the one with the same stamp.
+            self._cond.wait_for(lambda: self._wrench_time >= state.time or rospy.is_shutdown(), WRENCH_WAIT)
+            state.wrench = self._wrench
             self._returned_seq = self._seq
-            return self._state
+            return state
 
     def latest_state(self) -> JointStateSample | None:
         return self._state

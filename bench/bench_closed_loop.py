@@ -1,0 +1,91 @@
+"""Closed-loop rates of exercise 2.3: over ROS (simulator node + lab node, lockstep) and in process.
+
+``closed_loop_rtf``: simulated seconds per wall second of the lab's loop over
+ROS (headless, ``max_rtf:=0``), with its missed ticks; ``ratio`` is its
+control ticks per wall second over the bare ping-pong rate measured in the
+same run (``transport_bound``), the bound for any lockstep exchange over ROS.
+``in_process_rtf``: the same exercise through the in-process transport.
+"""
+from __future__ import annotations
+
+import json
+import os
+import socket
+import subprocess
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+DURATION = 10.0
+REPEATS = 3
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _ros_run(results: Path, extra: list[str]) -> dict:
+    env = dict(os.environ)
+    env["ROS_MASTER_URI"] = f"http://127.0.0.1:{_free_port()}"
+    env["ROS_HOME"] = str(results / "ros_home")
+    command = ["roslaunch", "--screen", str(ROOT / "launch" / "L8_admittance.launch"),
+               "exercise:=2.3", f"duration:={DURATION}", "max_rtf:=0", f"results_dir:={results}", *extra]
+    master = subprocess.Popen(["roscore", "-p", env["ROS_MASTER_URI"].rsplit(":", 1)[1]], env=env,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        subprocess.run(command, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, timeout=300, check=False)
+    finally:
+        master.terminate()
+        master.wait(timeout=20)
+    return json.loads((results / "summary.json").read_text())
+
+
+def _median(values: list[float]) -> float:
+    ordered = sorted(values)
+    return ordered[len(ordered) // 2]
+
+
+def closed_loop_rows(context: dict, extra: list[str] | None = None, name: str = "closed_loop_rtf") -> list[dict]:
+    """Exercise 2.3 over ROS, median of REPEATS runs."""
+    rtfs, rates, missed = [], [], []
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(REPEATS):
+            summary = _ros_run(Path(tmp) / f"run{i}", extra or [])
+            rtfs.append(summary["sim_time"] / summary["wall_time"])
+            rates.append(summary["ticks"] / summary["wall_time"])
+            missed.append(summary["missed_ticks"])
+    bound = context.get("transport_bound", {}).get("ours")
+    rate = _median(rates)
+    return [{
+        "name": name,
+        "ours": _median(rtfs),
+        "baseline": bound,
+        "ratio": rate / bound if bound else None,
+        "p99_us": None,
+        "n": REPEATS,
+        "note": f"{rate:,.0f} ticks/s vs ping-pong {bound:,.0f}/s; missed ticks {max(missed)}" if bound else
+                f"{rate:,.0f} ticks/s; missed ticks {max(missed)}",
+    }]
+
+
+def in_process_rows() -> list[dict]:
+    from lab_exercises.L8_admittance import run_lab
+
+    rtfs = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(REPEATS):
+            summary = run_lab({"exercise": "2.3", "duration": DURATION, "results_dir": f"{tmp}/run{i}"})
+            rtfs.append(summary["sim_time"] / summary["wall_time"])
+    return [{"name": "in_process_rtf", "ours": _median(rtfs), "baseline_us": None, "ratio": None, "p99_us": None,
+             "n": REPEATS, "note": "exercise 2.3, in-process transport, simulated s per wall s"}]
+
+
+def run(context: dict | None = None) -> list[dict]:
+    context = context or {}
+    return closed_loop_rows(context) + in_process_rows()
+
+
+if __name__ == "__main__":
+    print(json.dumps(run(), indent=2))
