@@ -18,7 +18,7 @@ from sensor_msgs.msg import JointState
 from base_controllers.transports.robot_transport import JointStateSample, RobotTransport, TransportError
 
 
-#: Longest wait for the wrench of a step after its joint state, s (wall); no sensor: never arrives.
+#: Longest wait for the wrench of a step after its joint state, s (wall).
 WRENCH_WAIT = 0.002
 
 
@@ -89,8 +89,10 @@ class RosTransport(RobotTransport):
                 raise TransportError("shut down before the first joint state")
             state = self._state
             # The simulator publishes the wrench of a step just before its joint state, on
-            # another connection: wait briefly for the one with the same stamp.
-            self._cond.wait_for(lambda: self._wrench_time >= state.time or rospy.is_shutdown(), WRENCH_WAIT)
+            # another connection: wait briefly for the one with the same stamp (not at all when
+            # no wrench was ever received: a robot without the sensor).
+            if 0.0 <= self._wrench_time < state.time:
+                self._cond.wait_for(lambda: self._wrench_time >= state.time or rospy.is_shutdown(), WRENCH_WAIT)
             state.wrench = self._wrench
             self._returned_seq = self._seq
             return state
