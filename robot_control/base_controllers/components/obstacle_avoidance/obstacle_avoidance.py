@@ -388,7 +388,7 @@ class ObstacleAvoidance:
     def _evaluate(self, goal: np.ndarray) -> FieldEvaluation:
         """One tick: closest points, forces and torques at the current state."""
         self._update_kinematics()
-        positions = self._positions.copy()
+        positions = self._positions  # a fresh array per joint state, never written afterwards
         n_points, n_obstacles = positions.shape[0], len(self._obstacles)
         distances = np.empty((n_points, n_obstacles))
         signed = np.empty((n_points, n_obstacles))
@@ -433,14 +433,14 @@ class ObstacleAvoidance:
             return
         if self._q is None:
             raise RuntimeError("no joint state: call setJointState(q, qd) (or pass q) before evaluating the fields")
-        model, data = self._model, self._data
+        model, data, frame_ids = self._model, self._data, self._frame_ids
         pin.computeJointJacobians(model, data, self._q)
-        pin.updateFramePlacements(model, data)
-        for k, frame_id in enumerate(self._frame_ids):
-            self._positions[k] = data.oMf[frame_id].translation
-            self._jacobians[k] = pin.getFrameJacobian(model, data, frame_id, pin.LOCAL_WORLD_ALIGNED)[:3]
-        self._positions += self._base_offset
-        self._gravity[:] = pin.computeGeneralizedGravity(model, data, self._q)
+        positions = np.array([pin.updateFramePlacement(model, data, i).translation for i in frame_ids])
+        positions += self._base_offset
+        self._positions = positions
+        world_aligned = pin.LOCAL_WORLD_ALIGNED
+        self._jacobians = np.array([pin.getFrameJacobian(model, data, i, world_aligned)[:3] for i in frame_ids])
+        self._gravity = pin.computeGeneralizedGravity(model, data, self._q).copy()
         self._kinematics_valid = True
 
     # ----------------------------------------------------------------- helpers

@@ -28,6 +28,7 @@ gradient of s.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -75,7 +76,7 @@ class FieldGains:
 def attractive_force(position: np.ndarray, goal: np.ndarray, gains: FieldGains) -> np.ndarray:
     """f_a (N, (3,)) of eq. 3 at ``position`` towards ``goal`` (both m, same frame)."""
     error = np.asarray(goal, dtype=float) - np.asarray(position, dtype=float)
-    norm = float(np.sqrt(error @ error))
+    norm = math.sqrt(float(error @ error))
     if norm <= gains.d:
         return gains.k_a * error
     return (gains.attractive_slope / norm) * error
@@ -93,8 +94,8 @@ def attractive_potential(position: np.ndarray, goal: np.ndarray, gains: FieldGai
 def repulsive_magnitude(signed_distance: np.ndarray, gains: FieldGains) -> np.ndarray:
     """|f_r| (N) of eq. 4 for an array of signed distances (m), capped below rho_min."""
     s = np.asarray(signed_distance, dtype=float)
-    clamped = np.maximum(s, gains.rho_min)
-    magnitude = gains.k_r * (1.0 / clamped - 1.0 / gains.d_0) / (clamped * clamped)
+    inverse = 1.0 / np.maximum(s, gains.rho_min)
+    magnitude = (inverse - 1.0 / gains.d_0) * inverse * inverse * gains.k_r
     return np.where(s < gains.d_0, magnitude, 0.0)
 
 
