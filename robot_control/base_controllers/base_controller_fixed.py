@@ -29,6 +29,7 @@ import base_controllers.params as conf
 from base_controllers.transports.robot_transport import JointStateSample, RobotTransport, TransportError
 from base_controllers.utils.log_buffer import LogBuffer
 from base_controllers.utils.robot_model import getRobotModel, urdf_path
+from base_controllers.utils.set_point_limiter import SetPointLimiter
 
 logger = logging.getLogger(__name__)
 
@@ -38,6 +39,10 @@ SIMULATOR_NODE = "/{robot}/ros_impedance_controller"
 FIRST_STATE_TIMEOUT = 30.0
 #: Wait for each following joint state, s (wall).
 TICK_TIMEOUT = 5.0
+#: Joint set-points move at most this fraction of the URDF velocity limit (a real UR5 refuses faster ones).
+SET_POINT_SPEED_FRACTION = 0.8
+#: Joint set-point acceleration limit, rad/s^2.
+SET_POINT_ACCELERATION = 15.0
 
 
 class StateRate:
@@ -152,6 +157,8 @@ class BaseControllerFixed:
         self.model = self.robot.model
         self.data = self.robot.data
         self.ee_frame_id = self.model.getFrameId(self.ee_frame)
+        self.limiter = SetPointLimiter(SET_POINT_SPEED_FRACTION * np.asarray(self.model.velocityLimit),
+                                       SET_POINT_ACCELERATION, self.dt)
         if self.transport is None and self.transport_kind == "ros":
             import rospy
 
@@ -193,8 +200,11 @@ class BaseControllerFixed:
     def startupProcedure(self) -> None:
         """Wait for the robot, hold where it is; in torque mode set the PD gains through /set_pids."""
         self._receive_jstate(self.transport.wait_for_state(FIRST_STATE_TIMEOUT))
+        self.updateKinematicsDynamics()
         self.start_time = self.time
         self.q_des = self.q.copy()
+        self._last_valid_command = (self.q.copy(), np.zeros(len(self.joint_names)), self.g.copy())
+        self.limiter.reset(self.q)
         if self.params["control_type"] == "torque":
             self.setPdGains(self.params["kp"], self.params["kd"], self.params["ki"])
 
@@ -228,6 +238,9 @@ class BaseControllerFixed:
 
         A non-finite or wrongly sized command is not sent: the last valid one
         is repeated instead, so a bug in a controller never moves the arm.
+        Position set-points go through ``self.limiter`` (80 % of the URDF joint
+        speed limits, 15 rad/s^2): a step in the reference (the lab's 1.3
+        jump to IK(p_d)) becomes a smooth motion, never a jump.
         """
         n = len(self.joint_names)
         command = (np.asarray(q_des, dtype=float), np.asarray(qd_des, dtype=float), np.asarray(tau_ffwd, dtype=float))
@@ -237,6 +250,9 @@ class BaseControllerFixed:
                 command = (self.q.copy(), np.zeros(n), self.g.copy())
             else:
                 command = self._last_valid_command
+        else:
+            q_limited, qd_limited = self.limiter(command[0], command[1])
+            command = (q_limited, qd_limited, command[2])
         self._last_valid_command = command
         self.q_des, self.qd_des, self.tau_ffwd = command
         self.transport.send_command(*command)

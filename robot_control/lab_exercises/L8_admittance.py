@@ -32,7 +32,6 @@ import pinocchio as pin
 import base_controllers.params as conf
 from base_controllers.base_controller_fixed import BaseControllerFixed
 from base_controllers.components.inverse_kinematics.inv_kinematics_pinocchio import robotKinematics
-from base_controllers.components.polynomial_trajectory import PolynomialTrajectory
 from base_controllers.transports.robot_transport import TransportError
 from base_controllers.utils.math_tools import computeOrientationError, eul2Rot, rot2eul
 from base_controllers.utils.parameters import ConfigError, apply_overrides, refuse_unknown
@@ -222,6 +221,8 @@ class LabAdmittanceController(BaseControllerFixed):
             self.q_target = self._ik_frame(lab["ee_reference"], self.R_target, self.q0)
             self.p_nominal = lab["ee_reference"].copy()
         elif self.exercise == "1.5":
+            from base_controllers.components.polynomial_trajectory import PolynomialTrajectory
+
             self.R_target = eul2Rot(lab["ee_orient_reference"])
             rpy0 = rot2eul(self.R0)
             rpy1 = rpy0 + _wrap(lab["ee_orient_reference"] - rpy0)

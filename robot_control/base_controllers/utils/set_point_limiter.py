@@ -1,0 +1,62 @@
+"""Joint set-point limiter: bounded speed and acceleration toward the requested position.
+
+A real UR5 goes into protective stop on a set-point jump; this limiter turns
+any jump of the reference into a motion with joint speed at most ``v_max``
+and acceleration at most ``a_max``, stopping on the target without overshoot
+(the speed toward a target e away is at most sqrt(2 a_max |e|)). A reference
+that moves within the limits passes through unchanged.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+class SetPointLimiter:
+    """Per-joint limiter of position set-points sent every ``dt`` s.
+
+    Args:
+        v_max: joint speed limits, rad/s (> 0).
+        a_max: joint acceleration limits, rad/s^2 (> 0).
+        dt: command period, s.
+    """
+
+    def __init__(self, v_max: np.ndarray, a_max: np.ndarray, dt: float) -> None:
+        self.v_max = np.asarray(v_max, dtype=float)
+        self.a_max = np.broadcast_to(np.asarray(a_max, dtype=float), self.v_max.shape).copy()
+        if np.any(self.v_max <= 0) or np.any(self.a_max <= 0) or dt <= 0:
+            raise ValueError(f"limits and dt must be > 0: v_max {self.v_max}, a_max {self.a_max}, dt {dt}")
+        self.dt = float(dt)
+        self.q: np.ndarray | None = None
+        self.v = np.zeros_like(self.v_max)
+
+    def reset(self, q: np.ndarray, v: np.ndarray | None = None) -> None:
+        """Start from position ``q`` (rad) moving at ``v`` (rad/s, default 0)."""
+        self.q = np.array(q, dtype=float)
+        self.v = np.zeros_like(self.q) if v is None else np.array(v, dtype=float)
+
+    def __call__(self, q_target: np.ndarray, qd_target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The limited (q_des, qd_des) of this tick for the requested ones.
+
+        When the request is reachable within one tick at the limits, it is
+        passed through exactly; otherwise the set-point advances at the
+        limited speed, and that speed is the velocity set-point.
+        """
+        if self.q is None:
+            self.reset(q_target, qd_target)
+            return self.q.copy(), self.v.copy()
+        dt = self.dt
+        error = q_target - self.q
+        v_wanted = error / dt
+        dv = self.a_max * dt
+        passes = (np.abs(v_wanted) <= self.v_max) & (np.abs(v_wanted - self.v) <= dv)
+        if passes.all():
+            self.q = np.array(q_target, dtype=float)
+            self.v = np.clip(np.asarray(qd_target, dtype=float), -self.v_max, self.v_max)
+            return self.q.copy(), self.v.copy()
+        braking = np.sign(error) * np.sqrt(2.0 * self.a_max * np.abs(error))
+        v_goal = np.clip(np.where(np.abs(braking) < np.abs(v_wanted), braking, v_wanted), -self.v_max, self.v_max)
+        v_new = np.clip(v_goal, self.v - dv, self.v + dv)
+        v_new = np.where(passes, v_wanted, v_new)
+        self.q = self.q + v_new * dt
+        self.v = v_new
+        return self.q.copy(), self.v.copy()
