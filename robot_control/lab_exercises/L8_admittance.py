@@ -111,6 +111,7 @@ class LabAdmittanceController(BaseControllerFixed):
         self.goal_error = math.nan
         self.min_distance = math.nan
         self.ik_success = True
+        self.ik_failures = 0
         self.out_of_workspace = False
         self.force_bias = np.zeros(3)
         self.exercise_start = 0.0
@@ -181,10 +182,12 @@ class LabAdmittanceController(BaseControllerFixed):
         return q
 
     def _note_ik(self, success: bool, out_of_workspace: bool) -> None:
-        if not success and self.ik_success:
+        """Track IK results: ``ik_success`` is the last call's, ``ik_failures`` counts the failed calls."""
+        if not success and self.ik_failures == 0:
             self._warn(f"IK did not reach the target (out of workspace: {out_of_workspace}); "
                        "commanding the closest reachable configuration")
-        self.ik_success = self.ik_success and bool(success)
+        self.ik_failures += 0 if success else 1
+        self.ik_success = bool(success)
         self.out_of_workspace = self.out_of_workspace or bool(out_of_workspace)
 
     def _warn(self, message: str) -> None:
@@ -221,13 +224,15 @@ class LabAdmittanceController(BaseControllerFixed):
             self.q_target = self._ik_frame(lab["ee_reference"], self.R_target, self.q0)
             self.p_nominal = lab["ee_reference"].copy()
         elif self.exercise == "1.5":
-            from base_controllers.components.polynomial_trajectory import PolynomialTrajectory
+            from base_controllers.components.polynomial_trajectory import (
+                EulerOrientationTrajectory,
+                PolynomialTrajectory,
+            )
 
             self.R_target = eul2Rot(lab["ee_orient_reference"])
-            rpy0 = rot2eul(self.R0)
-            rpy1 = rpy0 + _wrap(lab["ee_orient_reference"] - rpy0)
-            self.position_poly = PolynomialTrajectory(self.p0, lab["ee_reference"], lab["poly_duration"], lab["poly_type"])
-            self.orientation_poly = PolynomialTrajectory(rpy0, rpy1, lab["poly_duration"], lab["poly_type"])
+            duration, kind = lab["poly_duration"], lab["poly_type"]
+            self.position_poly = PolynomialTrajectory(self.p0, lab["ee_reference"], duration, kind)
+            self.orientation_poly = EulerOrientationTrajectory(rot2eul(self.R0), lab["ee_orient_reference"], duration, kind)
         elif self.exercise in ADMITTANCE_EXERCISES:
             self.force_bias = self._measured_force_raw() if self.params["control_type"] == "position" else np.zeros(3)
         if self.exercise == PLANNER_EXERCISE:
@@ -251,9 +256,8 @@ class LabAdmittanceController(BaseControllerFixed):
             return self.q_target, zeros, self.g
         if ex == "1.5":
             p, _, _ = self.position_poly.evaluate(t)
-            rpy, _, _ = self.orientation_poly.evaluate(t)
+            self.R_target = self.orientation_poly.evaluate(t)[0]
             self.p_nominal = p
-            self.R_target = eul2Rot(rpy)
             q = self._ik_frame(p, self.R_target, self.q_des)
             return q, zeros, self.g
         if ex in ADMITTANCE_EXERCISES:
@@ -397,6 +401,7 @@ class LabAdmittanceController(BaseControllerFixed):
             "ticks": self.ticks,
             "missed_ticks": self.missed_ticks,
             "ik_success": self.ik_success,
+            "ik_failures": self.ik_failures,
             "out_of_workspace": self.out_of_workspace,
             "error": error,
             "final_q": self.q,
@@ -461,11 +466,6 @@ class LabAdmittanceController(BaseControllerFixed):
         write_json_atomic(folder / "summary.json", summary)
         self._info(f"results written to {folder}")
         return folder
-
-
-def _wrap(angles: np.ndarray) -> np.ndarray:
-    """Angles wrapped to [-pi, pi), rad."""
-    return (np.asarray(angles) + math.pi) % (2.0 * math.pi) - math.pi
 
 
 def run_lab(overrides: dict | None = None, transport: str = "in_process", sim_options: dict | None = None) -> dict:

@@ -1,0 +1,95 @@
+"""The lab node through the in-process transport (no ROS master): configuration and short runs.
+
+The full exercise checks run over ROS (tests/ros/lab_*.test); these are the
+fast ones: refusals of bad configuration, homing and the set-point limiter.
+"""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from base_controllers.utils.parameters import ConfigError
+from base_controllers.utils.set_point_limiter import SetPointLimiter
+from lab_exercises.L8_admittance import load_parameters, run_lab
+
+Q0 = np.array([0.5, -1.0, 1.0, -1.7, -1.7, 0.0])
+
+
+def _load(values: dict) -> tuple[dict, dict]:
+    return load_parameters(values.get, set(values))
+
+
+@pytest.mark.parametrize(
+    ("values", "named"),
+    [
+        ({"exercise": "4.2"}, "exercise"),
+        ({"Kx": "-600"}, "Kx"),
+        ({"Kx": "[1, 2]"}, "Kx"),
+        ({"Dx": "nan"}, "Dx"),
+        ({"ee_reference": "[0.1, 0.2]"}, "ee_reference"),
+        ({"amplitude": "abc"}, "amplitude"),
+        ({"poly_type": "septic"}, "poly_type"),
+        ({"kp": "[1, 2, 3]"}, "kp"),
+        ({"control_type": "velocity"}, "control_type"),
+        ({"exercise": "3", "control_type": "position"}, "control_type"),
+        ({"Kxx": "600"}, "Kxx"),
+        ({"push_time": "-1"}, "push_time"),
+    ],
+)
+def test_bad_configuration_is_refused_naming_the_value(values: dict, named: str) -> None:
+    with pytest.raises(ConfigError, match=named):
+        _load(values)
+
+
+def test_scalar_gain_means_times_identity_and_lists_parse() -> None:
+    lab, robot = _load({"Kx": "600", "ee_reference": "[0.1, 0.2, -0.4]", "kp": [1, 2, 3, 4, 5, 6]})
+    np.testing.assert_array_equal(lab["Kx"], 600 * np.eye(3))
+    np.testing.assert_array_equal(lab["ee_reference"], [0.1, 0.2, -0.4])
+    np.testing.assert_array_equal(robot["kp"], [1, 2, 3, 4, 5, 6])
+
+
+def test_check_config_command_exits_non_zero_with_the_reason() -> None:
+    result = subprocess.run([sys.executable, "-m", "lab_exercises.L8_check_config", "exercise=2.3", "Kx=-1"],
+                            capture_output=True, text=True, check=False)
+    assert result.returncode == 2
+    assert "Kx" in result.stderr
+    ok = subprocess.run([sys.executable, "-m", "lab_exercises.L8_check_config", "exercise=2.3", "Kx=", "Dx=200"],
+                        capture_output=True, text=True, check=False)
+    assert ok.returncode == 0, ok.stderr
+
+
+def test_limiter_passes_feasible_references_and_bounds_jumps() -> None:
+    dt = 0.001
+    limiter = SetPointLimiter(np.full(2, 2.0), 10.0, dt)
+    limiter.reset(np.zeros(2), np.array([0.1, 0.0]))
+    t = np.arange(1, 200) * dt
+    for ti in t:
+        q, qd = limiter(np.array([0.1 * np.sin(ti), 0.0]), np.array([0.1 * np.cos(ti), 0.0]))
+    np.testing.assert_allclose(q, [0.1 * np.sin(t[-1]), 0.0], atol=1e-15)
+    limiter.reset(np.zeros(2))
+    positions, speeds = [], []
+    for _ in range(3000):
+        q, qd = limiter(np.array([1.0, -0.5]), np.zeros(2))
+        positions.append(q)
+        speeds.append(qd)
+    positions, speeds = np.array(positions), np.array(speeds)
+    assert np.max(np.abs(speeds)) <= 2.0 + 1e-12
+    assert np.max(np.abs(np.diff(speeds, axis=0))) <= 10.0 * dt + 1e-12
+    assert np.max(positions[:, 0]) <= 1.0 + 1e-12 and np.min(positions[:, 1]) >= -0.5 - 1e-12
+    np.testing.assert_allclose(positions[-1], [1.0, -0.5], atol=1e-12)
+    # Rest to rest over 1 rad at 2 rad/s, 10 rad/s^2: 0.2 s accelerating, 0.3 s cruising, 0.2 s braking.
+    arrival = np.argmax(np.abs(positions[:, 0] - 1.0) < 1e-9) * dt
+    assert arrival == pytest.approx(0.7, abs=0.01)
+
+
+def test_homing_then_constant_q0(tmp_path) -> None:
+    summary = run_lab({"exercise": "1.1", "duration": 1.0, "results_dir": str(tmp_path)})
+    assert summary["final_joint_error"] < 1e-3
+    assert summary["missed_ticks"] == 0
+    saved = json.loads((tmp_path / "summary.json").read_text())
+    assert saved["exercise"] == "1.1" and saved["ticks"] == summary["ticks"]
+    assert (tmp_path / "joint_position.png").stat().st_size > 10_000
