@@ -22,6 +22,8 @@ from base_controllers.components.obstacle_avoidance.convex_program import (
     ParametricClosestPoint,
     solve_closest_point,
 )
+from base_controllers.components.obstacle_avoidance.obstacle_collection import ObstacleCollection
+from base_controllers.components.obstacle_avoidance.vertical_prisms import UNBOUNDED, VerticalPrisms
 
 # The lab's obstacles, world frame (ERRATA: Locosim's values).
 CUBE = BoxObstacle.cube(0.25, np.array([0.125, 0.75, 0.975]))
@@ -327,3 +329,25 @@ def test_invalid_obstacles_are_refused(build) -> None:
 def test_query_shape_is_checked() -> None:
     with pytest.raises(ValueError, match="shape"):
         CUBE.proximity(np.zeros((4, 2)))
+
+
+def test_batched_prisms_equal_the_single_obstacle_queries() -> None:
+    """One pass over several boxes and cylinders gives each obstacle's own result in its column."""
+    obstacles = (CUBE, CYLINDER, SLAB, POLE)
+    collection = ObstacleCollection(obstacles)
+    rng = np.random.default_rng(11)
+    points = np.vstack([np.vstack(list(all_points(o, seed=12).values())) for o in obstacles])
+    points = np.vstack((points, rng.uniform(-1.0, 1.5, size=(200, 3))))
+    batched = collection.proximity(points)
+    assert batched.distance.shape == (points.shape[0], 4)
+    for column, obstacle in enumerate(obstacles):
+        single = obstacle.proximity(points)
+        for batch_array, single_array in zip(batched, single):
+            np.testing.assert_array_equal(batch_array[:, column], single_array)
+
+
+def test_a_prism_needs_a_bounded_cross_section() -> None:
+    with pytest.raises(ValueError, match="bounded cross-section"):
+        VerticalPrisms([[0.0, 0.0, 0.0]], [[UNBOUNDED, UNBOUNDED]], [UNBOUNDED], [0.1])
+    with pytest.raises(ValueError, match="positive"):
+        VerticalPrisms([[0.0, 0.0, 0.0]], [[0.1, -0.1]], [UNBOUNDED], [0.1])

@@ -6,7 +6,7 @@ import pinocchio as pin
 import pytest
 
 import base_controllers.params as conf
-from base_controllers.components.obstacle_avoidance.convex_obstacles import BoxObstacle, CylinderObstacle
+from base_controllers.components.obstacle_avoidance.convex_obstacles import BoxObstacle, CylinderObstacle, Proximity
 from base_controllers.components.obstacle_avoidance.obstacle_avoidance import (
     DEFAULT_DAMPING,
     GradientBasedPlanner,
@@ -19,6 +19,21 @@ Q0 = np.array([0.5, -1.0, 1.0, -1.7, -1.7, 0.0])
 GOAL = np.array([0.7, 1.1, 1.2])
 CUBE_SIDE, CUBE_CENTER = 0.25, np.array([0.125, 0.75, 0.975])
 CYL_RADIUS, CYL_HEIGHT, CYL_CENTER = 0.125, 0.3, np.array([0.6, 0.25, 1.0])
+
+
+class Sphere:
+    """A convex obstacle the planner does not batch (it only has ``name`` and ``proximity``)."""
+
+    def __init__(self, center: np.ndarray, radius: float, name: str) -> None:
+        self.center, self.radius, self.name = np.asarray(center, dtype=float), float(radius), name
+
+    def proximity(self, points: np.ndarray) -> Proximity:
+        p = np.atleast_2d(np.asarray(points, dtype=float))
+        rel = p - self.center
+        r = np.linalg.norm(rel, axis=1)
+        outside = r > self.radius
+        closest = np.where(outside[:, None], self.center + rel * (self.radius / r)[:, None], p)
+        return Proximity(np.maximum(r - self.radius, 0.0), closest, rel / r[:, None], r - self.radius)
 
 
 @pytest.fixture(scope="module")
@@ -174,10 +189,11 @@ def test_last_evaluation_bookkeeping(robot: pin.RobotWrapper) -> None:
 
 
 def test_any_number_of_obstacles_and_control_points(robot: pin.RobotWrapper) -> None:
-    """Three obstacles and a repeated frame: the torque is the sum of the single-point computations."""
+    """Four obstacles (one not batchable) and a repeated frame: the torque sums the single-point computations."""
     frames = ("forearm_link", "tool0", "forearm_link_end", "forearm_link")
     obstacles = (
         BoxObstacle(center=[0.9, 0.0, 1.1], size=[0.2, 0.3, 0.1], name="crate"),
+        Sphere(center=[1.0, 0.2, 1.35], radius=0.1, name="ball"),
         CylinderObstacle(center=[0.7, 0.2, 1.2], radius=0.05, height=0.2, name="post"),
         BoxObstacle.cube(0.1, [1.1, -0.05, 1.5], name="lamp"),
     )
@@ -196,8 +212,12 @@ def test_any_number_of_obstacles_and_control_points(robot: pin.RobotWrapper) -> 
         if frame == "tool0":
             force = force + planner.computeAttractiveForce(p, GOAL)
         expected += jacobian.T @ force
-    assert planner.last_evaluation.distances.shape == (4, 3)
-    assert np.count_nonzero(planner.last_evaluation.distances < 0.3) >= 4
+    evaluation = planner.last_evaluation
+    assert evaluation.obstacle_names == ("crate", "ball", "post", "lamp")
+    assert evaluation.distances.shape == (4, 4)
+    assert np.count_nonzero(evaluation.distances < 0.3) >= 6
+    for column, obstacle in enumerate(obstacles):
+        np.testing.assert_array_equal(evaluation.distances[:, column], obstacle.proximity(evaluation.positions).distance)
     np.testing.assert_allclose(tau, expected, atol=1e-12)
 
 

@@ -11,7 +11,8 @@ Each tick (``computeTorques``) computes, for the joint state given with
 
 - FK and Jacobians J_k (3 x 6) of every control point p_k, once;
 - the closest point y_ki and distance rho_ki of every control point to every
-  obstacle, in closed form (``convex_obstacles``);
+  obstacle, in closed form, all obstacles in one vectorised pass
+  (``vertical_prisms``, ``obstacle_collection``);
 - the repulsive forces f_r,ki (eqs. 4-5, on every control point) and the
   attractive force f_a (eq. 3, on the end-effector only), ``potential_fields``;
 - tau = sum_k J_k^T f_k + g(q) - B qd, with f_k = sum_i f_r,ki (+ f_a on the
@@ -34,6 +35,7 @@ from base_controllers.params import base_offset as default_base_offset
 from base_controllers.utils.robot_model import CONTROL_POINT_FRAMES, getRobotModel
 
 from .convex_obstacles import BoxObstacle, ConvexObstacle, CylinderObstacle
+from .obstacle_collection import ObstacleCollection
 from .field_evaluation import FieldEvaluation
 from .potential_fields import FieldGains, attractive_force, repulsive_forces
 
@@ -110,9 +112,7 @@ class ObstacleAvoidance:
         self.gravity_compensation = bool(gravity_compensation)
         offset = default_base_offset() if base_offset is None else base_offset
         self._base_offset = _vector(offset, 3, "base_offset")
-        self._obstacles: list[ConvexObstacle] = []
-        for obstacle in obstacles:
-            self.addObstacle(obstacle)
+        self._obstacles = ObstacleCollection(obstacles)
         self._q: np.ndarray | None = None
         self._qd = np.zeros(self._model.nv)
         self._kinematics_valid = False
@@ -205,32 +205,24 @@ class ObstacleAvoidance:
     @property
     def obstacles(self) -> tuple[ConvexObstacle, ...]:
         """The obstacles, world frame, in evaluation order."""
-        return tuple(self._obstacles)
+        return self._obstacles.obstacles
 
     @property
     def obstacle_names(self) -> tuple[str, ...]:
         """Names of the obstacles, in evaluation order."""
-        return tuple(obstacle.name for obstacle in self._obstacles)
+        return self._obstacles.names
 
     def addObstacle(self, obstacle: ConvexObstacle) -> None:
         """Append an obstacle (world frame); its name must be new."""
-        if not isinstance(obstacle, ConvexObstacle):
-            raise TypeError(f"an obstacle needs a name and proximity(points), got {type(obstacle).__name__}")
-        if obstacle.name in self.obstacle_names:
-            raise ValueError(f"an obstacle named {obstacle.name!r} already exists")
-        self._obstacles.append(obstacle)
+        self._obstacles.add(obstacle)
 
     def setObstacle(self, obstacle: ConvexObstacle) -> None:
         """Replace the obstacle of the same name, or append it if there is none."""
-        for index, existing in enumerate(self._obstacles):
-            if existing.name == obstacle.name:
-                self._obstacles[index] = obstacle
-                return
-        self.addObstacle(obstacle)
+        self._obstacles.put(obstacle)
 
     def removeObstacle(self, name: str) -> None:
         """Remove the obstacle called ``name``."""
-        self._obstacles.remove(self.getObstacle(name))
+        self._obstacles.remove(name)
 
     def clearObstacles(self) -> None:
         """Remove every obstacle."""
@@ -238,10 +230,7 @@ class ObstacleAvoidance:
 
     def getObstacle(self, name: str) -> ConvexObstacle:
         """The obstacle called ``name`` (KeyError if there is none)."""
-        for obstacle in self._obstacles:
-            if obstacle.name == name:
-                return obstacle
-        raise KeyError(f"no obstacle named {name!r}; obstacles: {list(self.obstacle_names)}")
+        return self._obstacles.get(name)
 
     def setCubeParameters(self, cube_side: float, cube_center_pos: Sequence[float] | np.ndarray) -> None:
         """Set the lab's cube: side (m) and centre (m, world); replaces the previous one."""
@@ -389,17 +378,7 @@ class ObstacleAvoidance:
         """One tick: closest points, forces and torques at the current state."""
         self._update_kinematics()
         positions = self._positions  # a fresh array per joint state, never written afterwards
-        n_points, n_obstacles = positions.shape[0], len(self._obstacles)
-        distances = np.empty((n_points, n_obstacles))
-        signed = np.empty((n_points, n_obstacles))
-        closest = np.empty((n_points, n_obstacles, 3))
-        normals = np.empty((n_points, n_obstacles, 3))
-        for index, obstacle in enumerate(self._obstacles):
-            proximity = obstacle.proximity(positions)
-            distances[:, index] = proximity.distance
-            signed[:, index] = proximity.signed_distance
-            closest[:, index] = proximity.closest_point
-            normals[:, index] = proximity.normal
+        distances, closest, normals, signed = self._obstacles.proximity(positions)
         repulsive = repulsive_forces(signed, normals, self._gains)
         attractive = attractive_force(positions[self._ee_index], goal, self._gains)
         forces = repulsive.sum(axis=1)
@@ -409,7 +388,7 @@ class ObstacleAvoidance:
         tau_damping = -self._damping * self._qd
         self._last = FieldEvaluation(
             control_point_frames=self._frames,
-            obstacle_names=self.obstacle_names,
+            obstacle_names=self._obstacles.names,
             ee_index=self._ee_index,
             goal=goal,
             positions=positions,
