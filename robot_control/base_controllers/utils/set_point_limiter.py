@@ -3,7 +3,7 @@
 A real UR5 goes into protective stop on a set-point jump; this limiter turns
 any jump of the reference into a motion with joint speed at most ``v_max``
 and acceleration at most ``a_max``, stopping on the target without overshoot
-(the speed toward a target e away is at most sqrt(2 a_max |e|)). A reference
+(the speed toward a target e away is at most about sqrt(2 a_max |e|)). A reference
 that moves within the limits passes through unchanged.
 """
 from __future__ import annotations
@@ -48,12 +48,20 @@ class SetPointLimiter:
         error = q_target - self.q
         v_wanted = error / dt
         dv = self.a_max * dt
-        passes = (np.abs(v_wanted) <= self.v_max) & (np.abs(v_wanted - self.v) <= dv)
+        qd_target = np.asarray(qd_target, dtype=float)
+        passes = (
+            (np.abs(v_wanted) <= self.v_max)
+            & (np.abs(v_wanted - self.v) <= dv)
+            & (np.abs(qd_target - self.v) <= dv)
+        )
         if passes.all():
             self.q = np.array(q_target, dtype=float)
-            self.v = np.clip(np.asarray(qd_target, dtype=float), -self.v_max, self.v_max)
+            self.v = np.clip(qd_target, -self.v_max, self.v_max)
             return self.q.copy(), self.v.copy()
-        braking = np.sign(error) * np.sqrt(2.0 * self.a_max * np.abs(error))
+        # Fastest speed from which braking at a_max, one tick at a time, stops within |error|:
+        # v (v + a dt) / (2 a) <= |error|.
+        a = self.a_max
+        braking = np.sign(error) * 0.5 * (np.sqrt((a * dt) ** 2 + 8.0 * a * np.abs(error)) - a * dt)
         v_goal = np.clip(np.where(np.abs(braking) < np.abs(v_wanted), braking, v_wanted), -self.v_max, self.v_max)
         v_new = np.clip(v_goal, self.v - dv, self.v + dv)
         v_new = np.where(passes, v_wanted, v_new)
