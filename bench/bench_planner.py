@@ -86,10 +86,14 @@ def tick_configurations(count: int) -> list[np.ndarray]:
     return [Q0 + rng.uniform(-0.05, 0.05, 6) for _ in range(count)]
 
 
-def time_calls(call: Callable[[int], object], repeats: int, warmup: int = 100) -> np.ndarray:
-    """Wall time of ``call(i)`` for i in range(repeats), in us (garbage collector paused)."""
-    for i in range(min(warmup, repeats)):
-        call(i)
+def time_calls(call: Callable[[int], object], repeats: int, warmup: int = 2000) -> np.ndarray:
+    """Wall time of ``call(i)`` for i in range(repeats), in us (garbage collector paused).
+
+    ``warmup`` untimed calls first: the planner runs continuously at 1 kHz, so the
+    steady state is the relevant figure (the first ticks of a process are slower).
+    """
+    for i in range(warmup):
+        call(i % repeats)
     samples = np.empty(repeats)
     enabled = gc.isenabled()
     gc.disable()

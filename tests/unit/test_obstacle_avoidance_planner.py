@@ -217,7 +217,8 @@ def test_any_number_of_obstacles_and_control_points(robot: pin.RobotWrapper) -> 
     assert evaluation.distances.shape == (4, 4)
     assert np.count_nonzero(evaluation.distances < 0.3) >= 6
     for column, obstacle in enumerate(obstacles):
-        np.testing.assert_array_equal(evaluation.distances[:, column], obstacle.proximity(evaluation.positions).distance)
+        own = obstacle.proximity(evaluation.positions).distance
+        np.testing.assert_array_equal(evaluation.distances[:, column], own)
     np.testing.assert_allclose(tau, expected, atol=1e-12)
 
 

@@ -35,8 +35,8 @@ from base_controllers.params import base_offset as default_base_offset
 from base_controllers.utils.robot_model import CONTROL_POINT_FRAMES, getRobotModel
 
 from .convex_obstacles import BoxObstacle, ConvexObstacle, CylinderObstacle
-from .obstacle_collection import ObstacleCollection
 from .field_evaluation import FieldEvaluation
+from .obstacle_collection import ObstacleCollection
 from .potential_fields import FieldGains, attractive_force, repulsive_forces
 
 #: Per-joint damping B (N m s/rad) used by default. Converges faster than Locosim's

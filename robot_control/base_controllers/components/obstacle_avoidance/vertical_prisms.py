@@ -81,7 +81,9 @@ class VerticalPrisms:
         half_heights: (m,) half-heights along z, m.
     """
 
-    def __init__(self, centers: np.ndarray, half_widths: np.ndarray, radii: np.ndarray, half_heights: np.ndarray) -> None:
+    def __init__(
+        self, centers: np.ndarray, half_widths: np.ndarray, radii: np.ndarray, half_heights: np.ndarray
+    ) -> None:
         self._centers = np.asarray(centers, dtype=float).reshape(-1, 3)
         count = self._centers.shape[0]
         self._half_widths = np.asarray(half_widths, dtype=float).reshape(count, 2)
