@@ -363,16 +363,21 @@ class ObstacleAvoidance:
         """
         if q is not None:
             self.setJointState(q, qd)
-        evaluation = self._evaluate(_vector(goal, 3, "goal"))
         if actual_pos is not None:
-            gap = float(np.linalg.norm(_vector(actual_pos, 3, "actual_pos") - evaluation.ee_position))
-            if gap > EE_POSITION_TOLERANCE:
-                raise ValueError(
-                    f"actual_pos {np.asarray(actual_pos).tolist()} is {gap:.3f} m from the world position "
-                    f"{evaluation.ee_position.tolist()} of {self.ee_frame} at the joint state: pass the "
-                    "world-frame position (base-frame position + base_offset) of the current state"
-                )
-        return evaluation.tau.copy()
+            self._check_ee_position(_vector(actual_pos, 3, "actual_pos"))
+        return self._evaluate(_vector(goal, 3, "goal")).tau.copy()
+
+    def _check_ee_position(self, actual_pos: np.ndarray) -> None:
+        """ValueError unless ``actual_pos`` is the end-effector's world position at the joint state."""
+        self._update_kinematics()
+        ee_position = self._positions[self._ee_index]
+        gap = float(np.linalg.norm(actual_pos - ee_position))
+        if gap > EE_POSITION_TOLERANCE:
+            raise ValueError(
+                f"actual_pos {actual_pos.tolist()} is {gap:.3f} m from the world position "
+                f"{ee_position.tolist()} of {self.ee_frame} at the joint state: pass the "
+                "world-frame position (base-frame position + base_offset) of the current state"
+            )
 
     def _evaluate(self, goal: np.ndarray) -> FieldEvaluation:
         """One tick: closest points, forces and torques at the current state."""
