@@ -146,6 +146,7 @@ def planner_tick_row() -> dict:
     baseline_us = time_calls(lambda i: baseline(configurations[i], qd, GOAL), BASELINE_REPEATS, warmup=2)
     gap = max(float(np.max(np.abs(baseline(q, qd, GOAL) - ours(i)))) for i, q in enumerate(configurations[:5]))
     ours_median, baseline_median = float(np.median(ours_us)), float(np.median(baseline_us))
+    block_medians = np.median(ours_us.reshape(10, -1), axis=1)
     return {
         "name": "planner_tick",
         "ours_us": ours_median,
@@ -156,7 +157,8 @@ def planner_tick_row() -> dict:
         "note": (
             f"5 control points x 2 obstacles, FK + Jacobians + 10 closest points + forces + g(q) - B qd; "
             f"baseline = fresh cvxpy problem per closest point, default solver, {BASELINE_REPEATS} ticks "
-            f"(p99 {np.percentile(baseline_us, 99):,.0f} us); max |tau_ours - tau_baseline| = {gap:.1e} N m"
+            f"(p99 {np.percentile(baseline_us, 99):,.0f} us); max |tau_ours - tau_baseline| = {gap:.1e} N m; "
+            f"medians of 10 consecutive blocks {block_medians.min():.0f}-{block_medians.max():.0f} us (shared machine)"
         ),
         "baseline_p99_us": float(np.percentile(baseline_us, 99)),
         "baseline_n": BASELINE_REPEATS,
