@@ -22,6 +22,7 @@ import pinocchio as pin
 from filterpy.kalman import KalmanFilter
 
 from base_controllers.params import GRAVITY
+from base_controllers.utils.math_tools import svd
 
 __all__ = ["PayloadEstimator", "estimateContactForce", "estimateContactWrench"]
 
@@ -51,7 +52,7 @@ def estimateContactWrench(robot: pin.RobotWrapper, q: np.ndarray, tau: np.ndarra
     else:
         bias = pin.nonLinearEffects(model, data, q, np.asarray(qd, dtype=float))
     J = pin.computeFrameJacobian(model, data, q, model.getFrameId(frame), _LWA)
-    U, s, Vt = np.linalg.svd(J.T, full_matrices=False)
+    U, s, Vt = svd(J.T, False)
     inv_s = np.where(s > _RCOND * s[0], 1.0 / np.where(s > 0.0, s, 1.0), 0.0)
     return Vt.T.dot(inv_s * U.T.dot(bias - tau))
 

@@ -66,6 +66,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from base_controllers.utils.math_tools import svd
+
 __all__ = ["IKSettings", "damping", "postural_lagrangian_hessian", "robotKinematics", "wrap_to_limits"]
 
 _LOG = logging.getLogger(__name__)
@@ -386,7 +388,6 @@ class robotKinematics:
         """3D task without posture: damped Gauss-Newton. Returns (q, success, stationary)."""
         st = self.settings
         model, data = self.model, self.data
-        svd = np.linalg.svd
         tol, tol_step2, stall = st.position_tolerance, st.step_tolerance ** 2, st.stall_tolerance
         stationary = False
         en = math.inf
@@ -404,7 +405,7 @@ class robotKinematics:
             en = math.sqrt(e.dot(e))
             if en < tol:
                 break
-            U, s, Vt = svd(J, full_matrices=False)
+            U, s, Vt = svd(J, False)
             ue = U.T.dot(e)
             gain = s / (s * s + damping(s[-1], en, st))
             dq = (gain * ue).dot(Vt)
@@ -446,7 +447,6 @@ class robotKinematics:
         """
         st = self.settings
         model, data = self.model, self.data
-        svd = np.linalg.svd
         tol, tol_post2, tol_step2 = st.position_tolerance, st.postural_tolerance ** 2, st.step_tolerance ** 2
         stall, infeasible2, max_task_step = st.stall_tolerance, st.infeasible_ratio ** 2, st.max_task_step
         armijo, floor = st.armijo, st.min_reduced_curvature
@@ -543,7 +543,7 @@ class robotKinematics:
         """6D task: damped Gauss-Newton on ``[p_des - p; R log3(R^T R_des)]``. Returns (q, success, stationary)."""
         st = self.settings
         model, data = self.model, self.data
-        svd, log3 = np.linalg.svd, pin.log3
+        log3 = pin.log3
         tol_p2, tol_o2, tol_step2 = st.position_tolerance ** 2, st.orientation_tolerance ** 2, st.step_tolerance ** 2
         stall = st.stall_tolerance
         stationary = False
