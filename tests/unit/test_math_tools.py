@@ -17,6 +17,7 @@ from base_controllers.utils.math_tools import (
     eulerRatesToAngularVelocity,
     rot2eul,
     skew,
+    svd,
 )
 
 
@@ -153,3 +154,16 @@ def test_math_class_exposes_functions() -> None:
     m = Math()
     np.testing.assert_array_equal(m.eul2Rot([0.1, 0.2, 0.3]), eul2Rot([0.1, 0.2, 0.3]))
     np.testing.assert_array_equal(m.skew([1.0, 2.0, 3.0]), skew([1.0, 2.0, 3.0]))
+
+
+@pytest.mark.parametrize("shape", [(3, 6), (6, 6), (6, 3)])
+@pytest.mark.parametrize("full", [True, False])
+def test_svd_matches_numpy(shape: tuple[int, int], full: bool) -> None:
+    a = np.random.default_rng(7).normal(size=shape)
+    U, s, Vt = svd(a, full)
+    U_np, s_np, Vt_np = np.linalg.svd(a, full_matrices=full)
+    assert U.shape == U_np.shape and Vt.shape == Vt_np.shape
+    np.testing.assert_allclose(s, s_np, atol=1e-12)
+    k = s.size
+    np.testing.assert_allclose(U[:, :k] @ np.diag(s) @ Vt[:k], a, atol=1e-12)
+    np.testing.assert_allclose(Vt @ Vt.T, np.eye(Vt.shape[0]), atol=1e-12)
