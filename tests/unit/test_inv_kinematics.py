@@ -152,7 +152,8 @@ def test_unreachable_target_gives_the_closest_stretched_configuration(
 
 
 def test_damped_step_is_bounded_at_a_singular_wrist(robot: pin.RobotWrapper) -> None:
-    """Wrist aligned (q5 = 0): J6 is singular. One uncapped iteration moves at most |e| max(1/thr, 1/(2 sqrt(lambda)))."""
+    """Wrist aligned (q5 = 0): J6 is singular. One uncapped iteration moves at most
+    |e| max(1 / threshold, 1 / (2 sqrt(lambda)))."""
     settings = IKSettings(max_iterations=1, max_step=1e9)
     ik = robotKinematics(robot, "tool0", settings)
     q_start = np.array([0.3, -1.2, 1.1, -1.0, 0.0, 0.5])

@@ -21,13 +21,14 @@ def robot() -> pin.RobotWrapper:
     return getRobotModel("ur5")
 
 
-def _with_point_mass(robot: pin.RobotWrapper, mass: float, offset: np.ndarray = np.zeros(3)) -> tuple[pin.Model, pin.Data]:
+def _with_point_mass(robot: pin.RobotWrapper, mass: float,
+                     offset: np.ndarray | None = None) -> tuple[pin.Model, pin.Data]:
     """Copy of the model with a point mass rigidly attached at tool0 (+ offset in tool0's frame),
     added to the inertia of tool0's parent joint."""
     model = robot.model.copy()
     frame = model.frames[model.getFrameId("tool0")]
     joint = frame.parentJoint
-    lever = frame.placement.act(np.asarray(offset, dtype=float))
+    lever = frame.placement.act(np.zeros(3) if offset is None else np.asarray(offset, dtype=float))
     model.inertias[joint] = model.inertias[joint] + pin.Inertia(mass, lever, np.zeros((3, 3)))
     return model, model.createData()
 

@@ -123,9 +123,9 @@ class IKSettings:
 
     def __post_init__(self) -> None:
         positive = ("position_tolerance", "orientation_tolerance", "postural_tolerance", "step_tolerance",
-                    "stationarity_tolerance", "stall_tolerance", "max_task_step", "max_step", "singular_value_threshold", "max_damping",
-                    "damping_error_scale", "error_damping", "min_reduced_curvature", "penalty_margin", "armijo",
-                    "infeasible_ratio")
+                    "stationarity_tolerance", "stall_tolerance", "max_task_step", "max_step",
+                    "singular_value_threshold", "max_damping", "damping_error_scale", "error_damping",
+                    "min_reduced_curvature", "penalty_margin", "armijo", "infeasible_ratio")
         for name in positive:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
@@ -177,6 +177,12 @@ def wrap_to_limits(q: np.ndarray, q_guess: np.ndarray, lower: np.ndarray, upper:
     return np.where(ok, fixed, np.clip(wrapped, lower, upper)), False
 
 
+#: Upper-triangular masks with 0.5 on the diagonal, by size: ``M + M.T`` of a masked matrix mirrors its upper part.
+_HALF_UPPER_MASKS: dict[int, np.ndarray] = {}
+#: Pinocchio joint models the solvers support (1-DoF revolute).
+_REVOLUTE = ("JointModelRX", "JointModelRY", "JointModelRZ", "JointModelRevoluteUnaligned")
+
+
 def postural_lagrangian_hessian(J6: np.ndarray, nu: np.ndarray) -> np.ndarray:
     """Hessian ``I + sum_i nu_i d2p_i/(dq_j dq_k)`` (6x6) of the postural task's Lagrangian.
 
@@ -187,18 +193,14 @@ def postural_lagrangian_hessian(J6: np.ndarray, nu: np.ndarray) -> np.ndarray:
     ``nu . (a_j x Jlin_k) = (nu x a_j) . Jlin_k = G[j, k]`` for ``j <= k``.
     """
     n = J6.shape[1]
-    half_upper = _HALF_UPPER.get(n)
+    half_upper = _HALF_UPPER_MASKS.get(n)
     if half_upper is None:
-        half_upper = _HALF_UPPER[n] = np.triu(np.ones((n, n))) - 0.5 * np.eye(n)
+        half_upper = _HALF_UPPER_MASKS[n] = np.triu(np.ones((n, n))) - 0.5 * np.eye(n)
     G = pin.skew(nu).dot(J6[3:]).T.dot(J6[:3])
     G *= half_upper
     H = G + G.T
     H.flat[:: n + 1] += 1.0
     return H
-
-
-#: Upper-triangular masks with 0.5 on the diagonal, by size: ``M + M.T`` of a masked matrix mirrors its upper part.
-_HALF_UPPER: dict[int, np.ndarray] = {}
 
 
 def _solve_floored(M: np.ndarray, rhs: np.ndarray, floor: float) -> np.ndarray:
@@ -228,13 +230,17 @@ def _is_finite(vec: np.ndarray) -> bool:
 
 
 class robotKinematics:
-    """Inverse kinematics of ``robot`` for ``ee_frame`` (or any frame), base frame (Locosim's API).
+    """Inverse kinematics of ``robot`` (a chain of revolute joints) for ``ee_frame`` or any frame,
+    base frame (Locosim's API).
 
     Owns its ``pin.Data``. After each call, ``iterations`` and ``error_norm``
     (task error at the returned configuration, m or mixed m/rad) describe the solve.
     """
 
     def __init__(self, robot: pin.RobotWrapper, ee_frame: str, settings: IKSettings | None = None) -> None:
+        joints = [joint.shortname() for joint in robot.model.joints[1:]]
+        if any(name not in _REVOLUTE for name in joints):
+            raise ValueError(f"robotKinematics supports chains of 1-DoF revolute joints, got {joints}")
         self.robot = robot
         self.model: pin.Model = robot.model
         self.data: pin.Data = self.model.createData()
