@@ -14,8 +14,10 @@ Rows (``run() -> list[dict]``, printed as JSON by ``__main__``):
   along z from 1 s on. Baseline: the lab's formula with ``np.linalg.inv`` each
   tick followed by the baseline IK.
 
-Median and p99 over the ticks; ``ratio`` = baseline / ours (speed-up). The
-note gives the largest position error of each variant (ours solves the
+Wall-time median and p99 over the ticks, both variants interleaved tick by
+tick; ``ratio`` = baseline / ours (speed-up). The note adds the CPU-time
+medians (less sensitive to other processes on a shared machine) and the
+largest position error of each variant (ours solves the
 position task to 1e-7 m; the weighted baseline stops O(w^2) short of it).
 Nothing here fails on a time.
 """
@@ -101,27 +103,31 @@ def _reference(robot: pin.RobotWrapper) -> list[np.ndarray]:
     return targets
 
 
-def _timed(ours: Callable[[int], np.ndarray], baseline: Callable[[int], np.ndarray]
-           ) -> tuple[np.ndarray, np.ndarray, list[np.ndarray], list[np.ndarray]]:
-    """Per-tick durations (us) of ``ours(k)`` and ``baseline(k)``, interleaved tick by tick so that both see
-    the same machine load, after a warm-up, garbage collector paused; and their outputs."""
+def _timed(ours: Callable[[int], np.ndarray], baseline: Callable[[int], np.ndarray]) -> dict:
+    """Per-tick wall and CPU durations (us) of ``ours(k)`` and ``baseline(k)``, interleaved tick by tick so
+    that both see the same machine load, after a warm-up, garbage collector paused; and their outputs."""
     outputs: tuple[list[np.ndarray], list[np.ndarray]] = ([], [])
-    durations = np.empty((2, TICKS))
-    clock = time.perf_counter_ns
+    wall = np.empty((2, TICKS))
+    cpu = np.empty((2, TICKS))
+    wall_clock, cpu_clock = time.perf_counter_ns, time.thread_time_ns
     gc.collect()
     gc.disable()
     try:
         for k in range(WARMUP + TICKS):
             for index, step in enumerate((ours, baseline)):
-                start = clock()
+                start_cpu = cpu_clock()
+                start = wall_clock()
                 out = step(k)
-                stop = clock()
+                stop = wall_clock()
+                stop_cpu = cpu_clock()
                 if k >= WARMUP:
-                    durations[index, k - WARMUP] = (stop - start) * 1e-3
+                    wall[index, k - WARMUP] = (stop - start) * 1e-3
+                    cpu[index, k - WARMUP] = (stop_cpu - start_cpu) * 1e-3
                     outputs[index].append(out)
     finally:
         gc.enable()
-    return durations[0], durations[1], outputs[0], outputs[1]
+    return {"ours": wall[0], "baseline": wall[1], "ours_cpu": cpu[0], "baseline_cpu": cpu[1],
+            "ours_out": outputs[0], "baseline_out": outputs[1]}
 
 
 def _max_error(robot: pin.RobotWrapper, qs: list[np.ndarray], targets: list[np.ndarray]) -> float:
@@ -133,10 +139,13 @@ def _max_error(robot: pin.RobotWrapper, qs: list[np.ndarray], targets: list[np.n
     return worst
 
 
-def _row(name: str, ours: np.ndarray, baseline: np.ndarray, note: str) -> dict:
-    note += f"; load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores"
+def _row(name: str, timing: dict, note: str) -> dict:
+    ours, baseline = timing["ours"], timing["baseline"]
     ours_median = float(np.median(ours))
     baseline_median = float(np.median(baseline))
+    note += (f"; CPU-time medians ours {np.median(timing['ours_cpu']):.1f} us, baseline "
+             f"{np.median(timing['baseline_cpu']):.1f} us; load average {os.getloadavg()[0]:.2f} on "
+             f"{os.cpu_count()} cores")
     return {
         "name": name,
         "ours_us": round(ours_median, 1),
@@ -165,12 +174,13 @@ def bench_ik(robot: pin.RobotWrapper, targets: list[np.ndarray]) -> dict:
         base_state["q"] = plain.solve(targets[k], base_state["q"], Q0)
         return base_state["q"]
 
-    t_ours, t_base, q_ours, q_base = _timed(ours, baseline)
+    timing = _timed(ours, baseline)
     measured = targets[WARMUP:]
-    note = (f"ratio = baseline/ours; 2.4 reference through FK, warm start, posture q0; "
+    note = (f"wall-time medians, ratio = baseline/ours; 2.4 reference through FK, warm start, posture q0; "
             f"{np.mean(iterations[WARMUP:]):.2f} Newton iterations/tick; max position error ours "
-            f"{_max_error(robot, q_ours, measured):.1e} m, baseline {_max_error(robot, q_base, measured):.1e} m")
-    return _row("ik_tick", t_ours, t_base, note)
+            f"{_max_error(robot, timing['ours_out'], measured):.1e} m, baseline "
+            f"{_max_error(robot, timing['baseline_out'], measured):.1e} m")
+    return _row("ik_tick", timing, note)
 
 
 def bench_admittance(robot: pin.RobotWrapper, targets: list[np.ndarray]) -> dict:
@@ -199,10 +209,11 @@ def bench_admittance(robot: pin.RobotWrapper, targets: list[np.ndarray]) -> dict
         base_state["q"] = plain.solve(targets[k] + dp, base_state["q"], Q0)
         return base_state["q"]
 
-    t_ours, t_base, q_ours, _ = _timed(ours, baseline)
-    note = (f"ratio = baseline/ours; admittance model + warm IK, Kx {KX:g}, Dx {DX:g}, {PUSH[2]:g} N push "
-            f"after {PUSH_TIME:g} s; max |FK(q_des) - (p_des + dp)| {_max_error(robot, q_ours, shifted):.1e} m")
-    return _row("admittance_tick", t_ours, t_base, note)
+    timing = _timed(ours, baseline)
+    note = (f"wall-time medians, ratio = baseline/ours; admittance model + warm IK, Kx {KX:g}, Dx {DX:g}, "
+            f"{PUSH[2]:g} N push after {PUSH_TIME:g} s; max |FK(q_des) - (p_des + dp)| "
+            f"{_max_error(robot, timing['ours_out'], shifted):.1e} m")
+    return _row("admittance_tick", timing, note)
 
 
 def run() -> list[dict]:

@@ -483,11 +483,18 @@ class robotKinematics:
             if en < tol and reduced_gradient.dot(reduced_gradient) < tol_post2:
                 break
             ue = U.T.dot(e)
-            gain = s / (s * s + damping(s[2], en, st, levenberg=False))
+            lam = damping(s[2], en, st, levenberg=False)
+            if lam == 0.0:  # regular configuration: exact pseudo-inverse, the linearised task is solvable
+                gain = 1.0 / s
+                feasible = True
+                descent = en * en  # e . J J^+ e = |U^T e|^2
+            else:
+                gain = s / (s * s + lam)
+                descent = (s * gain * ue).dot(ue)
+                # Share of the error the linearised constraint cannot remove (near singular directions).
+                residual = (1.0 - s * gain) * ue
+                feasible = en < tol or residual.dot(residual) <= infeasible2 * en * en
             merit = 0.5 * z.dot(z) + mu * en
-            # Share of the error the linearised constraint cannot remove (near singular directions).
-            residual = (1.0 - s * gain) * ue
-            feasible = en < tol or residual.dot(residual) <= infeasible2 * en * en
             alpha = 0.0
             if feasible:
                 clamp = min(1.0, max_task_step / en) if en > 0.0 else 1.0
@@ -500,8 +507,8 @@ class robotKinematics:
                 mu = max(mu, math.sqrt(nu_qp.dot(nu_qp)) + st.penalty_margin)
                 merit = 0.5 * z.dot(z) + mu * en
                 scale = self._capped(dq)
-                descent = clamp * (s * gain * ue).dot(ue)  # e . J dq_range >= 0
-                slope = -z.dot(dq) - (mu * scale * descent / en if en > 0.0 else 0.0)
+                # Directional derivative of the merit along dq; e . J dq = scale * clamp * descent >= 0.
+                slope = -z.dot(dq) - (mu * scale * clamp * descent / en if en > 0.0 else 0.0)
                 if slope < 0.0:
                     q_new = q + dq
                     if merit_of(q_new) <= merit + armijo * slope:
