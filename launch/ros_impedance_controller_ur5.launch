@@ -12,10 +12,13 @@
   <arg name="gui" default="false"/>
   <arg name="lockstep" default="true"/>
   <arg name="lockstep_timeout" default="0.25"/>
+  <!-- no valid /command for this long (s of wall time): the arm is held where it is, gravity-compensated -->
+  <arg name="command_timeout" default="0.1"/>
   <!-- empty: 1 with the GUI, 0 (no cap) without -->
   <arg name="max_rtf" default=""/>
   <arg name="dt" default="0.001"/>
-  <arg name="substeps" default="2"/>
+  <!-- physics sub-steps per dt: 1 is stable for Locosim's gains with the URDF's inertias -->
+  <arg name="substeps" default="1"/>
   <arg name="payload_mass" default="0.0"/>
   <!-- initial joint positions (rad); the lab's homing (1.1) drives the arm from here to q0 -->
   <arg name="q_init" default="[0.0, -0.8, 1.0, -1.8, -1.57, 0.0]"/>
@@ -38,6 +41,7 @@
       <param name="gui" value="$(arg gui)"/>
       <param name="lockstep" value="$(arg lockstep)"/>
       <param name="lockstep_timeout" value="$(arg lockstep_timeout)"/>
+      <param name="command_timeout" value="$(arg command_timeout)"/>
       <param if="$(eval arg('max_rtf') != '')" name="max_rtf" value="$(arg max_rtf)"/>
       <param name="dt" value="$(arg dt)"/>
       <param name="substeps" value="$(arg substeps)"/>

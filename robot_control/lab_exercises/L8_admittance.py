@@ -48,7 +48,7 @@ ADMITTANCE_EXERCISES = ("2.3", "2.4")
 CARTESIAN_EXERCISES = ("1.3", "1.4", "1.5")
 PLANNER_EXERCISE = "3"
 #: Node options that are not exercise values (set by the launch file).
-NODE_OPTIONS = {"start_simulator", "world", "robot_name"}
+NODE_OPTIONS = {"start_simulator", "world", "robot_name", "checked_config"}
 #: Where the simulator starts the arm in process: the default ``q_init`` of
 #: ros_impedance_controller_ur5.launch, away from q_0 so that homing (1.1) has work to do, rad.
 SIMULATOR_START = np.array([0.0, -0.8, 1.0, -1.8, -1.57, 0.0])
@@ -256,13 +256,20 @@ class LabAdmittanceController(BaseControllerFixed):
             return self.q_target, zeros, self.g
         if ex == "1.5":
             p, _, _ = self.position_poly.evaluate(t)
-            self.R_target = self.orientation_poly.evaluate(t)[0]
             self.p_nominal = p
-            q = self._ik_frame(p, self.R_target, self.q_des)
-            return q, zeros, self.g
+            if lab["poly_orientation"]:
+                self.R_target = self.orientation_poly.evaluate(t)[0]
+                q = self._ik_frame(p, self.R_target, self.q_des)
+            else:
+                q = self._ik_position(p, self.q_des, self.q0)
+            return q, self._set_point_velocity(q), self.g
         if ex in ADMITTANCE_EXERCISES:
             return self._admittance_reference(t), zeros, self.g
         return self._planner_reference()
+
+    def _set_point_velocity(self, q_des: np.ndarray) -> np.ndarray:
+        """Velocity set-point of a tracked reference: the backward difference of successive IK solutions, rad/s."""
+        return (q_des - self.q_des) / self.dt
 
     def _sinusoid(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         omega = 2.0 * math.pi * self.lab["frequency"]
@@ -420,7 +427,7 @@ class LabAdmittanceController(BaseControllerFixed):
             target = self.lab["ee_reference"]
             figures["final_position_error"] = float(np.linalg.norm(x_ee - target))
             figures["final_position"] = x_ee
-            if ex in ("1.4", "1.5"):
+            if ex == "1.4" or (ex == "1.5" and self.lab["poly_orientation"]):
                 R_des = eul2Rot(self.lab["ee_orient_reference"])
                 figures["final_orientation_error"] = float(np.linalg.norm(computeOrientationError(R_e, R_des)))
         if ex in ADMITTANCE_EXERCISES:

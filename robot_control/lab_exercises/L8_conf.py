@@ -33,8 +33,14 @@ lab_params: dict = {
     # --- 1.4-1.5 orientation reference, roll-pitch-yaw (eul2Rot), rad.
     "ee_orient_reference": np.array([-1.9, -0.5, -0.1]),
     # --- 1.5 polynomial from FK(q_0) to the reference: 'cubic' or 'quintic', over poly_duration s.
+    # The lab's straight line passes near the shoulder singularity (the base axis): 8 s keeps
+    # every joint under its speed limit.
     "poly_type": "quintic",
-    "poly_duration": 3.0,
+    "poly_duration": 8.0,
+    # 1.5 also interpolates the orientation (Euler angles, to ee_orient_reference) and solves the 6D IK.
+    # The lab's orientation is 2 rad of roll away from FK(q_0): along that path the wrist needs
+    # about a minute at the joint speed limits, hence off by default.
+    "poly_orientation": False,
     # Weight of the postural task (q_postural = q_0) in the 3D IK.
     "w_postural": 1e-3,
     # --- 2.x admittance: stiffness N/m and damping N s/m (scalar = times identity).

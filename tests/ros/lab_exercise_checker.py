@@ -166,7 +166,10 @@ class ExerciseCheck(unittest.TestCase):
         rospy.loginfo(f"1.4: orientation error {orientation:.2e} rad")
 
     def check_1_5(self, t, q, qd, start) -> None:
-        self.check_1_4(t, q, qd, start)
+        if rospy.get_param("~poly_orientation", False):
+            self.check_1_4(t, q, qd, start)
+        else:
+            self.check_1_3(t, q, qd, start)
         duration = float(_param("poly_duration", 3.0))
         kind = str(_param("poly_type", "quintic"))
         k0 = int(np.searchsorted(t, start))
