@@ -47,6 +47,12 @@ ROBOT = "ur5"
 ADMITTANCE_EXERCISES = ("2.3", "2.4")
 CARTESIAN_EXERCISES = ("1.3", "1.4", "1.5")
 PLANNER_EXERCISE = "3"
+#: Obstacles of the world tavolo_obstacles (ERRATA), world frame, m.
+CUBE_SIDE = 0.25
+CUBE_CENTER = np.array([0.125, 0.75, 0.975])
+CYLINDER_RADIUS = 0.125
+CYLINDER_HEIGHT = 0.3
+CYLINDER_CENTER = np.array([0.6, 0.25, 1.0])
 #: Node options that are not exercise values (set by the launch file).
 NODE_OPTIONS = {"start_simulator", "world", "robot_name", "checked_config"}
 #: Where the simulator starts the arm in process: the default ``q_init`` of
@@ -110,6 +116,7 @@ class LabAdmittanceController(BaseControllerFixed):
         self.payload_estimate = math.nan
         self.goal_error = math.nan
         self.min_distance = math.nan
+        self.obstacle_distances = np.full((5, 2), math.nan)
         self.ik_success = True
         self.ik_failures = 0
         self.out_of_workspace = False
@@ -155,8 +162,8 @@ class LabAdmittanceController(BaseControllerFixed):
             damping=lab["planner_damping"],
             base_offset=self.base_offset,
         )
-        self.planner.setCubeParameters(0.25, np.array([0.125, 0.75, 0.975]))
-        self.planner.setCylinderParameters(0.125, 0.3, np.array([0.6, 0.25, 1.0]))
+        self.planner.setCubeParameters(CUBE_SIDE, CUBE_CENTER)
+        self.planner.setCylinderParameters(CYLINDER_RADIUS, CYLINDER_HEIGHT, CYLINDER_CENTER)
 
     # ------------------------------------------------------------------ helpers
     def world(self, p_base: np.ndarray) -> np.ndarray:
@@ -329,6 +336,8 @@ class LabAdmittanceController(BaseControllerFixed):
         tau = self.planner.computeTorques(self.world(self.x_ee), goal)
         self.goal_error = float(np.linalg.norm(goal - self.world(self.x_ee)))
         distances = self.planner.distances()
+        if distances.shape == self.obstacle_distances.shape:
+            self.obstacle_distances = distances
         if distances.size:
             tick_min = float(np.min(distances))
             self.min_distance = tick_min if math.isnan(self.min_distance) else min(self.min_distance, tick_min)
@@ -352,6 +361,7 @@ class LabAdmittanceController(BaseControllerFixed):
             wrench=self.wrench,
             payload_estimate=self.payload_estimate,
             goal_error=self.goal_error,
+            obstacle_distances=self.obstacle_distances,
         )
         if self.publishers is not None:
             self.publishers.publish(self.ticks)
@@ -462,13 +472,19 @@ class LabAdmittanceController(BaseControllerFixed):
         return figures
 
     def writeResults(self, summary: dict) -> Path:
-        """Plots (PNG) and summary.json into ``results_dir()``; summary last, written atomically."""
+        """summary.json, then the plots (PNG), into ``results_dir()``.
+
+        The summary is written first, atomically, so that a failing plot or a
+        second Ctrl-C never loses the figures; it is rewritten with the list
+        of plots once they exist.
+        """
         folder = self.results_dir()
         folder.mkdir(parents=True, exist_ok=True)
+        summary["plots"] = []
+        write_json_atomic(folder / "summary.json", summary)
         try:
             summary["plots"] = [p.name for p in write_plots(self, folder)]
-        except (ValueError, RuntimeError, KeyError) as exc:
-            summary["plots"] = []
+        except (ImportError, ValueError, RuntimeError, KeyError, OSError) as exc:
             self._warn(f"plots not written: {exc}")
         write_json_atomic(folder / "summary.json", summary)
         self._info(f"results written to {folder}")

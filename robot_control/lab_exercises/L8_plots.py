@@ -48,6 +48,5 @@ def _planner_plots(lab: "LabAdmittanceController", t: np.ndarray, folder: Path) 
     files = [plotSignals("distance of tool0 to the goal", t, {"goal error": log["goal_error"]}, "distance [m]",
                          folder / "goal_error.png")]
     files.append(plot_tool_path(lab.world(log["x_ee"]), lab.lab["des_ee_goal"], lab.planner, folder / "tool_path_3d.png"))
-    if lab.distance_log:
-        files.append(plot_distances(t, lab, folder / "obstacle_distances.png"))
+    files.append(plot_distances(t, lab, folder / "obstacle_distances.png"))
     return files

@@ -74,5 +74,31 @@ class LabPublishers:
             rm.arrow("contact_force", 0, tool, 0.01 * lab.contact_force, RED),
         ]
         if lab.exercise == "3":
-            markers.extend(lab.planner_markers())
+            markers.extend(self._planner_markers())
+        return markers
+
+    def _planner_markers(self) -> list:
+        """Obstacles, goal, control-point-to-obstacle segments and repulsive forces of the last tick."""
+        from lab_exercises.L8_admittance import (
+            CUBE_CENTER,
+            CUBE_SIDE,
+            CYLINDER_CENTER,
+            CYLINDER_HEIGHT,
+            CYLINDER_RADIUS,
+        )
+
+        lab = self.lab
+        markers = [
+            rm.box("obstacles", 0, CUBE_CENTER, np.full(3, CUBE_SIDE), GREY),
+            rm.cylinder("obstacles", 1, CYLINDER_CENTER, CYLINDER_RADIUS, CYLINDER_HEIGHT, GREY),
+            rm.sphere("goal", 0, lab.lab["des_ee_goal"], 0.05, GREEN),
+        ]
+        evaluation = lab.planner.last_evaluation
+        if evaluation is None:
+            return markers
+        segments = [(evaluation.positions[k], evaluation.closest_points[k, i])
+                    for k in range(evaluation.positions.shape[0]) for i in range(evaluation.closest_points.shape[1])]
+        markers.append(rm.line_list("closest_points", 0, segments, ORANGE))
+        for k, force in enumerate(evaluation.control_point_forces):
+            markers.append(rm.arrow("repulsive_forces", k, evaluation.positions[k], 0.2 * force, RED))
         return markers

@@ -94,6 +94,18 @@ def fit_sinusoid(t: np.ndarray, y: np.ndarray, frequencies: np.ndarray) -> tuple
     return best[1], best[2]
 
 
+def box_distance(p: np.ndarray, center: np.ndarray, side: float) -> float:
+    """Distance (m) from p to an axis-aligned cube (0 inside): the clamp is the closest point."""
+    return float(np.linalg.norm(p - np.clip(p, center - side / 2, center + side / 2)))
+
+
+def cylinder_distance(p: np.ndarray, center: np.ndarray, radius: float, height: float) -> float:
+    """Distance (m) from p to a vertical cylinder (0 inside): radial and axial excess combined."""
+    radial = max(float(np.hypot(p[0] - center[0], p[1] - center[1])) - radius, 0.0)
+    axial = max(abs(p[2] - center[2]) - height / 2, 0.0)
+    return float(np.hypot(radial, axial))
+
+
 class ExerciseCheck(unittest.TestCase):
     def test_exercise(self) -> None:
         exercise = str(rospy.get_param("~exercise"))
@@ -243,14 +255,12 @@ class ExerciseCheck(unittest.TestCase):
 
     # ------------------------------------------------------------------ section 3
     def check_3(self, t, q, qd, start) -> None:
-        from base_controllers.components.obstacle_avoidance.convex_obstacles import BoxObstacle, CylinderObstacle
-
         goal = np.array(_param("des_ee_goal", [0.7, 1.1, 1.2]), dtype=float)
         offset = np.array([0.5, 0.35, 1.75])
         error = float(np.linalg.norm(offset + self.tool(q[-1]).translation - goal))
         self.assertLess(error, 0.02, f"tool0 {error * 100:.2f} cm from the goal")
-        obstacles = [BoxObstacle(center=np.array([0.125, 0.75, 0.975]), side=0.25),
-                     CylinderObstacle(center=np.array([0.6, 0.25, 1.0]), radius=0.125, height=0.3)]
+        obstacles = [lambda p: box_distance(p, np.array([0.125, 0.75, 0.975]), 0.25),
+                     lambda p: cylinder_distance(p, np.array([0.6, 0.25, 1.0]), 0.125, 0.3)]
         frames = ["tool0", "upper_arm_link_middle", "forearm_link", "forearm_link_middle", "forearm_link_end"]
         ids = [self.robot.model.getFrameId(f) for f in frames]
         closest = np.inf
@@ -258,8 +268,8 @@ class ExerciseCheck(unittest.TestCase):
             pin.framesForwardKinematics(self.robot.model, self.robot.data, qi)
             for fid in ids:
                 p = offset + self.robot.data.oMf[fid].translation
-                for obstacle in obstacles:
-                    closest = min(closest, obstacle.distance(p)[0])
+                for distance in obstacles:
+                    closest = min(closest, distance(p))
         self.assertGreater(closest, 0.02, f"a control point came {closest * 100:.2f} cm from an obstacle")
         rospy.loginfo(f"3: goal error {error * 100:.2f} cm, closest control point {closest * 100:.2f} cm")
 
