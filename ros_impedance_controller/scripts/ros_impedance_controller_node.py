@@ -2,36 +2,46 @@
 """``/ur5/ros_impedance_controller``: the PyBullet simulator behind Locosim's ROS interface.
 
 Subscribes ``/command`` (sensor_msgs/JointState: position = q_des, velocity
-= qd_des, effort = tau_ffwd; names optional). Publishes, once per step and
-all stamped with the simulated time of that step: ``/clock``,
+= qd_des, effort = tau_ffwd; names optional, matched by name) and
+``/<robot>/set_payload_mass`` (std_msgs/Float64, kg). Publishes, once per
+step and all stamped with the simulated time of that step: ``/clock``,
 ``/<robot>/wrench`` (geometry_msgs/WrenchStamped: the wrench the
 environment applies on the tool, world axes, torque about the tool0 origin,
 frame_id ``world``) and ``/<robot>/joint_states`` (measured q, qd and joint
 torque), in that order. Services: ``/set_pids`` (Locosim's),
 ``/pybullet/apply_body_wrench``, ``/pybullet/clear_body_wrenches``,
-``/pybullet/set_model_configuration``, ``/pybullet/pause_physics``,
+``/pybullet/set_model_configuration``, ``/pybullet/set_payload_mass``
+(std_srvs/Trigger: re-reads ``~payload_mass``), ``/pybullet/pause_physics``,
 ``/pybullet/unpause_physics``.
 
 Lockstep (``~lockstep``, default true): after publishing step k the node
 waits for the command of step k, up to ``~lockstep_timeout`` s of wall
-time, then steps with the last command it has. ``~max_rtf`` caps the pace.
+time, then steps with the command in force. Without a cap on the pace
+(``~max_rtf`` 0) the step runs in the subscriber thread as soon as the
+command is in: no hand-over between threads on the closed loop. A
+malformed command is refused whole (the arm keeps the last valid one);
+when no valid command came for ``~command_timeout`` s the arm is held where
+it is, gravity-compensated, until commands come back.
 Private parameters: ``ros_impedance_controller.node_config.PARAMETERS``.
 """
 from __future__ import annotations
 
 import sys
 import threading
+import time
+import warnings
 from pathlib import Path
 
+import numpy as np
 import rospkg
 import rospy
 from geometry_msgs.msg import WrenchStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_srvs.srv import Empty, EmptyResponse
+from std_msgs.msg import Float64
+from std_srvs.srv import Empty, EmptyResponse, Trigger, TriggerResponse
 
-from ros_impedance_controller.joint_command import JointCommand, merge_command
-from ros_impedance_controller.lockstep import CommandMailbox
+from ros_impedance_controller.joint_command import CommandError, CommandSource, JointCommand
 from ros_impedance_controller.node_config import NodeOptions, ParameterError, parse_parameters
 from ros_impedance_controller.pacing import RealTimePacer
 from ros_impedance_controller.sim_state import SimState
@@ -44,15 +54,13 @@ from ros_impedance_controller.srv import (
     set_pids,
     set_pidsResponse,
 )
+from ros_impedance_controller.throttle import KeyedThrottle
 from ros_impedance_controller.world_description import WorldError
 
-#: Seconds between two warnings of the same kind.
+#: Seconds between two reports of the same kind.
 _WARN_PERIOD = 5.0
-
-
-def _stamp(time_s: float) -> rospy.Time:
-    """ROS time of a simulated time in s, rounded to the nanosecond."""
-    return rospy.Time(nsecs=int(round(time_s * 1e9)))
+#: How long a paused loop sleeps between checks, s.
+_PAUSE_POLL = 0.1
 
 
 def _default_urdf() -> Path | None:
@@ -63,87 +71,194 @@ def _default_urdf() -> Path | None:
         return None
 
 
+def _publisher(topic: str, message_class: type) -> rospy.Publisher:
+    """A publisher that writes in the caller's thread, Nagle off.
+
+    Without ``queue_size`` rospy sends from the publishing thread instead of
+    handing each message to a queue thread: one thread switch less per
+    message on the closed loop, and no message is ever dropped (a lockstep
+    simulator must not drop states). rospy warns about the missing queue
+    size; that is the point here, so the warning is silenced.
+    """
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SyntaxWarning)
+        return rospy.Publisher(topic, message_class, tcp_nodelay=True, queue_size=None)
+
+
+class StatePublisher:
+    """``/clock``, ``/<robot>/wrench`` and ``/<robot>/joint_states`` from one ``SimState``, messages reused."""
+
+    def __init__(self, robot: str, joint_names: tuple[str, ...]) -> None:
+        self._stamp = rospy.Time()
+        self._clock = Clock(clock=self._stamp)
+        self._wrench = WrenchStamped()
+        self._wrench.header.stamp = self._stamp
+        self._wrench.header.frame_id = "world"
+        self._joints = JointState()
+        self._joints.header.stamp = self._stamp
+        self._joints.name = list(joint_names)
+        self._clock_pub = _publisher("/clock", Clock)
+        self._wrench_pub = _publisher(f"/{robot}/wrench", WrenchStamped)
+        self._state_pub = _publisher(f"/{robot}/joint_states", JointState)
+
+    def publish(self, state: SimState) -> None:
+        """Publish the three messages of ``state``, stamped with its simulated time (rounded to the ns)."""
+        self._stamp.secs, self._stamp.nsecs = divmod(round(state.time * 1e9), 1_000_000_000)
+        self._clock_pub.publish(self._clock)
+        force, torque = self._wrench.wrench.force, self._wrench.wrench.torque
+        force.x, force.y, force.z, torque.x, torque.y, torque.z = state.wrench.tolist()
+        self._wrench_pub.publish(self._wrench)
+        joints = self._joints
+        joints.position = state.q.tolist()
+        joints.velocity = state.qd.tolist()
+        joints.effort = state.tau.tolist()
+        self._state_pub.publish(joints)
+
+
 class SimulatorNode:
-    """The ROS shell around ``PyBulletSimulator``: topics, services, lockstep and pacing."""
+    """The ROS shell around ``PyBulletSimulator``: topics, services, lockstep, pacing, command loss.
+
+    One condition (``self._lock``) guards the simulator, the command source
+    and the step bookkeeping; every step publishes its state while holding
+    it, so states go out in order whichever thread stepped.
+    """
 
     def __init__(self, simulator: PyBulletSimulator, options: NodeOptions) -> None:
         self._sim = simulator
         self._options = options
-        self._lock = threading.Lock()
-        self._mailbox: CommandMailbox[JointState] = CommandMailbox()
-        self._running = threading.Event()
-        self._running.set()
-        self._command = JointCommand.hold(simulator.get_state().q)
+        self._lock = threading.Condition()
+        self._running = True
+        self._source = CommandSource(simulator.joint_names, self._gravity_hold(), options.command_timeout)
+        self._step_in_callback = options.lockstep and options.max_rtf <= 0.0
+        self._pending = False
+        self._last_step_wall = time.monotonic()
         self._missed = 0
+        self._reports = KeyedThrottle(_WARN_PERIOD)
         robot = options.robot_name
-        self._clock_pub = rospy.Publisher("/clock", Clock, queue_size=10)
-        self._wrench_pub = rospy.Publisher(f"/{robot}/wrench", WrenchStamped, queue_size=10)
-        self._state_pub = rospy.Publisher(f"/{robot}/joint_states", JointState, queue_size=10)
-        rospy.Subscriber("/command", JointState, self._mailbox.post, queue_size=1, tcp_nodelay=True)
+        self._publisher = StatePublisher(robot, simulator.joint_names)
+        rospy.Subscriber("/command", JointState, self._on_command, queue_size=1, tcp_nodelay=True)
+        rospy.Subscriber(f"/{robot}/set_payload_mass", Float64, self._on_payload_mass, queue_size=10)
         rospy.Service("/set_pids", set_pids, self._on_set_pids)
         rospy.Service("/pybullet/apply_body_wrench", ApplyBodyWrench, self._on_apply_body_wrench)
         rospy.Service("/pybullet/clear_body_wrenches", Empty, self._on_clear_body_wrenches)
         rospy.Service("/pybullet/set_model_configuration", SetModelConfiguration, self._on_set_model_configuration)
+        rospy.Service("/pybullet/set_payload_mass", Trigger, self._on_reload_payload_mass)
         rospy.Service("/pybullet/pause_physics", Empty, self._on_pause)
         rospy.Service("/pybullet/unpause_physics", Empty, self._on_unpause)
-        rospy.on_shutdown(self._mailbox.wake)
+        rospy.on_shutdown(self._wake)
 
     # ------------------------------------------------------------------ loop
 
     def spin(self) -> None:
         """Step and publish until shutdown."""
+        with self._lock:
+            self._publisher.publish(self._sim.get_state())
+            self._last_step_wall = time.monotonic()
+        rospy.loginfo(f"holding q = {np.round(self._sim.get_state().q, 4).tolist()} rad until the first /command")
         pacer = RealTimePacer(self._options.max_rtf)
-        self._publish(self._sim.get_state())
         while not rospy.is_shutdown():
-            if not self._running.is_set():
-                self._running.wait(0.1)
-                if self._running.is_set():
-                    pacer.restart(self._sim.time)
-                continue
-            self._take_command()
             with self._lock:
-                if not self._running.is_set():
+                if not self._running:
+                    self._lock.wait(_PAUSE_POLL)
+                    if self._running:
+                        pacer.restart(self._sim.time)
                     continue
-                command = self._command
-                state = self._sim.step(command.q_des, command.qd_des, command.tau_ffwd)
-            self._publish(state)
-            pacer.wait(state.time)
+                if self._options.lockstep and not self._pending and not self._lockstep_timed_out():
+                    continue
+                self._step_and_publish()
+                sim_time = self._sim.time
+            pacer.wait(sim_time)
 
-    def _take_command(self) -> None:
-        timeout = self._options.lockstep_timeout if self._options.lockstep else 0.0
-        message = self._mailbox.take(timeout)
-        if message is None:
-            if self._options.lockstep and self._mailbox.posted > 0 and self._running.is_set():
-                self._missed += 1
-                rospy.logwarn_throttle(
-                    _WARN_PERIOD,
-                    f"lockstep: no command within {timeout} s, stepping with the last one ({self._missed} so far)",
-                )
-            return
+    def _lockstep_timed_out(self) -> bool:
+        """Wait (lock held, released while waiting) for a command or the lockstep timeout; True on timeout."""
+        timeout = self._options.lockstep_timeout
+        remaining = self._last_step_wall + timeout - time.monotonic()
+        if remaining > 0.0:
+            self._lock.wait(remaining)
+            return False
+        if self._source.accepted > 0:
+            self._missed += 1
+            rospy.logwarn_throttle(
+                _WARN_PERIOD,
+                f"lockstep: no command within {timeout} s, stepping with the one in force ({self._missed} so far)",
+            )
+        return True
+
+    def _step_and_publish(self) -> None:
+        """One step with the command in force (a hold after a loss) and its publication; lock held."""
+        if self._source.lost():
+            self._hold_after_loss()
+        command = self._source.command
+        state = self._sim.step(command.q_des, command.qd_des, command.tau_ffwd)
+        self._pending = False
+        self._last_step_wall = time.monotonic()
+        self._publisher.publish(state)
+
+    def _gravity_hold(self) -> JointCommand:
+        """Hold the measured position at rest with the gravity torques of the simulated robot and payload."""
+        q = self._sim.get_state().q
+        return JointCommand.hold(q, self._sim.gravity_torques(q))
+
+    def _hold_after_loss(self) -> None:
+        self._source.hold(self._gravity_hold())
+        rospy.logwarn_throttle(
+            _WARN_PERIOD,
+            f"no valid /command for {self._source.timeout} s: holding q = "
+            f"{np.round(self._source.command.q_des, 4).tolist()} rad, gravity-compensated, until commands come back",
+        )
+
+    def _wake(self) -> None:
+        with self._lock:
+            self._lock.notify_all()
+
+    # ------------------------------------------------------------------ inputs
+
+    def _on_command(self, message: JointState) -> None:
+        """Merge a /command; in lockstep without pacing, step right here (subscriber thread)."""
         with self._lock:
             try:
-                self._command = merge_command(
-                    self._command, self._sim.joint_names, message.name, message.position, message.velocity, message.effort
-                )
-            except ValueError as exc:
-                rospy.logwarn_throttle(_WARN_PERIOD, f"/command ignored: {exc}")
+                resumed = self._source.accept(message.name, message.position, message.velocity, message.effort)
+            except CommandError as exc:
+                self._report_refused(exc)
+            else:
+                if resumed and self._source.accepted > 1:
+                    rospy.loginfo("/command back: following the commands again")
+            if not self._options.lockstep:
+                return
+            self._pending = True
+            if self._step_in_callback and self._running:
+                self._step_and_publish()
+            else:
+                self._lock.notify_all()
 
-    def _publish(self, state: SimState) -> None:
-        stamp = _stamp(state.time)
-        self._clock_pub.publish(Clock(clock=stamp))
-        wrench = WrenchStamped()
-        wrench.header.stamp = stamp
-        wrench.header.frame_id = "world"
-        wrench.wrench.force.x, wrench.wrench.force.y, wrench.wrench.force.z = state.wrench[:3].tolist()
-        wrench.wrench.torque.x, wrench.wrench.torque.y, wrench.wrench.torque.z = state.wrench[3:].tolist()
-        self._wrench_pub.publish(wrench)
-        joints = JointState()
-        joints.header.stamp = stamp
-        joints.name = list(self._sim.joint_names)
-        joints.position = state.q.tolist()
-        joints.velocity = state.qd.tolist()
-        joints.effort = state.tau.tolist()
-        self._state_pub.publish(joints)
+    def _report_refused(self, error: CommandError) -> None:
+        held = self._reports.allow(error.reason)
+        if held is not None:
+            more = f" ({held} more of this kind since the last report)" if held else ""
+            rospy.logerr(f"/command refused ({error.reason}), the arm keeps the last valid command: {error}{more}")
+
+    def _on_payload_mass(self, message: Float64) -> None:
+        error = self._set_payload_mass(message.data)
+        if error:
+            rospy.logerr(f"/{self._options.robot_name}/set_payload_mass refused: {error}")
+        else:
+            rospy.set_param("~payload_mass", float(message.data))
+
+    def _set_payload_mass(self, mass: object) -> str | None:
+        """Attach ``mass`` kg at the tool (a hold in force is re-computed); the refusal message, or None."""
+        try:
+            value = float(mass)
+        except (TypeError, ValueError):
+            return f"payload mass must be a number of kg, got {mass!r}"
+        with self._lock:
+            try:
+                self._sim.set_payload_mass(value)
+            except ValueError as exc:
+                return str(exc)
+            if self._source.holding:
+                self._source.replace(self._gravity_hold())
+        rospy.loginfo(f"payload mass {value} kg")
+        return None
 
     # ------------------------------------------------------------------ services
 
@@ -158,7 +273,7 @@ class SimulatorNode:
                     [pid.d_value for pid in request.data],
                 )
         except ValueError as exc:
-            rospy.logwarn(f"/set_pids refused: {exc}")
+            rospy.logerr(f"/set_pids refused, gains unchanged: {exc}")
             return set_pidsResponse(ack=False)
         return set_pidsResponse(ack=True)
 
@@ -176,6 +291,7 @@ class SimulatorNode:
                     duration=request.duration.to_sec(),
                 )
         except ValueError as exc:
+            rospy.logerr(f"/pybullet/apply_body_wrench refused: {exc}")
             return ApplyBodyWrenchResponse(success=False, status_message=str(exc))
         return ApplyBodyWrenchResponse(success=True, status_message=f"wrench on {request.body_name} scheduled")
 
@@ -190,26 +306,41 @@ class SimulatorNode:
         try:
             with self._lock:
                 self._sim.set_model_configuration(request.joint_names, request.joint_positions)
-                self._command = self._command.with_positions(
-                    self._sim.joint_names, request.joint_names, request.joint_positions
-                )
+                self._source.replace(self._gravity_hold())
         except ValueError as exc:
+            rospy.logerr(f"/pybullet/set_model_configuration refused: {exc}")
             return SetModelConfigurationResponse(success=False, status_message=str(exc))
-        return SetModelConfigurationResponse(success=True, status_message="configuration set")
+        return SetModelConfigurationResponse(success=True, status_message="configuration set, held until the next command")
+
+    def _on_reload_payload_mass(self, _request: object) -> TriggerResponse:
+        mass = rospy.get_param("~payload_mass", 0.0)
+        error = self._set_payload_mass(mass)
+        if error:
+            rospy.logerr(f"/pybullet/set_payload_mass refused: {error}")
+            return TriggerResponse(success=False, message=error)
+        return TriggerResponse(success=True, message=f"payload mass {float(mass)} kg")
 
     def _on_pause(self, _request: object) -> EmptyResponse:
-        self._running.clear()
-        self._mailbox.wake()
+        with self._lock:
+            self._running = False
+            self._lock.notify_all()
         return EmptyResponse()
 
     def _on_unpause(self, _request: object) -> EmptyResponse:
-        self._running.set()
+        with self._lock:
+            if not self._running:
+                self._running = True
+                self._source.restart()
+                self._last_step_wall = time.monotonic()
+            self._lock.notify_all()
         return EmptyResponse()
 
 
 def main() -> int:
     """Start the node; exit code 2 on a refused parameter, 1 when the simulator cannot start."""
-    rospy.init_node("ros_impedance_controller")
+    # The simulator is the source of /clock: it does not listen to it (one message less to
+    # read per step); its own logs and throttles run on the wall clock.
+    rospy.init_node("ros_impedance_controller", disable_rostime=True)
     try:
         config, options = parse_parameters(rospy.get_param("~", {}), _default_urdf())
     except ParameterError as exc:
@@ -223,7 +354,8 @@ def main() -> int:
     try:
         rospy.loginfo(
             f"PyBullet simulator: {config.control_type.value} control, world {config.world or 'none'}, "
-            f"dt {config.dt} s x {config.substeps} sub-steps, lockstep {options.lockstep}, max_rtf {options.max_rtf}"
+            f"dt {config.dt} s x {config.substeps} sub-step(s), lockstep {options.lockstep}, max_rtf {options.max_rtf}, "
+            f"command timeout {options.command_timeout} s"
         )
         SimulatorNode(simulator, options).spin()
     finally:

@@ -267,12 +267,50 @@ def test_payload_mass_changes_the_torque_mode_dynamics(sim_factory, robot) -> No
     np.testing.assert_allclose(state.q, Q0, atol=1e-7)
 
 
+def test_gravity_torques_are_pinocchio_gravity_and_hold_the_arm(sim_factory, robot) -> None:
+    """The core's g(q) (PyBullet inverse dynamics at rest) equals Pinocchio's; alone it holds the arm."""
+    sim = sim_factory(kp=ZERO, kd=ZERO)
+    rng = np.random.default_rng(3)
+    for q in [Q0] + [Q0 + rng.uniform(-1.0, 1.0, 6) for _ in range(3)]:
+        np.testing.assert_allclose(sim.gravity_torques(q), gravity(robot, q), atol=1e-9)
+    np.testing.assert_allclose(sim.gravity_torques(), gravity(robot, Q0), atol=1e-9, err_msg="default: the measured q")
+    hold = sim.gravity_torques()
+    for _ in range(1000):
+        state = sim.step(Q0, ZERO, hold)
+    np.testing.assert_allclose(state.q, Q0, atol=1e-9)
+    with pytest.raises(ValueError, match="q must have 6"):
+        sim.gravity_torques(Q0[:4])
+
+
+def test_payload_changed_at_run_time_shifts_gravity_torques_and_wrench_by_m_g(sim_factory, robot) -> None:
+    """Torque mode, running: m kg at tool0 adds J^T (0, 0, m g) to g(q) and (0, 0, -m g) to the sensor.
+
+    The arm holds Q0 on Locosim's gains with the core's own gravity feed-forward
+    before and after the change: the reported torque moves by exactly that much.
+    """
+    mass = 1.3
+    sim = sim_factory(kp=LOCOSIM_KP, kd=LOCOSIM_KD)
+    for _ in range(200):
+        before = sim.step(Q0, ZERO, sim.gravity_torques(Q0))
+    np.testing.assert_allclose(before.wrench, ZERO, atol=1e-9)
+    np.testing.assert_allclose(before.tau, gravity(robot, Q0), atol=1e-6)
+    sim.set_payload_mass(mass)
+    weight_torques = tool_jacobian(robot, Q0)[:3].T @ np.array([0.0, 0.0, mass * G])
+    np.testing.assert_allclose(sim.gravity_torques(Q0) - gravity(robot, Q0), weight_torques, atol=1e-9)
+    for _ in range(500):
+        after = sim.step(Q0, ZERO, sim.gravity_torques(Q0))
+    np.testing.assert_allclose(after.q, Q0, atol=1e-9)
+    np.testing.assert_allclose(after.wrench, [0.0, 0.0, -mass * G, 0.0, 0.0, 0.0], atol=1e-6)
+    np.testing.assert_allclose(after.tau - before.tau, weight_torques, atol=1e-6)
+    assert sim.payload_mass == mass
+
+
 # ---------------------------------------------------------------- body wrench timing
 
 
 def test_wrench_acts_exactly_over_its_interval(sim_factory) -> None:
     """start 5.2 ms, 10 ms long, sub-steps of 0.5 ms: half of tick 5 and of tick 15, all of ticks 6-14."""
-    sim = sim_factory(control_type="position")
+    sim = sim_factory(control_type="position", substeps=2)
     sim.apply_body_wrench("tool0", [0.0, 0.0, 10.0], [0.0, 0.0, 0.0], start_time=0.0052, duration=0.0100)
     readings = [sim.step(Q0, ZERO, ZERO).force[2] for _ in range(20)]
     expected = [0.0] * 5 + [5.0] + [10.0] * 9 + [5.0] + [0.0] * 4
@@ -417,6 +455,19 @@ def test_bad_commands_and_requests_are_refused_without_stepping(sim_factory) -> 
         sim.apply_body_wrench("tool0", [0, np.nan, 1], [0, 0, 0])
     with pytest.raises(ValueError, match="payload mass"):
         sim.set_payload_mass(-1.0)
+    with pytest.raises(ValueError, match="payload mass"):
+        sim.set_payload_mass(float("nan"))
+    assert sim.payload_mass == 0.0
+    with pytest.raises(ValueError, match="unknown joint"):
+        sim.set_pids(["elbow"], [1.0], [0.0], [1.0])
+    with pytest.raises(ValueError, match="kd must be finite"):
+        sim.set_pids(["elbow_joint"], [1.0], [0.0], [np.nan])
+    np.testing.assert_array_equal(sim.gains[0], [300.0, 300.0, 300.0, 30.0, 30.0, 1.0])
+    with pytest.raises(ValueError, match="2 joint names but 1 positions"):
+        sim.set_model_configuration(["elbow_joint", "wrist_1_joint"], [0.0])
+    with pytest.raises(ValueError, match="must be finite"):
+        sim.set_model_configuration(["elbow_joint"], [np.inf])
+    np.testing.assert_array_equal(sim.get_state().q, Q0)
 
 
 @pytest.mark.parametrize(

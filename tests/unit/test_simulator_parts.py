@@ -1,7 +1,6 @@
-"""The simulator's rospy-free parts: PID law, wrench schedule, sensor conversion, worlds, commands, lockstep, pacing, parameters."""
+"""The simulator's rospy-free parts: PID law, wrench schedule, sensor conversion, worlds, commands, command loss, throttling, pacing, parameters."""
 from __future__ import annotations
 
-import threading
 from pathlib import Path
 
 import numpy as np
@@ -10,11 +9,11 @@ import pytest
 from base_controllers.utils.robot_model import urdf_path
 from ros_impedance_controller.body_wrench import BodyWrench, WrenchSchedule
 from ros_impedance_controller.ft_sensor import cross3, environment_wrench
-from ros_impedance_controller.joint_command import JointCommand, merge_command
+from ros_impedance_controller.joint_command import CommandError, CommandSource, JointCommand, merge_command
 from ros_impedance_controller.joint_controller import JointPIDController
-from ros_impedance_controller.lockstep import CommandMailbox
 from ros_impedance_controller.node_config import PARAMETERS, ParameterError, parse_parameters
 from ros_impedance_controller.pacing import RealTimePacer
+from ros_impedance_controller.throttle import KeyedThrottle
 from ros_impedance_controller.sim_config import UR5_JOINT_NAMES, ControlType
 from ros_impedance_controller.world_description import WorldError, available_worlds, load_world
 
@@ -33,7 +32,7 @@ def test_pid_law_with_feedforward_and_integral() -> None:
     first = pid.torque(q, qd, q_des, qd_des, ffwd, 0.01)
     np.testing.assert_allclose(first, 10 * 0.1 + 2 * (0.2 - 0.5) + 4 * (0.1 * 0.01) + ffwd)
     second = pid.torque(q, qd, q_des, qd_des, ffwd, 0.01)
-    np.testing.assert_allclose(second - first, 4 * 0.1 * 0.01)
+    np.testing.assert_allclose(np.subtract(second, first), 4 * 0.1 * 0.01)
 
 
 def test_pid_saturates_and_bounds_the_integral() -> None:
@@ -151,55 +150,39 @@ def test_command_with_names_changes_only_those_joints() -> None:
     np.testing.assert_array_equal(command.q_des, [1.0, 0.5, 0.5, 0.5, 0.5, 3.0])
     np.testing.assert_array_equal(command.qd_des, [0.1, 0.1, 0.1, 0.1, 0.1, 0.3])
     np.testing.assert_array_equal(command.tau_ffwd, [0.0, 2.0, 2.0, 2.0, 2.0, 0.0])
-    held = previous.with_positions(NAMES, ["elbow_joint"], [1.5])
-    assert (held.q_des[2], held.qd_des[2], held.tau_ffwd[2]) == (1.5, 0.0, 0.0)
+
+
+def test_reordered_names_are_mapped_by_name() -> None:
+    command = merge_command(JointCommand.hold(np.zeros(6)), NAMES, NAMES[::-1], np.arange(6.0), np.arange(6.0) / 10, [])
+    np.testing.assert_array_equal(command.q_des, np.arange(6.0)[::-1])
+    np.testing.assert_array_equal(command.qd_des, np.arange(6.0)[::-1] / 10)
 
 
 @pytest.mark.parametrize(
-    ("names", "position", "effort", "message"),
+    ("names", "position", "effort", "reason", "message"),
     [
-        ([], [0.0] * 5, [], "position has 5 values for 6 joints"),
-        (["elbow"], [0.0], [], "unknown joint"),
-        (["elbow_joint", "elbow_joint"], [0.0, 0.0], [], "repeated"),
-        ([], [0.0] * 6, [0, 0, float("nan"), 0, 0, 0], "effort must be finite"),
+        ([], [0.0] * 5, [], "wrong length", "position has 5 values for 6 joints"),
+        ([], [0.0] * 6, [0.0] * 7, "wrong length", "effort has 7 values"),
+        (["elbow"], [0.0], [], "unknown joint", r"unknown joint\(s\) \['elbow'\]"),
+        (["elbow_joint", "elbow_joint"], [0.0, 0.0], [], "repeated joint", r"repeated joint name\(s\) \['elbow_joint'\]"),
+        ([], [0.0] * 6, [0, 0, float("nan"), 0, 0, 0], "non-finite value", "effort must be finite"),
+        ([], [0.0, float("inf"), 0, 0, 0, 0], [], "non-finite value", "position must be finite"),
+        ([], [0.0, float("-inf"), 0, 0, 0, 0], [], "non-finite value", "position must be finite"),
     ],
 )
-def test_malformed_commands_are_refused(names, position, effort, message) -> None:
-    with pytest.raises(ValueError, match=message):
+def test_malformed_commands_are_refused_with_their_reason(names, position, effort, reason, message) -> None:
+    with pytest.raises(CommandError, match=message) as refused:
         merge_command(JointCommand.hold(np.zeros(6)), NAMES, names, position, [], effort)
+    assert refused.value.reason == reason
 
 
-# ---------------------------------------------------------------- lockstep mailbox and pacing
+def test_huge_finite_values_are_not_mistaken_for_infinite_ones() -> None:
+    """The fast finiteness check sums the values: an overflowing sum of finite numbers is still accepted."""
+    command = merge_command(JointCommand.hold(np.zeros(6)), NAMES, [], [1e308] * 6, [], [])
+    np.testing.assert_array_equal(command.q_des, [1e308] * 6)
 
 
-def test_mailbox_hands_out_each_post_once() -> None:
-    box: CommandMailbox[int] = CommandMailbox()
-    assert box.take(0.0) is None
-    box.post(1)
-    box.post(2)
-    assert box.take(0.0) == 2, "the newest post wins"
-    assert box.take(0.0) is None
-    assert box.posted == 2
-
-
-def test_mailbox_take_waits_for_a_post_from_another_thread() -> None:
-    box: CommandMailbox[str] = CommandMailbox()
-    started = threading.Event()
-
-    def poster() -> None:
-        started.wait()
-        box.post("command")
-
-    thread = threading.Thread(target=poster)
-    thread.start()
-    started.set()
-    assert box.take(5.0) == "command"
-    thread.join()
-
-
-def test_mailbox_take_gives_up_after_the_timeout() -> None:
-    box: CommandMailbox[int] = CommandMailbox()
-    assert box.take(0.01) is None
+# ---------------------------------------------------------------- command loss, throttling, pacing
 
 
 class FakeClock:
@@ -213,6 +196,75 @@ class FakeClock:
     def sleep(self, seconds: float) -> None:
         self.slept.append(seconds)
         self.now += seconds
+
+
+def make_source(clock: FakeClock, timeout: float = 0.1) -> CommandSource:
+    return CommandSource(NAMES, JointCommand.hold(np.zeros(6)), timeout, clock=clock)
+
+
+def test_source_holds_before_the_first_command_and_follows_valid_ones() -> None:
+    clock = FakeClock()
+    source = make_source(clock)
+    assert source.holding and not source.lost()
+    clock.now += 10.0
+    assert not source.lost(), "no command ever came: nothing was lost, the initial hold stays"
+    assert source.accept([], np.ones(6), [], []) is True
+    assert not source.holding and source.accepted == 1
+    np.testing.assert_array_equal(source.command.q_des, np.ones(6))
+
+
+def test_source_reports_a_loss_after_the_timeout_of_wall_time_and_resumes() -> None:
+    clock = FakeClock()
+    source = make_source(clock)
+    source.accept([], np.ones(6), [], [])
+    clock.now += 0.1
+    assert not source.lost(), "exactly the timeout: not yet"
+    clock.now += 1e-6
+    assert source.lost()
+    hold = JointCommand.hold(np.full(6, 0.9), np.full(6, 3.0))
+    source.hold(hold)
+    assert source.holding and not source.lost(), "a loss is reported once"
+    assert source.command is hold
+    assert source.accept(["elbow_joint"], [2.0], [], []) is True, "the next valid command ends the hold"
+    np.testing.assert_array_equal(source.command.q_des, [0.9, 0.9, 2.0, 0.9, 0.9, 0.9])
+    np.testing.assert_array_equal(source.command.tau_ffwd, [3.0, 3.0, 0.0, 3.0, 3.0, 3.0])
+
+
+def test_refused_commands_do_not_count_as_commands() -> None:
+    clock = FakeClock()
+    source = make_source(clock)
+    source.accept([], np.ones(6), [], [])
+    before = source.command
+    for _ in range(3):
+        clock.now += 0.05
+        with pytest.raises(CommandError):
+            source.accept([], [float("nan")] * 6, [], [])
+    assert source.command is before, "a refused message changes nothing"
+    assert source.lost(), "0.15 s of refused messages is a loss of command"
+
+
+def test_restart_counts_the_silence_from_now() -> None:
+    clock = FakeClock()
+    source = make_source(clock)
+    source.accept([], np.ones(6), [], [])
+    clock.now += 5.0
+    source.restart()
+    assert not source.lost()
+    with pytest.raises(ValueError, match="timeout"):
+        CommandSource(NAMES, JointCommand.hold(np.zeros(6)), 0.0)
+
+
+def test_keyed_throttle_lets_each_kind_through_once_per_period() -> None:
+    clock = FakeClock()
+    throttle = KeyedThrottle(5.0, clock=clock)
+    assert throttle.allow("nan") == 0
+    assert throttle.allow("length") == 0, "another kind is not held back by the first"
+    assert throttle.allow("nan") is None
+    clock.now += 2.0
+    assert throttle.allow("nan") is None
+    clock.now += 3.0
+    assert throttle.allow("nan") == 2, "two reports were held back"
+    assert throttle.allow("nan") is None
 
 
 def test_pacer_holds_the_real_time_factor() -> None:
@@ -244,6 +296,7 @@ def test_default_parameters_give_locosim_gains_and_lockstep() -> None:
     np.testing.assert_array_equal(config.kp, [300, 300, 300, 30, 30, 1])
     np.testing.assert_array_equal(config.kd, [20, 20, 20, 5, 5, 0.5])
     assert options.lockstep and options.max_rtf == 0.0 and options.robot_name == "ur5"
+    assert options.command_timeout == 0.1 and config.substeps == 1
 
 
 def test_launch_style_parameters_are_parsed() -> None:
@@ -274,6 +327,8 @@ def test_launch_style_parameters_are_parsed() -> None:
         ({"world": "moon"}, "parameter world: unknown world 'moon'"),
         ({"max_rtf": -1}, "max_rtf must be >= 0"),
         ({"lockstep_timeout": 0}, "lockstep_timeout must be positive"),
+        ({"command_timeout": -0.1}, "command_timeout must be positive"),
+        ({"command_timeout": "nan"}, "command_timeout must be finite"),
         ({"substeps": 1.5}, "substeps must be a positive integer"),
         ({"payload_mass": -2}, "payload_mass"),
         ({"gains": {"elbow_joint": {"p": 1}}}, "missing joints"),

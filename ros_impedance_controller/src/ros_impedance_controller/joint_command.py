@@ -1,7 +1,16 @@
-"""A joint command (Locosim's ``/command``) and its merge into the previous one (no rospy)."""
+"""A joint command (Locosim's ``/command``), its merge into the previous one, and its loss (no rospy).
+
+``merge_command`` turns one JointState-like message into the command every
+joint follows, all or nothing. ``CommandSource`` keeps the command the
+simulator steps with: the last valid one, or, once valid commands stop for
+longer than a timeout of wall time, a hold of the position measured at
+that moment (the caller supplies it, gravity-compensated).
+"""
 from __future__ import annotations
 
-from collections.abc import Sequence
+import math
+import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -16,18 +25,42 @@ class JointCommand:
     tau_ffwd: np.ndarray
 
     @classmethod
-    def hold(cls, q: np.ndarray) -> "JointCommand":
-        """Stay at ``q`` at rest, with no feed-forward torque."""
+    def hold(cls, q: Sequence[float], tau_ffwd: Sequence[float] | None = None) -> "JointCommand":
+        """Stay at ``q`` (rad) at rest, with feed-forward ``tau_ffwd`` (N m; default none)."""
         q = np.array(q, dtype=float)
-        return cls(q_des=q, qd_des=np.zeros_like(q), tau_ffwd=np.zeros_like(q))
+        tau = np.zeros_like(q) if tau_ffwd is None else np.array(tau_ffwd, dtype=float)
+        if tau.shape != q.shape:
+            raise ValueError(f"hold: {q.size} positions but {tau.size} feed-forward torques")
+        return cls(q_des=q, qd_des=np.zeros_like(q), tau_ffwd=tau)
 
-    def with_positions(self, joint_names: Sequence[str], names: Sequence[str], positions: Sequence[float]) -> "JointCommand":
-        """This command with the named joints asked to stay at ``positions`` at rest, no feed-forward."""
-        q_des, qd_des, tau = self.q_des.copy(), self.qd_des.copy(), self.tau_ffwd.copy()
-        for name, value in zip(names, positions):
-            i = list(joint_names).index(name)
-            q_des[i], qd_des[i], tau[i] = float(value), 0.0, 0.0
-        return JointCommand(q_des=q_des, qd_des=qd_des, tau_ffwd=tau)
+
+class CommandError(ValueError):
+    """A command refused as a whole; ``reason`` names the kind of fault (one of ``REASONS``)."""
+
+    #: The kinds of malformed command.
+    REASONS = ("non-finite value", "wrong length", "unknown joint", "repeated joint")
+
+    def __init__(self, reason: str, message: str) -> None:
+        if reason not in self.REASONS:
+            raise ValueError(f"unknown command fault {reason!r}; known: {self.REASONS}")
+        super().__init__(message)
+        self.reason = reason
+
+
+def _field(label: str, values: Sequence[float], count: int, required: bool) -> list[float]:
+    """One vector of a command as ``count`` finite floats; an empty optional field means zeros."""
+    try:
+        array = np.asarray(values, dtype=float).reshape(-1).tolist()
+    except (TypeError, ValueError):
+        raise CommandError("non-finite value", f"command: {label} must be numbers, got {values!r}") from None
+    if not array and not required:
+        return [0.0] * count
+    if len(array) != count:
+        raise CommandError("wrong length", f"command: {label} has {len(array)} values for {count} joints")
+    # A sum of finite numbers is finite unless it overflows: then look at each value.
+    if not math.isfinite(sum(array)) and not all(math.isfinite(v) for v in array):
+        raise CommandError("non-finite value", f"command: {label} must be finite, got {array}")
+    return array
 
 
 def merge_command(
@@ -42,30 +75,104 @@ def merge_command(
 
     Without ``names`` the vectors are in ``joint_names`` order and
     ``position`` must cover every joint; with ``names`` only those joints
-    change. An empty ``velocity`` or ``effort`` means zeros for the joints
-    addressed. Raises ValueError (naming the field) on unknown or repeated
-    names, a length mismatch or a non-finite value.
+    change, matched by name (any order). An empty ``velocity`` or ``effort``
+    means zeros for the joints addressed. Raises CommandError (naming the
+    field or the joints) on unknown or repeated names, a length mismatch or
+    a non-finite value; ``previous`` is then what still holds.
     """
     order = list(joint_names)
     addressed = list(names) if len(names) else order
     if len(set(addressed)) != len(addressed):
-        raise ValueError(f"command: repeated joint names in {addressed}")
+        repeated = sorted({name for name in addressed if addressed.count(name) > 1})
+        raise CommandError("repeated joint", f"command: repeated joint name(s) {repeated} in {addressed}")
     unknown = [name for name in addressed if name not in order]
     if unknown:
-        raise ValueError(f"command: unknown joint(s) {unknown}; known: {order}")
+        raise CommandError("unknown joint", f"command: unknown joint(s) {unknown}; known: {order}")
+    count = len(addressed)
+    q = _field("position", position, count, required=True)
+    qd = _field("velocity", velocity, count, required=False)
+    tau = _field("effort", effort, count, required=False)
+    if addressed == order:
+        return JointCommand(q_des=np.array(q), qd_des=np.array(qd), tau_ffwd=np.array(tau))
     indices = [order.index(name) for name in addressed]
-    fields = {}
-    for label, values, required in (("position", position, True), ("velocity", velocity, False), ("effort", effort, False)):
-        array = np.asarray(values, dtype=float).reshape(-1)
-        if array.size == 0 and not required:
-            array = np.zeros(len(addressed))
-        if array.size != len(addressed):
-            raise ValueError(f"command: {label} has {array.size} values for {len(addressed)} joints")
-        if not np.all(np.isfinite(array)):
-            raise ValueError(f"command: {label} must be finite, got {array.tolist()}")
-        fields[label] = array
-    q_des, qd_des, tau = previous.q_des.copy(), previous.qd_des.copy(), previous.tau_ffwd.copy()
-    q_des[indices] = fields["position"]
-    qd_des[indices] = fields["velocity"]
-    tau[indices] = fields["effort"]
-    return JointCommand(q_des=q_des, qd_des=qd_des, tau_ffwd=tau)
+    q_des, qd_des, tau_ffwd = previous.q_des.copy(), previous.qd_des.copy(), previous.tau_ffwd.copy()
+    q_des[indices] = q
+    qd_des[indices] = qd
+    tau_ffwd[indices] = tau
+    return JointCommand(q_des=q_des, qd_des=qd_des, tau_ffwd=tau_ffwd)
+
+
+class CommandSource:
+    """The command to step with: the last valid one, or a hold once valid commands stop.
+
+    Starts holding ``initial`` (nothing has arrived yet). ``accept`` merges a
+    message and ends a hold. When commands were flowing and no valid one has
+    arrived for more than ``timeout`` s of wall time (``clock``, s),
+    ``lost`` turns true once: the caller then passes the hold command to
+    ``hold``. Not thread-safe: the caller serialises the calls.
+    """
+
+    def __init__(
+        self,
+        joint_names: Sequence[str],
+        initial: JointCommand,
+        timeout: float,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
+        if not (math.isfinite(timeout) and timeout > 0.0):
+            raise ValueError(f"command timeout must be a positive number of s, got {timeout!r}")
+        self._names = tuple(joint_names)
+        self._command = initial
+        self._timeout = float(timeout)
+        self._clock = clock
+        self._holding = True
+        self._last_valid = clock()
+        self._accepted = 0
+
+    @property
+    def command(self) -> JointCommand:
+        """The command in force."""
+        return self._command
+
+    @property
+    def holding(self) -> bool:
+        """True while no command is in force (before the first one, and after a loss)."""
+        return self._holding
+
+    @property
+    def accepted(self) -> int:
+        """How many valid commands arrived so far."""
+        return self._accepted
+
+    @property
+    def timeout(self) -> float:
+        """Wall time without a valid command after which the arm is held, s."""
+        return self._timeout
+
+    def accept(self, names: Sequence[str], position: Sequence[float], velocity: Sequence[float], effort: Sequence[float]) -> bool:
+        """Merge one message into the command in force; True when it ends a hold.
+
+        Raises CommandError (and nothing changes) on a malformed message.
+        """
+        self._command = merge_command(self._command, self._names, names, position, velocity, effort)
+        self._last_valid = self._clock()
+        self._accepted += 1
+        resumed, self._holding = self._holding, False
+        return resumed
+
+    def lost(self) -> bool:
+        """True when commands were in force and none valid arrived for more than ``timeout`` s."""
+        return not self._holding and self._clock() - self._last_valid > self._timeout
+
+    def hold(self, command: JointCommand) -> None:
+        """Step with ``command`` until the next valid message (after a loss)."""
+        self._command = command
+        self._holding = True
+
+    def replace(self, command: JointCommand) -> None:
+        """Step with ``command`` from now on, holding or not (the arm was teleported, the payload changed)."""
+        self._command = command
+
+    def restart(self) -> None:
+        """Count the wall time without commands from now (after a pause, when no command could come)."""
+        self._last_valid = self._clock()

@@ -36,6 +36,7 @@ class JointPIDController:
         self._kd = np.zeros(n)
         self._integral = np.zeros(n)
         self._integral_bound = np.zeros(n)
+        self._limits_list = self._limits.tolist()
         self.set_gains(self._names, kp, ki, kd)
 
     @property
@@ -79,6 +80,9 @@ class JointPIDController:
             self._kp[j], self._ki[j], self._kd[j] = values[0][i], values[1][i], values[2][i]
         with np.errstate(divide="ignore", invalid="ignore"):
             self._integral_bound = np.where(self._ki > 0.0, self._limits / self._ki, 0.0)
+        self._integral_active = bool(np.any(self._ki > 0.0))
+        self._integral[self._ki == 0.0] = 0.0
+        self._kp_list, self._ki_list, self._kd_list = self._kp.tolist(), self._ki.tolist(), self._kd.tolist()
 
     def reset_integral(self) -> None:
         """Forget the accumulated position error."""
@@ -86,19 +90,26 @@ class JointPIDController:
 
     def torque(
         self,
-        q: np.ndarray,
-        qd: np.ndarray,
-        q_des: np.ndarray,
-        qd_des: np.ndarray,
-        tau_ffwd: np.ndarray,
+        q: Sequence[float],
+        qd: Sequence[float],
+        q_des: Sequence[float],
+        qd_des: Sequence[float],
+        tau_ffwd: Sequence[float],
         dt: float,
-    ) -> np.ndarray:
-        """Saturated joint torque (N m) for one control interval of ``dt`` s.
+    ) -> list[float]:
+        """Saturated joint torques (N m, a list in ``joint_names`` order) for one control interval of ``dt`` s.
 
-        The integral accumulates ``(q_des - q) dt`` before it is used.
+        The integral accumulates ``(q_des - q) dt`` before it is used. Plain
+        Python on six numbers: this runs on every physics sub-step, where a
+        numpy call costs about as much as the whole law.
         """
-        error = q_des - q
-        self._integral += error * dt
-        np.clip(self._integral, -self._integral_bound, self._integral_bound, out=self._integral)
-        tau = self._kp * error + self._kd * (qd_des - qd) + self._ki * self._integral + tau_ffwd
-        return np.clip(tau, -self._limits, self._limits)
+        error = [d - m for d, m in zip(q_des, q)]
+        tau = [
+            kp * e + kd * (vd - v) + ff
+            for kp, kd, e, vd, v, ff in zip(self._kp_list, self._kd_list, error, qd_des, qd, tau_ffwd)
+        ]
+        if self._integral_active:
+            self._integral += np.asarray(error) * dt
+            np.clip(self._integral, -self._integral_bound, self._integral_bound, out=self._integral)
+            tau = [t + ki * i for t, ki, i in zip(tau, self._ki_list, self._integral.tolist())]
+        return [-lim if t < -lim else lim if t > lim else t for t, lim in zip(tau, self._limits_list)]

@@ -32,9 +32,10 @@ PARAMETERS: dict[str, str] = {
     "gui": "open a PyBullet window (bool)",
     "lockstep": "wait for each step's command (bool, default true)",
     "lockstep_timeout": "how long a step waits for its command before it reuses the last one, s of wall time",
+    "command_timeout": "wall time without a valid command after which the arm is held where it is, s (default 0.1)",
     "max_rtf": "cap on the real-time factor, 0 = none (default 1 with a GUI, 0 without)",
     "dt": "command period, s (default 0.001)",
-    "substeps": "physics sub-steps per command period (default 2)",
+    "substeps": "physics sub-steps per command period (default 1)",
     "payload_mass": "point mass at the tool, kg (default 0)",
     "spawn_x": "world x of base_link, m",
     "spawn_y": "world y of base_link, m",
@@ -60,6 +61,7 @@ class NodeOptions:
     lockstep: bool
     lockstep_timeout: float
     max_rtf: float
+    command_timeout: float = 0.1
 
 
 def _as_bool(name: str, value: Any) -> bool:
@@ -160,7 +162,7 @@ def parse_parameters(params: Mapping[str, Any], default_urdf: Path | None) -> tu
     else:
         gains = load_gain_file(CONFIG_DIR / f"joint_gains_{robot_name}.yaml")
     kp, ki, kd = parse_gains(gains, joint_names)
-    substeps_value = _as_float("substeps", params.get("substeps", 2))
+    substeps_value = _as_float("substeps", params.get("substeps", 1))
     if substeps_value != int(substeps_value) or substeps_value < 1:
         raise ParameterError(f"parameter substeps must be a positive integer, got {params.get('substeps')!r}")
     world = str(params.get("world", "tavolo")).strip()
@@ -201,6 +203,9 @@ def parse_parameters(params: Mapping[str, Any], default_urdf: Path | None) -> tu
     timeout = _as_float("lockstep_timeout", params.get("lockstep_timeout", 0.25))
     if timeout <= 0.0:
         raise ParameterError(f"parameter lockstep_timeout must be positive (s), got {timeout}")
+    command_timeout = _as_float("command_timeout", params.get("command_timeout", 0.1))
+    if command_timeout <= 0.0:
+        raise ParameterError(f"parameter command_timeout must be positive (s), got {command_timeout}")
     max_rtf = _as_float("max_rtf", params.get("max_rtf", 1.0 if gui else 0.0))
     if max_rtf < 0.0:
         raise ParameterError(f"parameter max_rtf must be >= 0 (0 = no cap), got {max_rtf}")
@@ -209,5 +214,6 @@ def parse_parameters(params: Mapping[str, Any], default_urdf: Path | None) -> tu
         lockstep=_as_bool("lockstep", params.get("lockstep", True)),
         lockstep_timeout=timeout,
         max_rtf=max_rtf,
+        command_timeout=command_timeout,
     )
     return config, options

@@ -70,7 +70,7 @@ class SimConfig:
     joint_names: tuple[str, ...] = UR5_JOINT_NAMES
     spawn: tuple[float, float, float] = (0.5, 0.35, 1.75)
     dt: float = 0.001
-    substeps: int = 2
+    substeps: int = 1
     control_type: ControlType = ControlType.TORQUE
     kp: np.ndarray = field(default_factory=lambda: np.array([300.0, 300.0, 300.0, 30.0, 30.0, 1.0]))
     kd: np.ndarray = field(default_factory=lambda: np.array([20.0, 20.0, 20.0, 5.0, 5.0, 0.5]))

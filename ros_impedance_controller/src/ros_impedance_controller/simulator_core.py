@@ -56,6 +56,15 @@ class SimulatorError(RuntimeError):
     """The simulator cannot be built or driven as asked."""
 
 
+def _accumulate(mean: list[float], sample: list[float], k: int, count: int) -> list[float]:
+    """Running mean of ``count`` samples after adding sample ``k`` (0-based) to the mean of the first k."""
+    if count == 1:
+        return sample
+    if k == 0:
+        return [v / count for v in sample]
+    return [m + v / count for m, v in zip(mean, sample)]
+
+
 class PyBulletSimulator:
     """A fixed-base robot in its own PyBullet client, driven by joint commands.
 
@@ -100,15 +109,21 @@ class PyBulletSimulator:
         for i, joint in enumerate(self._joints):
             pb.resetJointState(self._robot, joint, float(cfg.q_init[i]), 0.0, physicsClientId=client)
         pb.enableJointForceTorqueSensor(self._robot, self._sensor_joint, True, physicsClientId=client)
-        self._payload_mass = 0.0
+        self._payload_index = self._links[cfg.payload_link]
+        # PyBullet builds its inverse-dynamics model of a body at the first call and never
+        # updates it: build it now, with the URDF's payload mass, and add the difference later.
+        self._model_payload_mass = float(pb.getDynamicsInfo(self._robot, self._payload_index, physicsClientId=client)[0])
+        zeros = [0.0] * len(self._dof_joints)
+        pb.calculateInverseDynamics(self._robot, zeros, zeros, zeros, physicsClientId=client)
+        self._payload_mass = self._model_payload_mass
         self.set_payload_mass(cfg.payload_mass)
         self._world = load_world(cfg.world) if cfg.world else World(name="empty", objects=())
         self._world_bodies = spawn_world(client, self._world)
         self._wrenches = WrenchSchedule()
         self._steps = 0
+        self._read_joints_and_sensor()
         n = len(self._joints)
-        q, qd = self._read_joints()
-        self._state = SimState(time=0.0, q=q, qd=qd, tau=np.zeros(n), wrench=np.zeros(6))
+        self._state = SimState(time=0.0, q=np.array(self._q), qd=np.array(self._qd), tau=np.zeros(n), wrench=np.zeros(6))
 
     def _load_robot(self) -> int:
         cfg = self._config
@@ -145,6 +160,10 @@ class PyBulletSimulator:
         if fixed:
             raise SimulatorError(f"joints {fixed} are not revolute or prismatic")
         self._joints = [int(joints[name][0]) for name in cfg.joint_names]
+        # PyBullet's degrees of freedom (inverse dynamics order): the movable joints by index.
+        self._dof_joints = sorted(int(info[0]) for info in joints.values() if info[2] != pb.JOINT_FIXED)
+        self._dof_of_joint = [self._dof_joints.index(j) for j in self._joints]
+        self._other_dofs = [(j, d) for d, j in enumerate(self._dof_joints) if j not in self._joints]
         limits = np.array([float(joints[name][10]) for name in cfg.joint_names])
         self._effort_limits = np.where(limits > 0.0, limits, np.inf)
         self._urdf_damping = np.array([float(joints[name][6]) for name in cfg.joint_names])
@@ -152,6 +171,7 @@ class PyBulletSimulator:
         if cfg.sensor_joint not in joints:
             raise SimulatorError(f"sensor joint {cfg.sensor_joint!r} is not in {cfg.urdf_path.name}")
         self._sensor_joint = int(joints[cfg.sensor_joint][0])
+        self._read_indices = self._joints + [self._sensor_joint]
         self._sensor_child = self._sensor_joint
         for name in (cfg.tool_link, cfg.payload_link):
             if name not in self._links:
@@ -160,6 +180,7 @@ class PyBulletSimulator:
             raise SimulatorError(f"sensor joint {cfg.sensor_joint!r} does not carry link {cfg.tool_link!r}")
         local_com = pb.getDynamicsInfo(self._robot, self._sensor_child, physicsClientId=client)[3]
         self._sensor_com_offset = np.asarray(local_com, dtype=float)
+        self._sensor_at_origin = not self._sensor_com_offset.any()
 
     def _configure_dynamics(self) -> None:
         cfg = self._config
@@ -172,7 +193,14 @@ class PyBulletSimulator:
             pb.changeDynamics(self._robot, joint, jointDamping=float(self._damping[i]), physicsClientId=client)
         # Off goes PyBullet's default velocity motor; in torque mode the same motor,
         # with target 0 and the friction torque as its force, is the Coulomb friction.
-        friction = self._friction if cfg.control_type is ControlType.TORQUE else np.zeros(len(self._joints))
+        self._torque_mode = cfg.control_type is ControlType.TORQUE
+        self._has_friction = bool(np.any(self._friction > 0.0))
+        self._friction_list = self._friction.tolist()
+        n = len(self._joints)
+        self._servo_position_gains = [cfg.position_gain] * n
+        self._servo_velocity_gains = [cfg.velocity_gain] * n
+        self._servo_forces = np.minimum(self._effort_limits, 1e9).tolist()
+        friction = self._friction if self._torque_mode else np.zeros(n)
         pb.setJointMotorControlArray(
             self._robot,
             self._joints,
@@ -265,89 +293,140 @@ class PyBulletSimulator:
         ``q_des`` (rad), ``qd_des`` (rad/s), ``tau_ffwd`` (N m) in
         ``joint_names`` order. Raises ValueError on a wrong size or a
         non-finite value (nothing is stepped then).
+
+        The per-step path works on Python lists: numpy costs about a
+        microsecond per call on six numbers, and this runs on every sub-step.
         """
         q_des_v = self._command_vector("q_des", q_des)
         qd_des_v = self._command_vector("qd_des", qd_des)
         tau_ffwd_v = self._command_vector("tau_ffwd", tau_ffwd)
-        cfg = self._config
-        tau_sum = np.zeros(len(self._joints))
-        wrench_sum = np.zeros(6)
-        if cfg.control_type is ControlType.POSITION:
-            self._command_servo(q_des_v, qd_des_v)
-        for k in range(cfg.substeps):
-            t = self._steps * cfg.dt + k * cfg.sub_dt
-            if cfg.control_type is ControlType.TORQUE:
-                q, qd = self._read_joints()
-                tau = self._pid.torque(q, qd, q_des_v, qd_des_v, tau_ffwd_v, cfg.sub_dt)
-                self._apply_joint_torques(tau)
-                tau_sum += tau
-            else:
-                self._apply_servo_friction()
-            self._apply_wrenches(t)
-            pb.stepSimulation(physicsClientId=self._client)
-            if cfg.control_type is ControlType.POSITION:
-                tau_sum += self._read_motor_torques()
-            wrench_sum += self._read_sensor()
+        if self._torque_mode:
+            tau, wrench = self._step_torque(q_des_v, qd_des_v, tau_ffwd_v)
+        else:
+            tau, wrench = self._step_position(q_des_v, qd_des_v)
         self._steps += 1
-        q, qd = self._read_joints()
         self._state = SimState(
-            time=self._steps * cfg.dt,
-            q=q,
-            qd=qd,
-            tau=tau_sum / cfg.substeps,
-            wrench=wrench_sum / cfg.substeps,
+            time=self._steps * self._config.dt,
+            q=np.array(self._q),
+            qd=np.array(self._qd),
+            tau=np.array(tau),
+            wrench=np.array(wrench),
         )
         return self._state
 
-    def _command_vector(self, name: str, value: Sequence[float]) -> np.ndarray:
-        vector = np.asarray(value, dtype=float).reshape(-1)
-        if vector.shape != (len(self._joints),):
-            raise ValueError(f"{name} must have {len(self._joints)} values (joints {list(self.joint_names)}), got {vector.size}")
-        if not np.all(np.isfinite(vector)):
-            raise ValueError(f"{name} must be finite, got {vector.tolist()}")
-        return vector
+    def _step_torque(
+        self, q_des: list[float], qd_des: list[float], tau_ffwd: list[float]
+    ) -> tuple[list[float], list[float]]:
+        """Torque mode: the PID closed on every sub-step; mean torque and mean sensor wrench."""
+        cfg = self._config
+        tau_mean: list[float] = []
+        wrench_mean: list[float] = []
+        for k in range(cfg.substeps):
+            tau = self._pid.torque(self._q, self._qd, q_des, qd_des, tau_ffwd, cfg.sub_dt)
+            pb.setJointMotorControlArray(
+                self._robot, self._joints, pb.TORQUE_CONTROL, forces=tau, physicsClientId=self._client
+            )
+            wrench = self._physics_substep(k)
+            tau_mean = _accumulate(tau_mean, tau, k, cfg.substeps)
+            wrench_mean = _accumulate(wrench_mean, wrench, k, cfg.substeps)
+        return tau_mean, wrench_mean
 
-    def _read_joints(self) -> tuple[np.ndarray, np.ndarray]:
-        states = pb.getJointStates(self._robot, self._joints, physicsClientId=self._client)
-        return np.array([s[0] for s in states]), np.array([s[1] for s in states])
-
-    def _read_motor_torques(self) -> np.ndarray:
-        states = pb.getJointStates(self._robot, self._joints, physicsClientId=self._client)
-        return np.array([s[3] for s in states])
-
-    def _apply_joint_torques(self, tau: np.ndarray) -> None:
-        pb.setJointMotorControlArray(
-            self._robot, self._joints, pb.TORQUE_CONTROL, forces=tau.tolist(), physicsClientId=self._client
-        )
-
-    def _command_servo(self, q_des: np.ndarray, qd_des: np.ndarray) -> None:
-        n = len(self._joints)
+    def _step_position(self, q_des: list[float], qd_des: list[float]) -> tuple[list[float], list[float]]:
+        """Position mode: PyBullet's servo tracks the references; mean servo torque and sensor wrench."""
+        cfg = self._config
         pb.setJointMotorControlArray(
             self._robot,
             self._joints,
             pb.POSITION_CONTROL,
-            targetPositions=q_des.tolist(),
-            targetVelocities=qd_des.tolist(),
-            positionGains=[self._config.position_gain] * n,
-            velocityGains=[self._config.velocity_gain] * n,
-            forces=np.minimum(self._effort_limits, 1e9).tolist(),
+            targetPositions=q_des,
+            targetVelocities=qd_des,
+            positionGains=self._servo_position_gains,
+            velocityGains=self._servo_velocity_gains,
+            forces=self._servo_forces,
             physicsClientId=self._client,
+        )
+        tau_mean: list[float] = []
+        wrench_mean: list[float] = []
+        for k in range(cfg.substeps):
+            if self._has_friction:
+                self._apply_servo_friction()
+            wrench = self._physics_substep(k)
+            tau_mean = _accumulate(tau_mean, self._motor_torques, k, cfg.substeps)
+            wrench_mean = _accumulate(wrench_mean, wrench, k, cfg.substeps)
+        return tau_mean, wrench_mean
+
+    def _physics_substep(self, k: int) -> list[float]:
+        """Apply the scheduled wrenches, step the physics once, read joints and sensor; return the sensor wrench."""
+        if self._wrenches:
+            self._apply_wrenches(self._steps * self._config.dt + k * self._config.sub_dt)
+        pb.stepSimulation(physicsClientId=self._client)
+        return self._read_joints_and_sensor()
+
+    def _command_vector(self, name: str, value: Sequence[float]) -> list[float]:
+        """``value`` as a list of one finite float per joint, or ValueError naming ``name``."""
+        values = np.asarray(value, dtype=float).reshape(-1).tolist()
+        if len(values) != len(self._joints):
+            raise ValueError(
+                f"{name} must have {len(self._joints)} values (joints {list(self.joint_names)}), got {len(values)}"
+            )
+        # A sum of finite numbers is finite unless it overflows: then look at each value.
+        if not math.isfinite(sum(values)) and not all(math.isfinite(v) for v in values):
+            raise ValueError(f"{name} must be finite, got {values}")
+        return values
+
+    def _read_joints_and_sensor(self) -> list[float]:
+        """Refresh the cached joint positions, velocities and motor torques; return the sensor wrench.
+
+        One PyBullet call reads the actuated joints and the sensor joint.
+        """
+        states = pb.getJointStates(self._robot, self._read_indices, physicsClientId=self._client)
+        n = len(self._joints)
+        self._q = [s[0] for s in states[:n]]
+        self._qd = [s[1] for s in states[:n]]
+        self._motor_torques = [s[3] for s in states[:n]]
+        reaction = states[n][2]
+        if self._sensor_at_origin:
+            return [-r for r in reaction]
+        link = pb.getLinkState(self._robot, self._sensor_child, computeForwardKinematics=True, physicsClientId=self._client)
+        return environment_wrench(np.asarray(reaction), np.asarray(link[0]), np.asarray(link[4])).tolist()
+
+    def _apply_joint_torques(self, tau: Sequence[float]) -> None:
+        pb.setJointMotorControlArray(
+            self._robot, self._joints, pb.TORQUE_CONTROL, forces=list(tau), physicsClientId=self._client
         )
 
     def _apply_servo_friction(self) -> None:
         """Coulomb friction as a torque opposing motion (the servo motor is busy tracking)."""
-        if not np.any(self._friction > 0.0):
-            return
-        _, qd = self._read_joints()
-        tau = -self._friction * np.clip(qd / _FRICTION_SMOOTHING_VELOCITY, -1.0, 1.0)
-        self._apply_joint_torques(tau)
+        scale = _FRICTION_SMOOTHING_VELOCITY
+        self._apply_joint_torques(
+            [-f * max(-1.0, min(1.0, v / scale)) for f, v in zip(self._friction_list, self._qd)]
+        )
 
-    def _read_sensor(self) -> np.ndarray:
-        reaction = pb.getJointState(self._robot, self._sensor_joint, physicsClientId=self._client)[2]
-        if not self._sensor_com_offset.any():
-            return -np.asarray(reaction)
-        state = pb.getLinkState(self._robot, self._sensor_child, computeForwardKinematics=True, physicsClientId=self._client)
-        return environment_wrench(np.asarray(reaction), np.asarray(state[0]), np.asarray(state[4]))
+    def gravity_torques(self, q: Sequence[float] | None = None) -> np.ndarray:
+        """Joint torques (N m, ``joint_names`` order) that hold the robot at rest at ``q`` against gravity.
+
+        ``q`` in rad (default: the measured positions). PyBullet's inverse
+        dynamics at zero velocity and acceleration, plus the weight of the
+        payload in force now (J^T (0, 0, m g) with the payload point's
+        Jacobian: PyBullet's inverse-dynamics model keeps the masses it was
+        built with). Raises ValueError on a wrong size or a non-finite value.
+        """
+        positions = self._q if q is None else self._command_vector("q", q)
+        dof_positions = [0.0] * len(self._dof_joints)
+        for joint, dof in self._other_dofs:
+            dof_positions[dof] = pb.getJointState(self._robot, joint, physicsClientId=self._client)[0]
+        for i, dof in enumerate(self._dof_of_joint):
+            dof_positions[dof] = positions[i]
+        zeros = [0.0] * len(dof_positions)
+        tau = pb.calculateInverseDynamics(self._robot, dof_positions, zeros, zeros, physicsClientId=self._client)
+        extra_mass = self._payload_mass - self._model_payload_mass
+        if extra_mass != 0.0:
+            linear, _ = pb.calculateJacobian(
+                self._robot, self._payload_index, [0.0, 0.0, 0.0], dof_positions, zeros, zeros, physicsClientId=self._client
+            )
+            weight = extra_mass * self._config.gravity
+            tau = [t + weight * jz for t, jz in zip(tau, linear[2])]
+        return np.array([tau[dof] for dof in self._dof_of_joint])
 
     # ------------------------------------------------------------------ links and wrenches
 
@@ -465,8 +544,10 @@ class PyBulletSimulator:
             joint = self._joints[self.joint_names.index(name)]
             pb.resetJointState(self._robot, joint, float(value), 0.0, physicsClientId=self._client)
         self._pid.reset_integral()
-        q, qd = self._read_joints()
-        self._state = SimState(time=self._state.time, q=q, qd=qd, tau=self._state.tau, wrench=self._state.wrench)
+        self._read_joints_and_sensor()
+        self._state = SimState(
+            time=self._state.time, q=np.array(self._q), qd=np.array(self._qd), tau=self._state.tau, wrench=self._state.wrench
+        )
 
     def set_payload_mass(self, mass: float) -> None:
         """Attach a point mass of ``mass`` kg at the payload link (0 removes it)."""
@@ -474,7 +555,7 @@ class PyBulletSimulator:
             raise ValueError(f"payload mass must be a non-negative number of kg, got {mass!r}")
         pb.changeDynamics(
             self._robot,
-            self._links[self._config.payload_link],
+            self._payload_index,
             mass=float(mass),
             localInertiaDiagonal=[0.0, 0.0, 0.0],
             physicsClientId=self._client,
