@@ -57,9 +57,9 @@
   <arg name="real_robot" default=""/>
   <arg name="buffer_size" default=""/>
 
-  <arg name="_control_type" value="$(eval arg('control_type') or ('torque' if arg('exercise') == '3' else 'position'))"/>
-  <arg name="_world" value="$(eval arg('world') or ('tavolo_obstacles' if arg('exercise') == '3' else 'tavolo'))"/>
-  <arg name="_payload_mass" value="$(eval arg('payload_mass') or ('1.5' if arg('exercise') == '2.5' else '0.0'))"/>
+  <arg name="_control_type" value="$(eval arg('control_type') or ('torque' if str(arg('exercise')) == '3' else 'position'))"/>
+  <arg name="_world" value="$(eval arg('world') or ('tavolo_obstacles' if str(arg('exercise')) == '3' else 'tavolo'))"/>
+  <arg name="_payload_mass" value="$(eval arg('payload_mass') or ('1.5' if str(arg('exercise')) == '2.5' else '0.0'))"/>
   <arg name="_default_results" value="$(dirname)/../results/L8_$(arg exercise)"/>
   <arg name="_results_dir" value="$(eval arg('results_dir') or (arg('_default_results')))"/>
 

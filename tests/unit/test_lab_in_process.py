@@ -93,3 +93,53 @@ def test_homing_then_constant_q0(tmp_path) -> None:
     saved = json.loads((tmp_path / "summary.json").read_text())
     assert saved["exercise"] == "1.1" and saved["ticks"] == summary["ticks"]
     assert (tmp_path / "joint_position.png").stat().st_size > 10_000
+
+
+def _push_deflection(stiffness: float, tmp_path) -> np.ndarray:
+    """Mean tool deflection (m, base frame) over the last second of a push, from the logged joint states."""
+    import pinocchio as pin
+
+    from lab_exercises.L8_admittance import LabAdmittanceController, SIMULATOR_START
+
+    values = {"exercise": "2.3", "Kx": stiffness, "push_force": [12.0, -8.0, 20.0], "push_time": 0.5,
+              "push_duration": 2.0, "duration": 2.6, "results_dir": str(tmp_path / f"K{stiffness:g}")}
+    lab, robot = _load(values)
+    controller = LabAdmittanceController(lab, robot, "in_process", {"q_init": SIMULATOR_START.copy()})
+    controller.startSimulator("tavolo", use_torque_control=False)
+    controller.loadModelAndPublishers()
+    summary = controller.run()
+    controller.deregister_node()
+    log = controller.log
+    t = log["time"] - summary["exercise_start"]
+    window = (t >= 1.5) & (t < 2.5)
+    model, data = controller.robot.model, controller.robot.data
+    fid = model.getFrameId("tool0")
+    positions = []
+    for q in log["q"][window]:
+        pin.framesForwardKinematics(model, data, q)
+        positions.append(data.oMf[fid].translation.copy())
+    pin.framesForwardKinematics(model, data, Q0)
+    return np.mean(positions, axis=0) - data.oMf[fid].translation
+
+
+def test_softer_stiffness_deflects_more_in_proportion(tmp_path) -> None:
+    """2.3: for the same push, K = 600 deflects 1000/600 times as much as K = 1000 (steady state K^-1 F)."""
+    stiff = _push_deflection(1000.0, tmp_path)
+    soft = _push_deflection(600.0, tmp_path)
+    force = np.array([12.0, -8.0, 20.0])
+    np.testing.assert_allclose(stiff, force / 1000.0, rtol=0.05, atol=2e-4)
+    ratio = np.linalg.norm(soft) / np.linalg.norm(stiff)
+    assert ratio == pytest.approx(1000.0 / 600.0, rel=0.05)
+
+
+def test_potential_fields_reach_another_goal(tmp_path) -> None:
+    """3: a second reachable goal (tool0 at q_0 with the shoulder pan turned by +1 rad), no obstacle touched."""
+    from base_controllers.utils.robot_model import getRobotModel
+
+    robot = getRobotModel()
+    q_goal = Q0 + np.array([1.0, 0, 0, 0, 0, 0])
+    goal = np.array([0.5, 0.35, 1.75]) + robot.framePlacement(q_goal, robot.model.getFrameId("tool0")).translation
+    summary = run_lab({"exercise": "3", "control_type": "torque", "des_ee_goal": goal.tolist(), "duration": 25.0,
+                       "results_dir": str(tmp_path)})
+    assert summary["goal_error"] < 0.02
+    assert summary["min_obstacle_distance"] > 0.02
