@@ -13,7 +13,8 @@ APT_PACKAGES := ros-core python3-rospy python3-rostest python3-roslaunch python3
   python3-rosnode python3-rosservice python3-rosparam python3-rosbag rosbash catkin \
   python3-catkin-pkg ros-message-generation libstd-msgs-dev python3-std-msgs python3-std-srvs \
   python3-sensor-msgs python3-geometry-msgs python3-visualization-msgs python3-rosgraph-msgs \
-  librostest-dev libgeometry-msgs-dev ros-geometry-msgs ros-std-msgs ros-robot-state-publisher python3-venv cmake g++ make
+  librostest-dev libgeometry-msgs-dev ros-geometry-msgs ros-std-msgs ros-robot-state-publisher python3-venv cmake g++ make \
+  rviz chromium
 
 CATKIN_INPUTS := CMakeLists.txt $(wildcard */package.xml */CMakeLists.txt */setup.py \
   ros_impedance_controller/msg/*.msg ros_impedance_controller/srv/*.srv)
@@ -56,8 +57,12 @@ $(STAMPS)/build: $(CATKIN_INPUTS) $(STAMPS)/venv
 	@rm -f build.log
 	@touch $@
 
+DURATION ?= 12
+
+# The lab headless: exercise $(EXERCISE) for $(DURATION) simulated seconds, then its plots and summary.
 run: setup
-	@source setup.bash && roslaunch launch/L8_admittance.launch exercise:=$(EXERCISE) duration:=15 $(ARGS)
+	@source setup.bash && roslaunch launch/L8_admittance.launch exercise:=$(EXERCISE) duration:=$(DURATION) $(ARGS)
+	@echo "plots and summary.json: $(ROOT)/results/L8_$(EXERCISE)/"
 
 test: setup
 	@source setup.bash && python -m pytest tests $(PYTEST_ARGS)
