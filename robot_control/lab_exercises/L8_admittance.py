@@ -354,7 +354,6 @@ class LabAdmittanceController(BaseControllerFixed):
             qd_des=self.qd_des,
             tau_ffwd=self.tau_ffwd,
             x_ee=self.x_ee,
-            rpy_ee=rot2eul(self.w_R_e),
             p_nominal=self.p_nominal,
             p_reference=self.p_reference,
             contact_force=self.contact_force,

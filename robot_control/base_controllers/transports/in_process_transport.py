@@ -23,12 +23,13 @@ class InProcessTransport(RobotTransport):
 
     @staticmethod
     def _sample(state) -> JointStateSample:
+        """The simulator's state as a sample; its arrays are fresh each step, so they are not copied."""
         return JointStateSample(
             time=float(state.time),
-            q=np.array(state.q, dtype=float),
-            qd=np.array(state.qd, dtype=float),
-            tau=np.array(state.tau, dtype=float),
-            wrench=np.array(state.wrench, dtype=float),
+            q=np.asarray(state.q, dtype=float),
+            qd=np.asarray(state.qd, dtype=float),
+            tau=np.asarray(state.tau, dtype=float),
+            wrench=np.asarray(state.wrench, dtype=float),
         )
 
     def wait_for_state(self, timeout: float) -> JointStateSample:
