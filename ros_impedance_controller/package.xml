@@ -15,5 +15,6 @@
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>robot_urdf</exec_depend>
   <test_depend>rostest</test_depend>
 </package>
