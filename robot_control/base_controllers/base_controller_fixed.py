@@ -48,7 +48,7 @@ SET_POINT_ACCELERATION = 15.0
 class StateRate:
     """Locosim's ``rate`` object: ``sleep()`` ends the tick by waiting for the next joint state."""
 
-    def __init__(self, controller: "BaseControllerFixed") -> None:
+    def __init__(self, controller: BaseControllerFixed) -> None:
         self._controller = controller
 
     def sleep(self) -> None:

@@ -24,10 +24,10 @@ import math
 import sys
 import time as wallclock
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
+from collections.abc import Callable
 
 import numpy as np
-import pinocchio as pin
 
 import base_controllers.params as conf
 from base_controllers.base_controller_fixed import BaseControllerFixed

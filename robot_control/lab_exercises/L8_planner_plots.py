@@ -62,7 +62,7 @@ def plot_tool_path(path: np.ndarray, goal: np.ndarray, planner, file: Path) -> P
     return _save(fig, file)
 
 
-def plot_distances(t: np.ndarray, lab: "LabAdmittanceController", file: Path) -> Path:
+def plot_distances(t: np.ndarray, lab: LabAdmittanceController, file: Path) -> Path:
     """Distance of every control point to every obstacle vs time, m."""
     distances = lab.log["obstacle_distances"]
     frames = lab.planner.control_point_frames

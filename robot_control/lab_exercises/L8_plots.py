@@ -17,7 +17,7 @@ if TYPE_CHECKING:
 ORIENTATION_SAMPLES = 2000
 
 
-def write_plots(lab: "LabAdmittanceController", folder: Path) -> list[Path]:
+def write_plots(lab: LabAdmittanceController, folder: Path) -> list[Path]:
     """Every plot of the run's exercise into ``folder``; the files written."""
     log = lab.log
     if len(log) < 2:
@@ -47,12 +47,12 @@ def write_plots(lab: "LabAdmittanceController", folder: Path) -> list[Path]:
     return files
 
 
-def _tool_rpy(lab: "LabAdmittanceController", q: np.ndarray) -> np.ndarray:
+def _tool_rpy(lab: LabAdmittanceController, q: np.ndarray) -> np.ndarray:
     """Roll-pitch-yaw of tool0 (base frame, rad) for each logged q: computed here, not in the 1 kHz loop."""
     return np.array([rot2eul(lab.fk(qi)[1]) for qi in q])
 
 
-def _planner_plots(lab: "LabAdmittanceController", t: np.ndarray, folder: Path) -> list[Path]:
+def _planner_plots(lab: LabAdmittanceController, t: np.ndarray, folder: Path) -> list[Path]:
     from lab_exercises.L8_planner_plots import plot_distances, plot_tool_path
 
     log = lab.log

@@ -36,7 +36,7 @@ def _pose(position: np.ndarray, rotation: np.ndarray) -> Pose:
 class LabPublishers:
     """Publishers of the lab node; ``publish(tick)`` is called once per control tick."""
 
-    def __init__(self, lab: "LabAdmittanceController") -> None:
+    def __init__(self, lab: LabAdmittanceController) -> None:
         self.lab = lab
         robot = lab.robot_name
         self.decimation = int(lab.lab["publish_decimation"])

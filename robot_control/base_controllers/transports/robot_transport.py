@@ -73,5 +73,5 @@ class RobotTransport(ABC):
         """True once the controller should stop (Ctrl-C, master gone)."""
         return False
 
-    def shutdown(self) -> None:
+    def shutdown(self) -> None:  # noqa: B027  (optional hook: most transports hold nothing to release)
         """Release the connection (idempotent)."""

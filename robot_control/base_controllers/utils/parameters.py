@@ -9,7 +9,8 @@ scalar where a vector is expected is refused (give every element).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Callable, Mapping
+from typing import Any
+from collections.abc import Callable, Mapping
 
 import numpy as np
 import yaml

@@ -4,7 +4,7 @@ Message construction only: the caller publishes the ``MarkerArray`` (topic ``/vi
 """
 from __future__ import annotations
 
-from typing import Iterable
+from collections.abc import Iterable
 
 import numpy as np
 from geometry_msgs.msg import Point, Quaternion, Vector3
