@@ -32,14 +32,12 @@ def _ros_run(results: Path, extra: list[str]) -> dict:
     env["ROS_HOME"] = str(results / "ros_home")
     command = ["roslaunch", "--screen", str(ROOT / "launch" / "L8_admittance.launch"),
                "exercise:=2.3", f"duration:={DURATION}", "max_rtf:=0", f"results_dir:={results}", *extra]
-    master = subprocess.Popen(["roscore", "-p", env["ROS_MASTER_URI"].rsplit(":", 1)[1]], env=env,
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    try:
-        subprocess.run(command, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, timeout=300, check=False)
-    finally:
-        master.terminate()
-        master.wait(timeout=20)
-    return json.loads((results / "summary.json").read_text())
+    # roslaunch starts its own master on the free port and stops it at the end.
+    result = subprocess.run(command, env=env, capture_output=True, text=True, timeout=300, check=False)
+    summary = results / "summary.json"
+    if not summary.exists():
+        raise RuntimeError(f"the lab wrote no summary (roslaunch exit {result.returncode}):\n{result.stdout[-3000:]}")
+    return json.loads(summary.read_text())
 
 
 def _median(values: list[float]) -> float:
