@@ -71,6 +71,11 @@ def _default_urdf() -> Path | None:
         return None
 
 
+def _rounded(values: np.ndarray) -> list[float]:
+    """``values`` to 0.1 mrad for a log line (no negative zeros)."""
+    return (np.round(values, 4) + 0.0).tolist()
+
+
 def _publisher(topic: str, message_class: type) -> rospy.Publisher:
     """A publisher that writes in the caller's thread, Nagle off.
 
@@ -154,7 +159,7 @@ class SimulatorNode:
         with self._lock:
             self._publisher.publish(self._sim.get_state())
             self._last_step_wall = time.monotonic()
-        rospy.loginfo(f"holding q = {np.round(self._sim.get_state().q, 4).tolist()} rad until the first /command")
+        rospy.loginfo(f"holding q = {_rounded(self._sim.get_state().q)} rad until the first /command")
         pacer = RealTimePacer(self._options.max_rtf)
         while not rospy.is_shutdown():
             with self._lock:
@@ -204,7 +209,7 @@ class SimulatorNode:
         rospy.logwarn_throttle(
             _WARN_PERIOD,
             f"no valid /command for {self._source.timeout} s: holding q = "
-            f"{np.round(self._source.command.q_des, 4).tolist()} rad, gravity-compensated, until commands come back",
+            f"{_rounded(self._source.command.q_des)} rad, gravity-compensated, until commands come back",
         )
 
     def _wake(self) -> None:
@@ -232,10 +237,12 @@ class SimulatorNode:
                 self._lock.notify_all()
 
     def _report_refused(self, error: CommandError) -> None:
-        held = self._reports.allow(error.reason)
+        held = self._reports.allow((error.reason, error.field))
         if held is not None:
             more = f" ({held} more of this kind since the last report)" if held else ""
-            rospy.logerr(f"/command refused ({error.reason}), the arm keeps the last valid command: {error}{more}")
+            rospy.logerr(
+                f"/command refused ({error.reason} in {error.field}), the arm keeps the last valid command: {error}{more}"
+            )
 
     def _on_payload_mass(self, message: Float64) -> None:
         error = self._set_payload_mass(message.data)

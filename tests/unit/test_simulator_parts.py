@@ -159,21 +159,21 @@ def test_reordered_names_are_mapped_by_name() -> None:
 
 
 @pytest.mark.parametrize(
-    ("names", "position", "effort", "reason", "message"),
+    ("names", "position", "effort", "reason", "field", "message"),
     [
-        ([], [0.0] * 5, [], "wrong length", "position has 5 values for 6 joints"),
-        ([], [0.0] * 6, [0.0] * 7, "wrong length", "effort has 7 values"),
-        (["elbow"], [0.0], [], "unknown joint", r"unknown joint\(s\) \['elbow'\]"),
-        (["elbow_joint", "elbow_joint"], [0.0, 0.0], [], "repeated joint", r"repeated joint name\(s\) \['elbow_joint'\]"),
-        ([], [0.0] * 6, [0, 0, float("nan"), 0, 0, 0], "non-finite value", "effort must be finite"),
-        ([], [0.0, float("inf"), 0, 0, 0, 0], [], "non-finite value", "position must be finite"),
-        ([], [0.0, float("-inf"), 0, 0, 0, 0], [], "non-finite value", "position must be finite"),
+        ([], [0.0] * 5, [], "wrong length", "position", "position has 5 values for 6 joints"),
+        ([], [0.0] * 6, [0.0] * 7, "wrong length", "effort", "effort has 7 values"),
+        (["elbow"], [0.0], [], "unknown joint", "name", r"unknown joint\(s\) \['elbow'\]"),
+        (["elbow_joint", "elbow_joint"], [0.0, 0.0], [], "repeated joint", "name", r"repeated joint name\(s\) \['elbow_joint'\]"),
+        ([], [0.0] * 6, [0, 0, float("nan"), 0, 0, 0], "non-finite value", "effort", "effort must be finite"),
+        ([], [0.0, float("inf"), 0, 0, 0, 0], [], "non-finite value", "position", "position must be finite"),
+        ([], [0.0, float("-inf"), 0, 0, 0, 0], [], "non-finite value", "position", "position must be finite"),
     ],
 )
-def test_malformed_commands_are_refused_with_their_reason(names, position, effort, reason, message) -> None:
+def test_malformed_commands_are_refused_with_their_reason(names, position, effort, reason, field, message) -> None:
     with pytest.raises(CommandError, match=message) as refused:
         merge_command(JointCommand.hold(np.zeros(6)), NAMES, names, position, [], effort)
-    assert refused.value.reason == reason
+    assert (refused.value.reason, refused.value.field) == (reason, field)
 
 
 def test_huge_finite_values_are_not_mistaken_for_infinite_ones() -> None:

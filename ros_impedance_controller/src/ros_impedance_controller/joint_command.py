@@ -35,16 +35,21 @@ class JointCommand:
 
 
 class CommandError(ValueError):
-    """A command refused as a whole; ``reason`` names the kind of fault (one of ``REASONS``)."""
+    """A command refused as a whole.
+
+    ``reason`` names the kind of fault (one of ``REASONS``), ``field`` the
+    message field at fault ("position", "velocity", "effort" or "name").
+    """
 
     #: The kinds of malformed command.
     REASONS = ("non-finite value", "wrong length", "unknown joint", "repeated joint")
 
-    def __init__(self, reason: str, message: str) -> None:
+    def __init__(self, reason: str, field: str, message: str) -> None:
         if reason not in self.REASONS:
             raise ValueError(f"unknown command fault {reason!r}; known: {self.REASONS}")
         super().__init__(message)
         self.reason = reason
+        self.field = field
 
 
 def _field(label: str, values: Sequence[float], count: int, required: bool) -> list[float]:
@@ -52,14 +57,14 @@ def _field(label: str, values: Sequence[float], count: int, required: bool) -> l
     try:
         array = np.asarray(values, dtype=float).reshape(-1).tolist()
     except (TypeError, ValueError):
-        raise CommandError("non-finite value", f"command: {label} must be numbers, got {values!r}") from None
+        raise CommandError("non-finite value", label, f"command: {label} must be numbers, got {values!r}") from None
     if not array and not required:
         return [0.0] * count
     if len(array) != count:
-        raise CommandError("wrong length", f"command: {label} has {len(array)} values for {count} joints")
+        raise CommandError("wrong length", label, f"command: {label} has {len(array)} values for {count} joints")
     # A sum of finite numbers is finite unless it overflows: then look at each value.
     if not math.isfinite(sum(array)) and not all(math.isfinite(v) for v in array):
-        raise CommandError("non-finite value", f"command: {label} must be finite, got {array}")
+        raise CommandError("non-finite value", label, f"command: {label} must be finite, got {array}")
     return array
 
 
@@ -84,10 +89,10 @@ def merge_command(
     addressed = list(names) if len(names) else order
     if len(set(addressed)) != len(addressed):
         repeated = sorted({name for name in addressed if addressed.count(name) > 1})
-        raise CommandError("repeated joint", f"command: repeated joint name(s) {repeated} in {addressed}")
+        raise CommandError("repeated joint", "name", f"command: repeated joint name(s) {repeated} in {addressed}")
     unknown = [name for name in addressed if name not in order]
     if unknown:
-        raise CommandError("unknown joint", f"command: unknown joint(s) {unknown}; known: {order}")
+        raise CommandError("unknown joint", "name", f"command: unknown joint(s) {unknown}; known: {order}")
     count = len(addressed)
     q = _field("position", position, count, required=True)
     qd = _field("velocity", velocity, count, required=False)

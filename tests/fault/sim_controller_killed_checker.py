@@ -1,0 +1,167 @@
+#!/usr/bin/env python3
+"""rostest node: a controller SIGKILLed mid-motion leaves the arm held; a new one starts from the measured state.
+
+The controller (``sim_moving_controller.py``) runs as a process of its own,
+started and killed here. Private parameters: ``~amplitude`` (rad) and
+``~frequency`` (Hz) of its swing of the shoulder joints; it is killed near
+its peak speed. Checks, with Pinocchio's forward kinematics of tool0 on the
+measured joint positions:
+
+- the simulator keeps publishing after the kill (lockstep: one step per
+  lockstep timeout; free-run: every step) and warns that it holds the arm;
+- over the 3 s of wall time after the kill the tool stays within 1 cm of
+  where it was at the kill (free-run: and the arm is at rest by then);
+- a controller started again takes the measured state as its start (its
+  first command seen here asks for the position of the state it answers,
+  found by stamp, to 1e-3 rad; that state is within 0.01 rad of the held
+  one) and the arm then follows its commands again.
+"""
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+import unittest
+from pathlib import Path
+
+import numpy as np
+import rospy
+import rostest
+from rosgraph_msgs.msg import Log
+from sensor_msgs.msg import JointState
+
+from sim_client import NAMES, RobotModel, RosoutRecorder, SimClient, q_of, wait_for_simulator
+
+CONTROLLER = Path(__file__).resolve().with_name("sim_moving_controller.py")
+#: Wall time watched after the kill, s.
+WATCH = 3.0
+#: Largest tool drift allowed over WATCH, m.
+DRIFT = 0.01
+#: Wall time allowed for a controller to come up and move the arm, s.
+STARTUP = 60.0
+
+
+class CommandRecorder:
+    """Every /command with the name of the node that sent it."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self.commands: list[tuple[str, JointState]] = []
+        rospy.Subscriber("/command", JointState, self._on_command, queue_size=10000)
+
+    def _on_command(self, message: JointState) -> None:
+        with self._lock:
+            self.commands.append((message._connection_header["callerid"], message))
+
+    def first_from(self, node: str, timeout: float = STARTUP) -> JointState:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            with self._lock:
+                mine = [m for caller, m in self.commands if caller == node]
+            if mine:
+                return mine[0]
+            time.sleep(0.01)
+        raise AssertionError(f"no /command from {node} within {timeout} s")
+
+
+class TestControllerKilled(unittest.TestCase):
+    client: SimClient
+    rosout: RosoutRecorder
+    model: RobotModel
+
+    @classmethod
+    def setUpClass(cls) -> None:
+        rospy.init_node("sim_controller_killed_checker")
+        cls.amplitude = float(rospy.get_param("~amplitude"))
+        cls.frequency = float(rospy.get_param("~frequency"))
+        cls.model = RobotModel()
+        cls.client = SimClient()
+        cls.rosout = RosoutRecorder()
+        cls.commands = CommandRecorder()
+        wait_for_simulator(cls.client)
+        cls.rosout.wait_connected()
+        cls.processes: list[subprocess.Popen] = []
+
+    @classmethod
+    def tearDownClass(cls) -> None:
+        for process in cls.processes:
+            if process.poll() is None:
+                process.kill()
+            process.wait(timeout=10)
+
+    def start_controller(self, name: str) -> subprocess.Popen:
+        process = subprocess.Popen(
+            [sys.executable, str(CONTROLLER), name, str(self.amplitude), str(self.frequency)],
+            env=dict(os.environ), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+        )
+        self.processes.append(process)
+        return process
+
+    def wait_for_speed(self, process: subprocess.Popen, speed: float) -> int:
+        """Index of the first state after which the shoulder pan moves at ``speed`` rad/s or faster."""
+        deadline = time.monotonic() + STARTUP
+        seen = self.client.count()
+        while time.monotonic() < deadline:
+            if process.poll() is not None:
+                raise AssertionError(f"the controller exited early: {process.stderr.read().decode()[-2000:]}")
+            states = self.client.states_since(seen)
+            for offset, state in enumerate(states):
+                if abs(state.velocity[NAMES.index("shoulder_pan_joint")]) >= speed:
+                    return seen + offset
+            seen += len(states)
+            time.sleep(0.002)
+        raise AssertionError(f"the arm never reached {speed} rad/s")
+
+    def test_killed_controller_leaves_the_arm_held_and_a_new_one_takes_over(self) -> None:
+        peak = self.amplitude * 2.0 * math.pi * self.frequency
+        first = self.start_controller("sim_moving_controller_first")
+        self.wait_for_speed(first, 0.9 * peak)
+        first.send_signal(signal.SIGKILL)
+        first.wait(timeout=10)
+        killed_at = self.client.count() - 1
+        at_kill = self.client.wait_state(killed_at)
+        tool_at_kill = self.model.tool_position(q_of(at_kill))
+        time.sleep(WATCH)
+        after = self.client.states_since(killed_at + 1)
+        lockstep = rospy.get_param("/ur5/ros_impedance_controller/lockstep")
+        timeout = rospy.get_param("/ur5/ros_impedance_controller/lockstep_timeout")
+        expected = WATCH / timeout - 2 if lockstep else 0.5 * WATCH / 1e-3
+        self.assertGreater(len(after), expected, "the simulator must keep stepping and publishing")
+        drift = max(np.linalg.norm(self.model.tool_position(q_of(s)) - tool_at_kill) for s in after)
+        rospy.loginfo(f"after the kill: {len(after)} states in {WATCH} s, tool drift {drift * 100:.3f} cm")
+        self.assertLess(drift, DRIFT, f"the tool drifted {drift * 100:.2f} cm in {WATCH} s")
+        self.rosout.wait_for(Log.WARN, "no valid /command", "holding q")
+        if not lockstep:
+            self.assertLess(np.abs(after[-1].velocity).max(), 1e-3, "the arm must come to rest")
+
+        held = q_of(after[-1])
+        second = self.start_controller("sim_moving_controller_second")
+        first_command = self.commands.first_from("/sim_moving_controller_second")
+        answered = next((s for s in self.client.states_since(0) if s.header.stamp == first_command.header.stamp), None)
+        self.assertIsNotNone(answered, "the first command must answer a published state (its stamp)")
+        # The first command seen here may not be the controller's very first (this node connects
+        # to it late): it asks for the measured position plus at most a few ms of the swing.
+        np.testing.assert_allclose(first_command.position, q_of(answered), atol=1e-3,
+                                   err_msg="a new controller must start from the measured state")
+        np.testing.assert_allclose(q_of(answered), held, atol=0.01, err_msg="the arm stays where it was held")
+        swing = 1.5 / self.frequency / 4.0
+        restart_stamp = self.client.wait_state(self.client.count() - 1).header.stamp.to_sec()
+        deadline = time.monotonic() + STARTUP
+        while self.client.wait_state(self.client.count() - 1).header.stamp.to_sec() - restart_stamp < swing:
+            if time.monotonic() > deadline:
+                self.fail(f"the new controller did not drive the arm for {swing} s of simulated time")
+            time.sleep(0.01)
+        latest = self.client.wait_state(self.client.count() - 1)
+        moved = q_of(latest) - q_of(answered)
+        expected_move = self.amplitude * (1.0 - math.cos(2.0 * math.pi * self.frequency * swing))
+        self.assertAlmostEqual(moved[0], expected_move, delta=0.2 * expected_move, msg="the arm follows again")
+        second.send_signal(signal.SIGINT)
+        second.wait(timeout=20)
+
+
+if __name__ == "__main__":
+    rostest.rosrun("l8_tests", "sim_controller_killed", TestControllerKilled)
