@@ -5,10 +5,18 @@ Topics and services (DESIGN.md): ``/command`` (sensor_msgs/JointState out),
 ``/pybullet/apply_body_wrench``. The controller ticks on each arriving joint
 state: in lockstep the simulator publishes the state of step k, waits for the
 command of step k, then steps. Nothing here waits on ``/clock``.
+
+Shutdown (Ctrl-C, ``rosnode kill``): rospy's hook only raises a flag and wakes
+a waiting ``wait_for_state``; the topics stay registered, because the hook
+runs at any point of the control loop (in the signal handler, possibly in the
+middle of a ``publish``). Commands are dropped from then on (the simulator
+holds the arm on command loss) and ``shutdown()``, called once the loop has
+ended, releases the topics.
 """
 from __future__ import annotations
 
 import threading
+import warnings
 
 import numpy as np
 import rospy
@@ -16,6 +24,18 @@ from geometry_msgs.msg import Point, Vector3, Wrench, WrenchStamped
 from sensor_msgs.msg import JointState
 
 from base_controllers.transports.robot_transport import JointStateSample, RobotTransport, TransportError
+
+
+def _direct_publisher(topic: str, message_class: type) -> rospy.Publisher:
+    """A publisher that writes from the calling thread (no queue thread), Nagle off.
+
+    In lockstep nothing may be dropped and every hand-off between threads
+    costs latency on the loop: rospy without ``queue_size`` sends
+    synchronously. rospy warns about the missing queue size; silenced here.
+    """
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return rospy.Publisher(topic, message_class, queue_size=None, tcp_nodelay=True)
 
 
 #: Longest wait for the wrench of a step after its joint state, s (wall).
@@ -42,13 +62,22 @@ class RosTransport(RobotTransport):
         self._wrench_time = -1.0
         self._command = JointState()
         self._command.name = list(self.joint_names)
-        self._pub = rospy.Publisher("/command", JointState, queue_size=1, tcp_nodelay=True)
+        self._stopping = False
+        self._released = False
+        self._pub = _direct_publisher("/command", JointState)
         self._sub_wrench = rospy.Subscriber(
             f"/{robot_name}/wrench", WrenchStamped, self._on_wrench, queue_size=1, tcp_nodelay=True
         )
         self._sub_state = rospy.Subscriber(
             f"/{robot_name}/joint_states", JointState, self._on_state, queue_size=1, tcp_nodelay=True
         )
+        rospy.on_shutdown(self._on_ros_shutdown)
+
+    def _on_ros_shutdown(self) -> None:
+        """rospy's shutdown hook: stop the loop (flag, wake the waiter), release nothing yet."""
+        with self._cond:
+            self._stopping = True
+            self._cond.notify_all()
 
     def _on_wrench(self, msg: WrenchStamped) -> None:
         f, t = msg.wrench.force, msg.wrench.torque
@@ -81,7 +110,7 @@ class RosTransport(RobotTransport):
 
     def wait_for_state(self, timeout: float) -> JointStateSample:
         with self._cond:
-            if not self._cond.wait_for(lambda: self._seq > self._returned_seq or rospy.is_shutdown(), timeout):
+            if not self._cond.wait_for(lambda: self._seq > self._returned_seq or self.is_shutdown(), timeout):
                 raise TransportError(
                     f"no joint state on /{self.robot_name}/joint_states for {timeout:.1f} s: is the simulator running?"
                 )
@@ -92,7 +121,7 @@ class RosTransport(RobotTransport):
             # another connection: wait briefly for the one with the same stamp (not at all when
             # no wrench was ever received: a robot without the sensor).
             if 0.0 <= self._wrench_time < state.time:
-                self._cond.wait_for(lambda: self._wrench_time >= state.time or rospy.is_shutdown(), WRENCH_WAIT)
+                self._cond.wait_for(lambda: self._wrench_time >= state.time or self.is_shutdown(), WRENCH_WAIT)
             state.wrench = self._wrench
             self._returned_seq = self._seq
             return state
@@ -101,6 +130,9 @@ class RosTransport(RobotTransport):
         return self._state
 
     def send_command(self, q_des: np.ndarray, qd_des: np.ndarray, tau_ffwd: np.ndarray) -> None:
+        """Publish one /command; dropped once shutting down (no exception from a closing node)."""
+        if self._stopping:
+            return
         msg = self._command
         msg.header.stamp = rospy.Time.from_sec(self._state.time) if self._state is not None else rospy.Time(0)
         msg.position = q_des.tolist()
@@ -154,11 +186,16 @@ class RosTransport(RobotTransport):
         return bool(response.success)
 
     def is_shutdown(self) -> bool:
-        return rospy.is_shutdown()
+        return self._stopping or rospy.is_shutdown()
 
     def shutdown(self) -> None:
+        """Stop and release the topics (idempotent); call it from the control loop's thread, after the loop."""
+        with self._cond:
+            self._stopping = True
+            self._cond.notify_all()
+        if self._released:
+            return
+        self._released = True
         self._sub_state.unregister()
         self._sub_wrench.unregister()
         self._pub.unregister()
-        with self._cond:
-            self._cond.notify_all()
