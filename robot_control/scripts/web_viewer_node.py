@@ -1,0 +1,240 @@
+#!/usr/bin/env python3
+"""``/web_viewer``: a live 3D view of the lab in the browser (meshcat), on 127.0.0.1 only.
+
+Subscribes ``/<robot>/joint_states`` (queue_size 1: only the newest state
+counts) and ``/vis`` (visualization_msgs/MarkerArray: targets, goal, contact
+force, closest points, repulsive forces). A loop at ``~viewer_rate`` Hz of
+wall time draws the newest state, never a backlog: the control loop never
+waits for the view. Static scene: the UR5's meshes, the world file's objects.
+
+Private parameters:
+
+* ``~viewer_port`` (7000): web port on 127.0.0.1, 0 = a free one;
+* ``~mode`` ("web"): the launch's ``viewer`` argument, only "web" is known;
+* ``~world`` ("tavolo"): world name or .yaml file (as the simulator's), "none" = nothing;
+* ``~robot_name`` ("ur5"); ``~viewer_rate`` (60 Hz); ``~trail_length`` (2000 points).
+
+Sets ``~url``, ``~zmq_url`` and ``~mesh_count`` once the scene is up, logs
+``web viewer: http://127.0.0.1:PORT/static/``; at the end it logs the frame
+rate it achieved. Exit code 2 on a refused parameter, 1 when the server
+cannot start (port in use): the lab does not depend on this node.
+"""
+from __future__ import annotations
+
+import sys
+import threading
+import time
+
+import numpy as np
+import rospy
+from sensor_msgs.msg import JointState
+from visualization_msgs.msg import MarkerArray
+
+from base_controllers.params import base_offset
+from base_controllers.utils.meshcat_server import (
+    DEFAULT_PORT,
+    MeshcatServer,
+    ViewerServerError,
+    check_port,
+    start_server,
+)
+from base_controllers.utils.robot_model import getRobotModel
+from base_controllers.utils.scene import Trail
+from base_controllers.utils.web_viewer import ViewerError, WebViewer
+
+#: Seconds of wall time between two trail updates (the whole line is sent each time).
+TRAIL_PERIOD = 0.1
+#: Marker namespaces not drawn: the world file already shows the obstacles.
+SKIPPED_NAMESPACES = frozenset({"obstacles"})
+
+
+class ParameterError(ValueError):
+    """A private parameter the node refuses."""
+
+
+class NewestOnly:
+    """The newest value put, taken at most once (thread-safe): a slot, not a queue."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._value: object | None = None
+
+    def put(self, value: object) -> None:
+        with self._lock:
+            self._value = value
+
+    def take(self) -> object | None:
+        with self._lock:
+            value, self._value = self._value, None
+            return value
+
+
+class MarkerBuffer:
+    """Markers received since the last take, the newest per (ns, id), in arrival order (thread-safe)."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._markers: dict[tuple[str, int], object] = {}
+
+    def put(self, message: MarkerArray) -> None:
+        with self._lock:
+            for marker in message.markers:
+                if marker.ns in SKIPPED_NAMESPACES:
+                    continue
+                key = (marker.ns, marker.id)
+                self._markers.pop(key, None)
+                self._markers[key] = marker
+
+    def take(self) -> list:
+        with self._lock:
+            markers, self._markers = list(self._markers.values()), {}
+            return markers
+
+
+def _read_parameters() -> dict:
+    """The private parameters, checked; ParameterError names the bad one."""
+    mode = str(rospy.get_param("~mode", "web")).strip()
+    if mode != "web":
+        raise ParameterError(f"viewer must be 'web' (or empty for no viewer), got {mode!r}")
+    try:
+        port = check_port(rospy.get_param("~viewer_port", DEFAULT_PORT))
+    except ViewerServerError as exc:
+        raise ParameterError(str(exc)) from None
+    rate = rospy.get_param("~viewer_rate", 60.0)
+    if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not 1.0 <= rate <= 240.0:
+        raise ParameterError(f"viewer_rate must be a number of Hz in [1, 240], got {rate!r}")
+    trail = rospy.get_param("~trail_length", 2000)
+    if isinstance(trail, bool) or not isinstance(trail, int) or trail < 2:
+        raise ParameterError(f"trail_length must be an integer >= 2 (points), got {trail!r}")
+    return {
+        "port": port,
+        "rate": float(rate),
+        "trail": trail,
+        "world": str(rospy.get_param("~world", "tavolo")).strip(),
+        "robot": str(rospy.get_param("~robot_name", "ur5")),
+    }
+
+
+def _load_world(name: str) -> object | None:
+    """The world to draw (``world_description.World``), None for "none" / ""."""
+    if name in ("", "none"):
+        return None
+    from ros_impedance_controller.world_description import load_world
+
+    return load_world(name)
+
+
+class ViewerNode:
+    """Subscriptions, the drawing loop and its frame-rate bookkeeping."""
+
+    def __init__(self, viewer: WebViewer, robot_name: str, joint_names: list[str], rate: float) -> None:
+        self._viewer = viewer
+        self._joint_names = joint_names
+        self._period = 1.0 / rate
+        self._order: np.ndarray | None = None
+        self._states = NewestOnly()
+        self._markers = MarkerBuffer()
+        self._marker_problems: set[str] = set()
+        self.frames = 0
+        self._first_frame: float | None = None
+        self._last_frame = 0.0
+        rospy.Subscriber(f"/{robot_name}/joint_states", JointState, self._states.put, queue_size=1, tcp_nodelay=True)
+        rospy.Subscriber("/vis", MarkerArray, self._markers.put, queue_size=10)
+
+    def _positions(self, message: JointState) -> np.ndarray | None:
+        """The message's positions in model order (None if a joint is missing)."""
+        if self._order is None or len(message.name) != len(self._order):
+            try:
+                self._order = np.array([list(message.name).index(j) for j in self._joint_names])
+            except ValueError:
+                rospy.logwarn_throttle(10.0, f"joint_states without the joints {self._joint_names}: {message.name}")
+                self._order = None
+                return None
+        return np.asarray(message.position)[self._order]
+
+    def spin(self) -> None:
+        """Draw until shutdown; each frame takes the newest state and the markers since the last frame."""
+        next_frame = time.monotonic()
+        next_trail = next_frame
+        trail_pending = False
+        while not rospy.is_shutdown():
+            message = self._states.take()
+            if message is not None:
+                q = self._positions(message)
+                if q is not None:
+                    trail_pending |= self._viewer.show(q)
+                    self._count_frame()
+            markers = self._markers.take()
+            if markers:
+                for problem in self._viewer.set_markers(markers):
+                    if problem not in self._marker_problems:
+                        self._marker_problems.add(problem)
+                        rospy.logwarn(problem)
+            now = time.monotonic()
+            if trail_pending and now >= next_trail:
+                self._viewer.draw_trail()
+                trail_pending = False
+                next_trail = now + TRAIL_PERIOD
+            next_frame += self._period
+            delay = next_frame - time.monotonic()
+            if delay > 0.0:
+                time.sleep(delay)
+            else:
+                next_frame = time.monotonic()
+
+    def _count_frame(self) -> None:
+        now = time.monotonic()
+        if self._first_frame is None:
+            self._first_frame = now
+        self._last_frame = now
+        self.frames += 1
+
+    def frame_rate(self) -> tuple[int, float, float]:
+        """(frames drawn, wall seconds from the first to the last, frames per second)."""
+        if self._first_frame is None or self.frames < 2:
+            return self.frames, 0.0, 0.0
+        span = self._last_frame - self._first_frame
+        return self.frames, span, (self.frames - 1) / span if span > 0 else 0.0
+
+
+def main() -> int:
+    """Start the server and the view; exit codes: 0 done, 1 cannot serve, 2 refused parameter."""
+    # Wall time only: the view follows the newest state whatever the simulated clock does,
+    # and does not subscribe to /clock (1 kHz) for nothing.
+    rospy.init_node("web_viewer", disable_rostime=True)
+    try:
+        params = _read_parameters()
+        world = _load_world(params["world"])
+    except (ParameterError, ValueError) as exc:
+        rospy.logfatal(f"web viewer not started: {exc}")
+        return 2
+    try:
+        server: MeshcatServer = start_server(params["port"])
+    except ViewerServerError as exc:
+        rospy.logfatal(f"web viewer not started: {exc} (set viewer_port:=0 for a free port); the lab runs without it")
+        return 1
+    try:
+        robot = getRobotModel(params["robot"])
+        viewer = WebViewer(server.zmq_url, robot, base_offset(params["robot"]), world,
+                           trail=Trail(max_points=params["trail"]))
+        for warning in viewer.warnings:
+            rospy.logwarn(f"web viewer: {warning}")
+        joint_names = [robot.model.names[i] for i in range(1, robot.model.njoints)]
+        node = ViewerNode(viewer, params["robot"], joint_names, params["rate"])
+        rospy.set_param("~url", server.web_url)
+        rospy.set_param("~zmq_url", server.zmq_url)
+        rospy.set_param("~mesh_count", viewer.mesh_count)
+        rospy.loginfo(f"web viewer: {server.web_url}")
+        node.spin()
+        frames, span, fps = node.frame_rate()
+        rospy.loginfo(f"web viewer: {frames} frames in {span:.1f} s of wall time ({fps:.0f} frames/s)")
+    except ViewerError as exc:
+        rospy.logerr(f"web viewer stopped: {exc}")
+        return 1
+    finally:
+        server.close()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
