@@ -19,7 +19,10 @@
   <arg name="record" default="false" doc="rosbag of every lab topic into the results folder"/>
   <arg name="rviz" default="false"/>
   <arg name="viewer" default="" doc="web: live 3D view in the browser (meshcat, 127.0.0.1)"/>
+  <arg name="viewer_port" default="7000" doc="web viewer port on 127.0.0.1, 0 = a free one"/>
   <arg name="video" default="false" doc="animated GIF of the run in the results folder"/>
+  <arg name="video_fps" default="10" doc="GIF frames per simulated second"/>
+  <arg name="video_size" default="480x360" doc="GIF size, pixels"/>
   <arg name="robot_name" default="ur5"/>
   <arg name="required" default="true" doc="the launch ends when the lab node ends"/>
   <arg name="duration" default=""/>
@@ -75,6 +78,18 @@
     <arg name="lockstep" value="$(arg lockstep)"/>
     <arg name="max_rtf" value="$(arg max_rtf)"/>
     <arg name="payload_mass" value="$(arg _payload_mass)"/>
+    <arg name="robot_name" value="$(arg robot_name)"/>
+    <arg name="viewer" value="$(arg viewer)"/>
+    <arg name="viewer_port" value="$(arg viewer_port)"/>
+    <arg name="video" value="$(arg video)"/>
+    <arg name="video_fps" value="$(arg video_fps)"/>
+    <arg name="video_size" value="$(arg video_size)"/>
+    <arg name="results_dir" value="$(arg _results_dir)"/>
+  </include>
+  <include if="$(eval arg('viewer') != '' and not arg('sim'))" file="$(dirname)/L8_viewer.launch">
+    <arg name="viewer" value="$(arg viewer)"/>
+    <arg name="viewer_port" value="$(arg viewer_port)"/>
+    <arg name="world" value="$(arg _world)"/>
     <arg name="robot_name" value="$(arg robot_name)"/>
   </include>
 

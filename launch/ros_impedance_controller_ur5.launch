@@ -27,6 +27,14 @@
   <arg name="spawn_z" default="1.75"/>
   <arg name="urdf_path" default="$(find robot_urdf)/ur5.urdf"/>
   <arg name="gains_file" default="$(find ros_impedance_controller)/config/joint_gains_$(arg robot_name).yaml"/>
+  <!-- web: live 3D view in the browser (meshcat, 127.0.0.1 only, launch/L8_viewer.launch) -->
+  <arg name="viewer" default=""/>
+  <arg name="viewer_port" default="7000" doc="0 = a free port (printed at start)"/>
+  <!-- video: animated GIF of the run into results_dir/video.gif (PyBullet's CPU renderer) -->
+  <arg name="video" default="false"/>
+  <arg name="video_fps" default="10" doc="frames per simulated second"/>
+  <arg name="video_size" default="480x360" doc="pixels"/>
+  <arg name="results_dir" default=""/>
 
   <param name="/use_sim_time" value="true"/>
 
@@ -50,6 +58,17 @@
       <param name="spawn_x" value="$(arg spawn_x)"/>
       <param name="spawn_y" value="$(arg spawn_y)"/>
       <param name="spawn_z" value="$(arg spawn_z)"/>
+      <param name="video" value="$(arg video)"/>
+      <param name="video_fps" value="$(arg video_fps)"/>
+      <param name="video_size" type="str" value="$(arg video_size)"/>
+      <param name="results_dir" type="str" value="$(arg results_dir)"/>
     </node>
   </group>
+
+  <include if="$(eval arg('viewer') != '')" file="$(dirname)/L8_viewer.launch">
+    <arg name="viewer" value="$(arg viewer)"/>
+    <arg name="viewer_port" value="$(arg viewer_port)"/>
+    <arg name="world" value="$(arg world)"/>
+    <arg name="robot_name" value="$(arg robot_name)"/>
+  </include>
 </launch>

@@ -124,6 +124,45 @@ def _load_world(name: str) -> object | None:
     return load_world(name)
 
 
+class FrameRate:
+    """Frames drawn per wall second, in 1 s windows; only windows where states came faster than frames count.
+
+    A window in which fewer states arrived than frames could be drawn (the
+    simulator idle, before the lab starts or after it ends) says nothing
+    about the view's speed.
+    """
+
+    WINDOW = 1.0
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._start = time.monotonic()
+        self._frames = 0
+        self._states = 0
+        self.total_frames = 0
+        self.busy_rates: list[float] = []
+
+    def state_received(self) -> None:
+        with self._lock:
+            self._states += 1
+
+    def frame_drawn(self) -> None:
+        now = time.monotonic()
+        with self._lock:
+            self._frames += 1
+            self.total_frames += 1
+            if now - self._start >= self.WINDOW:
+                if self._states > self._frames:
+                    self.busy_rates.append(self._frames / (now - self._start))
+                self._start, self._frames, self._states = now, 0, 0
+
+    def median(self) -> float | None:
+        """Median frames per second over the busy windows (None before the first)."""
+        with self._lock:
+            rates = sorted(self.busy_rates)
+        return rates[len(rates) // 2] if rates else None
+
+
 class ViewerNode:
     """Subscriptions, the drawing loop and its frame-rate bookkeeping."""
 
@@ -135,11 +174,13 @@ class ViewerNode:
         self._states = NewestOnly()
         self._markers = MarkerBuffer()
         self._marker_problems: set[str] = set()
-        self.frames = 0
-        self._first_frame: float | None = None
-        self._last_frame = 0.0
-        rospy.Subscriber(f"/{robot_name}/joint_states", JointState, self._states.put, queue_size=1, tcp_nodelay=True)
+        self._rate = FrameRate()
+        rospy.Subscriber(f"/{robot_name}/joint_states", JointState, self._on_state, queue_size=1, tcp_nodelay=True)
         rospy.Subscriber("/vis", MarkerArray, self._markers.put, queue_size=10)
+
+    def _on_state(self, message: JointState) -> None:
+        self._states.put(message)
+        self._rate.state_received()
 
     def _positions(self, message: JointState) -> np.ndarray | None:
         """The message's positions in model order (None if a joint is missing)."""
@@ -163,7 +204,7 @@ class ViewerNode:
                 q = self._positions(message)
                 if q is not None:
                     trail_pending |= self._viewer.show(q)
-                    self._count_frame()
+                    self._rate.frame_drawn()
             markers = self._markers.take()
             if markers:
                 for problem in self._viewer.set_markers(markers):
@@ -182,19 +223,10 @@ class ViewerNode:
             else:
                 next_frame = time.monotonic()
 
-    def _count_frame(self) -> None:
-        now = time.monotonic()
-        if self._first_frame is None:
-            self._first_frame = now
-        self._last_frame = now
-        self.frames += 1
-
-    def frame_rate(self) -> tuple[int, float, float]:
-        """(frames drawn, wall seconds from the first to the last, frames per second)."""
-        if self._first_frame is None or self.frames < 2:
-            return self.frames, 0.0, 0.0
-        span = self._last_frame - self._first_frame
-        return self.frames, span, (self.frames - 1) / span if span > 0 else 0.0
+    @property
+    def rate(self) -> "FrameRate":
+        """Frame-rate bookkeeping of the loop."""
+        return self._rate
 
 
 def main() -> int:
@@ -226,8 +258,12 @@ def main() -> int:
         rospy.set_param("~mesh_count", viewer.mesh_count)
         rospy.loginfo(f"web viewer: {server.web_url}")
         node.spin()
-        frames, span, fps = node.frame_rate()
-        rospy.loginfo(f"web viewer: {frames} frames in {span:.1f} s of wall time ({fps:.0f} frames/s)")
+        fps = node.rate.median()
+        rospy.loginfo(
+            f"web viewer: {node.rate.total_frames} frames drawn, "
+            + (f"{fps:.0f} frames per wall second while the robot ran ({len(node.rate.busy_rates)} s)"
+               if fps is not None else "the robot never ran faster than the view")
+        )
     except ViewerError as exc:
         rospy.logerr(f"web viewer stopped: {exc}")
         return 1

@@ -30,6 +30,7 @@ import sys
 import threading
 import time
 import warnings
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -55,6 +56,7 @@ from ros_impedance_controller.srv import (
     set_pidsResponse,
 )
 from ros_impedance_controller.throttle import KeyedThrottle
+from ros_impedance_controller.video_recorder import VideoError, VideoRecorder, pop_video_options
 from ros_impedance_controller.world_description import WorldError
 
 #: Seconds between two reports of the same kind.
@@ -128,9 +130,12 @@ class SimulatorNode:
     it, so states go out in order whichever thread stepped.
     """
 
-    def __init__(self, simulator: PyBulletSimulator, options: NodeOptions) -> None:
+    def __init__(
+        self, simulator: PyBulletSimulator, options: NodeOptions, on_step: Callable[[SimState], None] | None = None
+    ) -> None:
         self._sim = simulator
         self._options = options
+        self._on_step = on_step
         self._lock = threading.Condition()
         self._running = True
         self._source = CommandSource(simulator.joint_names, self._gravity_hold(), options.command_timeout)
@@ -198,6 +203,8 @@ class SimulatorNode:
         self._pending = False
         self._last_step_wall = time.monotonic()
         self._publisher.publish(state)
+        if self._on_step is not None:
+            self._on_step(state)
 
     def _gravity_hold(self) -> JointCommand:
         """Hold the measured position at rest with the gravity torques of the simulated robot and payload."""
@@ -349,8 +356,9 @@ def main() -> int:
     # read per step); its own logs and throttles run on the wall clock.
     rospy.init_node("ros_impedance_controller", disable_rostime=True)
     try:
-        config, options = parse_parameters(rospy.get_param("~", {}), _default_urdf())
-    except ParameterError as exc:
+        video, params = pop_video_options(rospy.get_param("~", {}))
+        config, options = parse_parameters(params, _default_urdf())
+    except (ParameterError, VideoError) as exc:
         rospy.logfatal(str(exc))
         return 2
     try:
@@ -358,14 +366,18 @@ def main() -> int:
     except (SimulatorError, WorldError, ValueError) as exc:
         rospy.logfatal(f"simulator cannot start: {exc}")
         return 1
+    recorder: VideoRecorder | None = None
     try:
         rospy.loginfo(
             f"PyBullet simulator: {config.control_type.value} control, world {config.world or 'none'}, "
             f"dt {config.dt} s x {config.substeps} sub-step(s), lockstep {options.lockstep}, max_rtf {options.max_rtf}, "
             f"command timeout {options.command_timeout} s"
         )
-        SimulatorNode(simulator, options).spin()
+        recorder = VideoRecorder.for_simulation(video, config) if video.enabled else None
+        SimulatorNode(simulator, options, recorder.on_step if recorder else None).spin()
     finally:
+        if recorder is not None:
+            rospy.loginfo(recorder.finish().describe(video))
         simulator.close()
     return 0
 

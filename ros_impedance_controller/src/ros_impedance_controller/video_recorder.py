@@ -57,6 +57,8 @@ FINISH_TIMEOUT = 10.0
 LIGHT_LINKS = ("upper_arm", "forearm")
 LIGHT_RGBA = "0.78 0.79 0.82 1"
 DARK_RGBA = "0.30 0.32 0.36 1"
+#: Colour of the simulated-time label (every frame differs, so the GIF keeps one frame per request).
+LABEL_RGB = (40, 40, 40)
 VIDEO_PARAMETERS: dict[str, str] = {
     "video": "record an animated GIF of the run into results_dir (bool, default false)",
     "video_fps": "frames per simulated second of the GIF (default 10)",
@@ -263,9 +265,9 @@ class FrameRenderer:
         self._projection = pb.computeProjectionMatrixFOV(
             camera.fov, width / height, 0.05, 20.0, physicsClientId=self._client)
 
-    def render(self, q: Sequence[float]) -> Any:
-        """The robot at joint positions ``q`` (rad) as an RGB ``PIL.Image``."""
-        from PIL import Image
+    def render(self, q: Sequence[float], sim_time: float | None = None) -> Any:
+        """The robot at joint positions ``q`` (rad) as an RGB ``PIL.Image``, labelled with ``sim_time`` (s) if given."""
+        from PIL import Image, ImageDraw
 
         pb = self._pb
         for joint, value in zip(self._joints, q):
@@ -275,7 +277,10 @@ class FrameRenderer:
             width, height, self._view, self._projection, renderer=pb.ER_TINY_RENDERER,
             flags=pb.ER_NO_SEGMENTATION_MASK, physicsClientId=self._client)
         pixels = np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)
-        return Image.fromarray(pixels[:, :, :3], "RGB")
+        image = Image.fromarray(pixels[:, :, :3], "RGB")
+        if sim_time is not None:
+            ImageDraw.Draw(image).text((8, 6), f"t = {sim_time:.2f} s", fill=LABEL_RGB)
+        return image
 
     def close(self) -> None:
         """Disconnect from PyBullet and remove the temporary URDF."""
@@ -351,6 +356,14 @@ class VideoReport:
     render_ms: float
     error: str | None = None
 
+    def describe(self, options: VideoOptions) -> str:
+        """One line for the log."""
+        if self.error:
+            return f"video: no GIF ({self.error})"
+        width, height = options.size
+        return (f"video: {self.path} ({self.frames} frames, {width}x{height}, {options.fps:g} per simulated s); "
+                f"{self.render_ms:.1f} ms of CPU per frame in the render process, {self.dropped} dropped")
+
 
 class VideoRecorder:
     """Frame requests of a running simulation, rendered by a child process (``python -m ...video_recorder``).
@@ -378,12 +391,17 @@ class VideoRecorder:
         env = dict(os.environ)
         package_root = str(Path(__file__).resolve().parents[1])
         env["PYTHONPATH"] = package_root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+        child_end, self._pipe = os.pipe()
         # Own session: roslaunch's Ctrl-C to the node's process group must not kill the GIF being written.
-        self._process = subprocess.Popen(command, stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+        self._process = subprocess.Popen(command, stdin=child_end, stdout=subprocess.PIPE,
                                          stderr=self._stderr, env=env, start_new_session=True)
-        assert self._process.stdin is not None
-        self._pipe = self._process.stdin.fileno()
+        os.close(child_end)
         os.set_blocking(self._pipe, False)
+
+    @classmethod
+    def for_simulation(cls, options: VideoOptions, config: Any) -> "VideoRecorder":
+        """A recorder of the robot and world of a ``SimConfig``."""
+        return cls(options, config.urdf_path, config.joint_names, config.spawn, config.world)
 
     def on_step(self, state: Any) -> None:
         """After a step: request a frame when ``state.time`` (s) reaches the next frame time. Never blocks."""
@@ -392,22 +410,20 @@ class VideoRecorder:
         self._next_time += self._period
         if self._next_time <= state.time:
             self._next_time = state.time + self._period
+        if self._pipe < 0:
+            return
         record = self._format.pack(state.time, *state.q)
         try:
             os.write(self._pipe, record)
             self.requested += 1
-        except BlockingIOError:
-            self.dropped += 1
-        except BrokenPipeError:
+        except (BlockingIOError, BrokenPipeError):
             self.dropped += 1
 
     def finish(self, timeout: float = FINISH_TIMEOUT) -> VideoReport:
         """Close the pipe and wait for the GIF; a report (``error`` set when there is no GIF)."""
-        assert self._process.stdin is not None
-        try:
-            self._process.stdin.close()
-        except BrokenPipeError:
-            pass
+        if self._pipe >= 0:
+            os.close(self._pipe)
+            self._pipe = -1
         try:
             out, _ = self._process.communicate(timeout=timeout)
         except subprocess.TimeoutExpired:
@@ -460,7 +476,8 @@ def main(argv: list[str] | None = None) -> int:
             if not data:
                 break
             started = time.process_time()
-            store.add(renderer.render(record.unpack(data)[1:]))
+            values = record.unpack(data)
+            store.add(renderer.render(values[1:], sim_time=values[0]))
             cpu += time.process_time() - started
             rendered += 1
     finally:
