@@ -17,16 +17,21 @@ origin, looks at the workspace. Robot frames: the Pinocchio model's root
 """
 from __future__ import annotations
 
+import warnings
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
-import meshcat
-import meshcat.geometry as mg
 import numpy as np
 import pinocchio as pin
 import zmq
-from meshcat.visualizer import ViewerWindow
+
+with warnings.catch_warnings():
+    # meshcat 0.3.2 imports pyzmq's deprecated eventloop shim; nothing here uses it.
+    warnings.simplefilter("ignore", DeprecationWarning)
+    import meshcat
+    import meshcat.geometry as mg
+    from meshcat.visualizer import ViewerWindow
 
 from .collada import ColladaError, load_collada
 from .scene import ADD, DELETE, DELETEALL, CameraView, MarkerError, Shape, Trail, marker_shapes, translation
@@ -39,7 +44,7 @@ TRAIL = "trail"
 #: Tool frame whose path the trail follows.
 TOOL_FRAME = "tool0"
 #: Trail colour (RGBA).
-TRAIL_RGBA = (0.9, 0.45, 0.0, 1.0)
+TRAIL_RGBA = (0.55, 0.2, 0.85, 1.0)
 #: Side of the square slab drawn for a floor plane, m.
 FLOOR_SIDE = 6.0
 #: Background gradient (RGB in [0, 1]).
@@ -303,6 +308,25 @@ class WebViewer:
     def close(self) -> None:
         """Close the connection to the server (the server keeps running)."""
         self._connection.close()
+
+
+def scene_ready_expression(mesh_count: int) -> str:
+    """JavaScript, true in a meshcat page once it holds ``mesh_count`` meshes and the viewer's camera (for tests, docs)."""
+    return (
+        "(() => { if (typeof viewer === 'undefined') return 0; let n = 0;"
+        " viewer.scene.traverse(o => { if (o.isMesh) n++; });"
+        f" return (n >= {int(mesh_count)} && Math.abs(viewer.camera.fov - {CameraView().fov}) < 1e-6) ? n : 0; }})()"
+    )
+
+
+def scene_paths_expression() -> str:
+    """JavaScript listing the meshcat paths under ``/l8`` that hold an object (for tests)."""
+    return (
+        "(() => { const out = []; const walk = (node, path) => {"
+        " for (const [name, child] of Object.entries(node.children)) {"
+        " const p = path + '/' + name; if (name === '<object>') out.push(path); else walk(child, p); } };"
+        " walk(viewer.scene_tree.find(['l8']), '/l8'); return out; })()"
+    )
 
 
 def _y_to_z() -> np.ndarray:
