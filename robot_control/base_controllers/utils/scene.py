@@ -40,8 +40,8 @@ class MarkerError(ValueError):
 class CameraView:
     """The default camera: it looks at ``target`` from ``target + offset`` (world, m); vertical field of view in degrees."""
 
-    target: tuple[float, float, float] = (0.5, 0.45, 1.25)
-    offset: tuple[float, float, float] = (1.35, -1.15, 0.45)
+    target: tuple[float, float, float] = (0.5, 0.4, 1.24)
+    offset: tuple[float, float, float] = (0.55, -1.45, 0.52)
     fov: float = 50.0
 
     def meshcat_position(self) -> list[float]:

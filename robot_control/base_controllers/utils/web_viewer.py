@@ -88,6 +88,11 @@ class ServerConnection(ViewerWindow):
         self.zmq_socket.close(linger=0)
 
 
+def client(zmq_url: str) -> meshcat.Visualizer:
+    """A meshcat client of a running server (``ServerConnection``: commands time out instead of hanging)."""
+    return meshcat.Visualizer(window=ServerConnection(zmq_url))
+
+
 def colour_int(rgba: Sequence[float]) -> int:
     """0xRRGGBB of an RGB(A) colour in [0, 1]."""
     r, g, b = (int(round(255 * min(max(float(c), 0.0), 1.0))) for c in rgba[:3])
