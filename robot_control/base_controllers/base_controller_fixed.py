@@ -160,18 +160,11 @@ class BaseControllerFixed:
         self.limiter = SetPointLimiter(SET_POINT_SPEED_FRACTION * np.asarray(self.model.velocityLimit),
                                        SET_POINT_ACCELERATION, self.dt)
         if self.transport is None and self.transport_kind == "ros":
-            import rospy
-
             from base_controllers.transports.ros_transport import RosTransport
 
             self.transport = RosTransport(self.joint_names, self.robot_name)
-            rospy.on_shutdown(self._wake_on_shutdown)
         if self.transport is None:
             raise TransportError("no transport: call startSimulator() first (in process)")
-
-    def _wake_on_shutdown(self) -> None:
-        if self.transport is not None:
-            self.transport.shutdown()
 
     def initVars(self) -> None:
         """State, references and logs (Locosim's names: q, qd, tau, q_des, qd_des, tau_ffwd, x_ee, ...)."""
