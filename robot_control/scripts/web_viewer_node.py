@@ -1,11 +1,14 @@
 #!/usr/bin/env python3
 """``/web_viewer``: a live 3D view of the lab in the browser (meshcat), on 127.0.0.1 only.
 
-Subscribes ``/<robot>/joint_states`` (queue_size 1: only the newest state
-counts) and ``/vis`` (visualization_msgs/MarkerArray: targets, goal, contact
+Subscribes ``/<robot>/joint_states`` (queue_size 1; raw bytes, only the
+newest state is deserialised when a frame is drawn) and ``/vis`` (visualization_msgs/MarkerArray: targets, goal, contact
 force, closest points, repulsive forces). A loop at ``~viewer_rate`` Hz of
 wall time draws the newest state, never a backlog: the control loop never
-waits for the view. Static scene: the UR5's meshes, the world file's objects.
+waits for the view; frames in which no joint moved are skipped, and the
+node (with its meshcat server) runs at a lower CPU priority (nice 10), so
+that on a busy machine the view slows down, not the control loop. Static
+scene: the UR5's meshes, the world file's objects.
 
 Private parameters:
 
@@ -21,10 +24,12 @@ cannot start (port in use): the lab does not depend on this node.
 """
 from __future__ import annotations
 
+import os
 import sys
 import threading
 import time
 
+import genpy
 import numpy as np
 import rospy
 from sensor_msgs.msg import JointState
@@ -46,6 +51,10 @@ from base_controllers.utils.web_viewer import ViewerError, WebViewer
 TRAIL_PERIOD = 0.1
 #: Marker namespaces not drawn: the world file already shows the obstacles.
 SKIPPED_NAMESPACES = frozenset({"obstacles"})
+#: Joint motion below which a frame is not redrawn, rad (far below a pixel).
+STILL = 1e-5
+#: CPU priority of the view (and its server): below the control loop's.
+NICENESS = 10
 
 
 class ParameterError(ValueError):
@@ -125,11 +134,11 @@ def _load_world(name: str) -> object | None:
 
 
 class FrameRate:
-    """Frames drawn per wall second, in 1 s windows; only windows where states came faster than frames count.
+    """Frames per wall second (a frame: the view brought up to the newest state), in 1 s windows.
 
-    A window in which fewer states arrived than frames could be drawn (the
-    simulator idle, before the lab starts or after it ends) says nothing
-    about the view's speed.
+    Only windows in which states came faster than frames count: when fewer
+    states arrive than frames could be drawn (the simulator idle, before the
+    lab starts or after it ends), the window says nothing about the view.
     """
 
     WINDOW = 1.0
@@ -171,19 +180,29 @@ class ViewerNode:
         self._joint_names = joint_names
         self._period = 1.0 / rate
         self._order: np.ndarray | None = None
+        self._drawn: np.ndarray | None = None
+        #: Frames actually sent (the others showed a robot that had not moved).
+        self.drawn_frames = 0
         self._states = NewestOnly()
         self._markers = MarkerBuffer()
         self._marker_problems: set[str] = set()
         self._rate = FrameRate()
-        rospy.Subscriber(f"/{robot_name}/joint_states", JointState, self._on_state, queue_size=1, tcp_nodelay=True)
+        self._topic = f"/{robot_name}/joint_states"
+        rospy.Subscriber(self._topic, rospy.AnyMsg, self._on_state, queue_size=1, tcp_nodelay=True)
         rospy.Subscriber("/vis", MarkerArray, self._markers.put, queue_size=10)
 
-    def _on_state(self, message: JointState) -> None:
-        self._states.put(message)
+    def _on_state(self, message: rospy.AnyMsg) -> None:
+        """Keep the raw bytes of the newest state: 1 kHz of states cost no deserialisation here."""
+        self._states.put(message._buff)
         self._rate.state_received()
 
-    def _positions(self, message: JointState) -> np.ndarray | None:
-        """The message's positions in model order (None if a joint is missing)."""
+    def _positions(self, raw: bytes) -> np.ndarray | None:
+        """The positions of a serialised JointState in model order (None if malformed or a joint is missing)."""
+        try:
+            message = JointState().deserialize(raw)
+        except genpy.DeserializationError as exc:
+            rospy.logwarn_throttle(10.0, f"{self._topic}: not a sensor_msgs/JointState ({exc})")
+            return None
         if self._order is None or len(message.name) != len(self._order):
             try:
                 self._order = np.array([list(message.name).index(j) for j in self._joint_names])
@@ -199,12 +218,14 @@ class ViewerNode:
         next_trail = next_frame
         trail_pending = False
         while not rospy.is_shutdown():
-            message = self._states.take()
-            if message is not None:
-                q = self._positions(message)
-                if q is not None:
+            raw = self._states.take()
+            q = self._positions(raw) if raw is not None else None
+            if q is not None:
+                if self._drawn is None or np.max(np.abs(q - self._drawn)) > STILL:
                     trail_pending |= self._viewer.show(q)
-                    self._rate.frame_drawn()
+                    self._drawn = q
+                    self.drawn_frames += 1
+                self._rate.frame_drawn()
             markers = self._markers.take()
             if markers:
                 for problem in self._viewer.set_markers(markers):
@@ -234,6 +255,7 @@ def main() -> int:
     # Wall time only: the view follows the newest state whatever the simulated clock does,
     # and does not subscribe to /clock (1 kHz) for nothing.
     rospy.init_node("web_viewer", disable_rostime=True)
+    os.nice(NICENESS)
     try:
         params = _read_parameters()
         world = _load_world(params["world"])
@@ -260,7 +282,7 @@ def main() -> int:
         node.spin()
         fps = node.rate.median()
         rospy.loginfo(
-            f"web viewer: {node.rate.total_frames} frames drawn, "
+            f"web viewer: {node.rate.total_frames} frames ({node.drawn_frames} redrawn, the others unchanged), "
             + (f"{fps:.0f} frames per wall second while the robot ran ({len(node.rate.busy_rates)} s)"
                if fps is not None else "the robot never ran faster than the view")
         )

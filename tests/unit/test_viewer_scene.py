@@ -44,7 +44,9 @@ def test_quaternion_and_axis_alignment() -> None:
 def test_sphere_box_cylinder_markers_are_scaled_unit_shapes() -> None:
     sphere, = marker_shapes(rm.sphere("target", 0, np.array([1.0, 2.0, 3.0]), 0.04, RGBA))
     assert sphere.kind == "sphere" and sphere.rgba == pytest.approx(RGBA)
-    np.testing.assert_allclose(sphere.transform, np.diag([0.04, 0.04, 0.04, 1.0]) + np.c_[np.zeros((4, 3)), [1, 2, 3, 0]])
+    expected = np.diag([0.04, 0.04, 0.04, 1.0])
+    expected[:3, 3] = [1.0, 2.0, 3.0]
+    np.testing.assert_allclose(sphere.transform, expected)
     box, = marker_shapes(rm.box("obstacles", 0, np.zeros(3), np.array([0.1, 0.2, 0.3]), RGBA))
     np.testing.assert_allclose(np.diag(box.transform)[:3], [0.1, 0.2, 0.3])
     cylinder, = marker_shapes(rm.cylinder("obstacles", 1, np.array([0.6, 0.25, 1.0]), 0.125, 0.3, RGBA))

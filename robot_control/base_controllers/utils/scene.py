@@ -38,7 +38,7 @@ class MarkerError(ValueError):
 
 @dataclass(frozen=True)
 class CameraView:
-    """The default camera: it looks at ``target`` from ``target + offset`` (world, m); vertical field of view in degrees."""
+    """The default camera: looks at ``target`` from ``target + offset`` (world, m); ``fov`` vertical, degrees."""
 
     target: tuple[float, float, float] = (0.5, 0.4, 1.24)
     offset: tuple[float, float, float] = (0.55, -1.45, 0.52)

@@ -316,7 +316,7 @@ class WebViewer:
 
 
 def scene_ready_expression(mesh_count: int) -> str:
-    """JavaScript, true in a meshcat page once it holds ``mesh_count`` meshes and the viewer's camera (for tests, docs)."""
+    """JavaScript, true in a meshcat page once it holds ``mesh_count`` meshes and the viewer's camera (tests, docs)."""
     return (
         "(() => { if (typeof viewer === 'undefined') return 0; let n = 0;"
         " viewer.scene.traverse(o => { if (o.isMesh) n++; });"

@@ -13,7 +13,8 @@ time, so it plays at the simulated pace) and reports its cost per frame.
 
 Why another process: one 480x360 frame costs tens of ms of CPU, about as
 much as 20 to 50 control steps; rendered in the simulator's thread it would
-slow lockstep down by that much every 100 steps.
+slow lockstep down by that much every 100 steps. The render process runs at
+a lower CPU priority (nice 10).
 
 The robot is drawn with its collision meshes (a tenth of the triangles of
 the visual meshes, which the tiny renderer shows without their colours
@@ -51,6 +52,8 @@ VIDEO_FILE = "video.gif"
 MAX_FRAMES = 1200
 #: Colours in the GIF's shared palette.
 PALETTE_COLOURS = 96
+#: CPU priority of the render process (nice), below the simulator's.
+RENDER_NICENESS = 10
 #: How long ``finish`` waits for the render process to write the GIF, s of wall time.
 FINISH_TIMEOUT = 10.0
 #: Robot link colours in the video: links whose name has one of these words are light, the others dark.
@@ -137,7 +140,9 @@ def pop_video_options(params: Mapping[str, Any]) -> tuple[VideoOptions, dict[str
     try:
         fps = float(params.get("video_fps", 10.0))
     except (TypeError, ValueError):
-        raise VideoError(f"parameter video_fps must be a number of frames per s, got {params.get('video_fps')!r}") from None
+        raise VideoError(
+            f"parameter video_fps must be a number of frames per s, got {params.get('video_fps')!r}"
+        ) from None
     if not (math.isfinite(fps) and 0.1 <= fps <= 100.0):
         raise VideoError(f"parameter video_fps must be in [0.1, 100] frames per simulated s, got {fps}")
     size = parse_size(params.get("video_size", "480x360"))
@@ -463,6 +468,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--fps", type=float, default=10.0)
     parser.add_argument("--out", required=True)
     args = parser.parse_args(argv)
+    # Below the simulator's CPU priority: on a busy machine the GIF waits, not the control loop.
+    os.nice(RENDER_NICENESS)
     joints = args.joints.split(",")
     record = _record_format(len(joints))
     renderer = FrameRenderer(Path(args.urdf), joints, [float(v) for v in args.spawn.split(",")],
