@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import signal
 import socket
@@ -169,6 +170,7 @@ class _Exchange:
         self._last_ns = 0
         self._start_ns = 0
         self._end_ns = 0
+        self._cpu = (0.0, 0.0)
         self._samples_ns: list[int] = []
         self._done = threading.Event()
 
@@ -179,10 +181,12 @@ class _Exchange:
         self._count += 1
         if self._count == WARMUP:
             self._start_ns = now
+            self._cpu = (time.process_time(), 0.0)
         elif self._count > WARMUP:
             self._samples_ns.append(now - self._last_ns)
         if self._count == WARMUP + EXCHANGES:
             self._end_ns = now
+            self._cpu = (self._cpu[0], time.process_time())
             self._active = False
             self._done.set()
             return
@@ -202,6 +206,7 @@ class _Exchange:
             "rate": EXCHANGES / seconds,
             "p50_us": _percentile_us(self._samples_ns, 50),
             "p99_us": _percentile_us(self._samples_ns, 99),
+            "cpu_us": (self._cpu[1] - self._cpu[0]) / EXCHANGES * 1e6,
         }
 
 
@@ -323,6 +328,25 @@ class _Role:
         _stop(self.process)
 
 
+def _cpu_seconds(pid: int) -> float:
+    """CPU time (user + system) of process ``pid`` so far, s (Linux /proc)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def _simulator_pid(launch: subprocess.Popen) -> int | None:
+    """The simulator node started by ``launch`` (a child of roslaunch), if /proc shows it."""
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            parent = int(stat.read_text().rsplit(")", 1)[1].split()[1])
+            command = (stat.parent / "cmdline").read_bytes()
+        except (OSError, ValueError):
+            continue
+        if parent == launch.pid and b"ros_impedance_controller_node" in command:
+            return int(stat.parent.name)
+    return None
+
+
 def _launch_simulator(env: dict[str, str], extra: list[str]) -> subprocess.Popen:
     return subprocess.Popen(
         ["roslaunch", str(ROOT / "launch" / "ros_impedance_controller_ur5.launch"), "max_rtf:=0", "world:=tavolo",
@@ -348,10 +372,14 @@ def ros_rows(extra: list[str] | None = None) -> list[dict]:
             client = _Role(env, "sim-client", "ur5")
             processes.append(client)
             client.wait_ready()
+            simulator = _simulator_pid(launch)
             bound, queued, sim = [], [], []
             for _ in range(REPEATS):
                 bound.append(pinger.measure())
+                before = _cpu_seconds(simulator) if simulator else math.nan
                 sim.append(client.measure())
+                after = _cpu_seconds(simulator) if simulator else math.nan
+                sim[-1]["node_cpu_us"] = (after - before) / (WARMUP + EXCHANGES) * 1e6
                 queued.append(queued_pinger.measure())
         finally:
             for process in reversed(processes):
@@ -366,7 +394,8 @@ def _bound_row(bound: list[dict], queued: list[dict]) -> dict:
         "n": REPEATS * EXCHANGES,
         "p99_us": _median([r["p99_us"] for r in bound]),
         "note": f"rospy ping-pong, one JointState each way, 2 processes, publishers without queue thread, TCP_NODELAY: "
-        f"round trips/s, median of {REPEATS} x {EXCHANGES}; median round trip {_median([r['p50_us'] for r in bound]):.0f} us; "
+        f"round trips/s, median of {REPEATS} x {EXCHANGES}; median round trip {_median([r['p50_us'] for r in bound]):.0f} us, "
+        f"CPU {_median([r['cpu_us'] for r in bound]):.0f} us per round trip on the pinging side; "
         f"with rospy's queued publishers (queue_size=1): {_median([r['rate'] for r in queued]):,.0f}/s",
     }
 
@@ -382,7 +411,8 @@ def _lockstep_row(sim: list[dict], bound: float, extra: list[str]) -> dict:
         "p99_us": _median([r["p99_us"] for r in sim]),
         "note": f"simulator node, lockstep, headless, max_rtf 0, tavolo, controller holding q0 with g(q): steps/s, "
         f"median of {REPEATS} x {EXCHANGES}, alternating with the ping-pong; median step period "
-        f"{_median([r['p50_us'] for r in sim]):.0f} us" + (f"; {' '.join(extra)}" if extra else ""),
+        f"{_median([r['p50_us'] for r in sim]):.0f} us; CPU per step: node {_median([r['node_cpu_us'] for r in sim]):.0f} us, "
+        f"controller {_median([r['cpu_us'] for r in sim]):.0f} us" + (f"; {' '.join(extra)}" if extra else ""),
     }
 
 

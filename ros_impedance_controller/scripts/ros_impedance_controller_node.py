@@ -4,11 +4,11 @@
 Subscribes ``/command`` (sensor_msgs/JointState: position = q_des, velocity
 = qd_des, effort = tau_ffwd; names optional, matched by name) and
 ``/<robot>/set_payload_mass`` (std_msgs/Float64, kg). Publishes, once per
-step and all stamped with the simulated time of that step: ``/clock``,
+step and all stamped with the simulated time of that step:
 ``/<robot>/wrench`` (geometry_msgs/WrenchStamped: the wrench the
 environment applies on the tool, world axes, torque about the tool0 origin,
-frame_id ``world``) and ``/<robot>/joint_states`` (measured q, qd and joint
-torque), in that order. Services: ``/set_pids`` (Locosim's),
+frame_id ``world``), ``/<robot>/joint_states`` (measured q, qd and joint
+torque) and ``/clock``, in that order. Services: ``/set_pids`` (Locosim's),
 ``/pybullet/apply_body_wrench``, ``/pybullet/clear_body_wrenches``,
 ``/pybullet/set_model_configuration``, ``/pybullet/set_payload_mass``
 (std_srvs/Trigger: re-reads ``~payload_mass``), ``/pybullet/pause_physics``,
@@ -93,7 +93,14 @@ def _publisher(topic: str, message_class: type) -> rospy.Publisher:
 
 
 class StatePublisher:
-    """``/clock``, ``/<robot>/wrench`` and ``/<robot>/joint_states`` from one ``SimState``, messages reused."""
+    """``/<robot>/wrench``, ``/<robot>/joint_states`` and ``/clock`` from one ``SimState``, messages reused.
+
+    The wrench goes before the joint state (a controller ticking on the
+    state wants the wrench of the same step); ``/clock`` goes last: every
+    node with ``use_sim_time`` reads it, the controller too, and read after
+    the state that work overlaps the next physics step instead of delaying
+    the controller's answer.
+    """
 
     def __init__(self, robot: str, joint_names: tuple[str, ...]) -> None:
         self._stamp = rospy.Time()
@@ -111,7 +118,6 @@ class StatePublisher:
     def publish(self, state: SimState) -> None:
         """Publish the three messages of ``state``, stamped with its simulated time (rounded to the ns)."""
         self._stamp.secs, self._stamp.nsecs = divmod(round(state.time * 1e9), 1_000_000_000)
-        self._clock_pub.publish(self._clock)
         force, torque = self._wrench.wrench.force, self._wrench.wrench.torque
         force.x, force.y, force.z, torque.x, torque.y, torque.z = state.wrench.tolist()
         self._wrench_pub.publish(self._wrench)
@@ -120,6 +126,7 @@ class StatePublisher:
         joints.velocity = state.qd.tolist()
         joints.effort = state.tau.tolist()
         self._state_pub.publish(joints)
+        self._clock_pub.publish(self._clock)
 
 
 class SimulatorNode:

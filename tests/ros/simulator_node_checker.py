@@ -146,6 +146,9 @@ class TestSimulatorNode(unittest.TestCase):
         np.testing.assert_allclose(q_of(state), Q0, atol=1e-4)
         self.assertEqual(list(state.name), NAMES)
         self.assertEqual(len(state.effort), 6)
+        deadline = time.monotonic() + WAIT
+        while client.clock_ns < stamps[-1] and time.monotonic() < deadline:
+            time.sleep(0.001)  # /clock of a step follows its joint state
         self.assertGreaterEqual(client.clock_ns, stamps[-1])
 
     def test_set_pids_acks_valid_gains_and_refuses_negative_ones(self) -> None:
