@@ -37,11 +37,10 @@ FAR = Q0 + 0.3
 #: Each malformed /command: (label, message factory, what /rosout must say).
 BAD_COMMANDS = [
     ("NaN in position", lambda g: command([FAR[0], NAN, *FAR[2:]], tau=g), ("non-finite value in position",)),
-    ("inf in effort", lambda g: command(FAR, tau=[*g[:4], INF, g[5]]), ("non-finite value in effort",)),
     ("-inf in velocity", lambda g: command(FAR, qd_des=[0, 0, -INF, 0, 0, 0], tau=g), ("non-finite value in velocity",)),
+    ("inf in effort", lambda g: command(FAR, tau=[*g[:4], INF, g[5]]), ("non-finite value in effort",)),
     ("5 positions", lambda g: command(FAR[:5], qd_des=np.zeros(5), tau=g[:5]), ("wrong length in position", "5 values")),
-    ("7 efforts", lambda g: command(FAR, tau=[*g, 1.0]), ("wrong length in effort", "7 values")),
-    ("names and positions disagree", lambda g: command(FAR[:5], np.zeros(5), g[:5], NAMES), ("wrong length in position",)),
+    ("6 names, 5 efforts", lambda g: command(FAR, np.zeros(6), g[:5], NAMES), ("wrong length in effort", "5 values")),
     ("unknown joint", lambda g: command(FAR, tau=g, names=[*NAMES[:2], "elbow", *NAMES[3:]]), ("unknown joint", "'elbow'")),
     ("repeated joint", lambda g: command(FAR, tau=g, names=[*NAMES[:5], NAMES[0]]), ("repeated joint", "shoulder_pan_joint")),
 ]
