@@ -1,6 +1,8 @@
 """Cost of seeing the robot: the web viewer and the video recorder on exercise 2.3 over ROS (lockstep, max_rtf:=0).
 
-Rows (``run(context) -> list[dict]``, medians of REPEATS interleaved runs):
+Rows (``run(context) -> list[dict]``): each configuration runs right after a
+run without it; ``ratio`` is the median of these pairs' ratios, ``ours`` and
+``baseline`` the medians of the runs (the machine's load drifts between pairs):
 
 * ``viewer_overhead``: control steps per wall second with ``viewer:=web``
   (``ours``) and without (``baseline``); no browser attached.
@@ -28,7 +30,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 DURATION = 10.0
-REPEATS = 3
+#: Back-to-back pairs (baseline, viewer); the browser and video rows use REPEATS_OTHERS pairs.
+REPEATS = 5
+REPEATS_OTHERS = 3
 #: A run that does not end in this time is stuck, s.
 TIMEOUT = 300
 FPS_LINE = re.compile(r"web viewer: \d+ frames \(\d+ redrawn.*?\), (\d+) frames per wall second")
@@ -177,52 +181,62 @@ def _on_step_us() -> float:
     return 1e6 * elapsed / len(states)
 
 
+def _pair_ratio(ours: list[float], base: list[float]) -> float:
+    """Median of the ratios of runs made back to back (the machine's load drifts between pairs)."""
+    return _median([o / b for o, b in zip(ours, base)])
+
+
 def run(context: dict | None = None) -> list[dict]:
     """The rows described in the module docstring."""
     kinds = {
-        "baseline": [],
         "viewer": ["viewer:=web", "viewer_port:=0"],
         "video": ["video:=true"],
         "browser": None,
     }
     rates: dict[str, list[float]] = {k: [] for k in kinds}
+    baselines: dict[str, list[float]] = {k: [] for k in kinds}
     fps: list[float] = []
     frame_ms: list[float] = []
     dropped = 0
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(REPEATS):
             for kind, extra in kinds.items():
+                if kind != "viewer" and i >= REPEATS_OTHERS:
+                    continue
+                base, _ = _run(Path(tmp) / f"base_{kind}{i}", [])
                 folder = Path(tmp) / f"{kind}{i}"
                 summary, output = _run_with_browser(folder) if extra is None else _run(folder, extra)
+                baselines[kind].append(_steps_per_second(base))
                 rates[kind].append(_steps_per_second(summary))
                 fps += [float(m) for m in FPS_LINE.findall(output)] if kind == "viewer" else []
                 for _, ms, lost in VIDEO_LINE.findall(output) if kind == "video" else []:
                     frame_ms.append(float(ms))
                     dropped += int(lost)
-    base = _median(rates["baseline"])
+    all_base = [r for values in baselines.values() for r in values]
 
     def overhead(name: str, kind: str, note: str) -> dict:
-        ours = _median(rates[kind])
-        return {"name": name, "ours": ours, "baseline": base, "ratio": ours / base, "p99_us": None, "n": REPEATS,
-                "note": f"{note}; steps/s {', '.join(f'{r:,.0f}' for r in rates[kind])} vs "
-                        f"{', '.join(f'{r:,.0f}' for r in rates['baseline'])} without"}
+        return {"name": name, "ours": _median(rates[kind]), "baseline": _median(baselines[kind]),
+                "ratio": _pair_ratio(rates[kind], baselines[kind]), "p99_us": None, "n": len(rates[kind]),
+                "note": f"{note}; ratio = median of back-to-back pairs; steps/s "
+                        f"{', '.join(f'{r:,.0f}' for r in rates[kind])} vs "
+                        f"{', '.join(f'{r:,.0f}' for r in baselines[kind])} without"}
 
     inline_ms = _inline_frame_ms()
-    period_ms = 100.0 * 1e3 / base
-    rows = [
+    period_ms = 100.0 * 1e3 / _median(all_base)
+    return [
         overhead("viewer_overhead", "viewer", "exercise 2.3, lockstep, max_rtf 0, viewer node + server, no browser"),
         overhead("viewer_overhead_browser", "browser", "as viewer_overhead with headless Chromium (SwiftShader) open"),
         {"name": "viewer_fps", "ours": _median(fps) if fps else None, "baseline": 30.0,
          "ratio": _median(fps) / 30.0 if fps else None, "p99_us": None, "n": len(fps),
-         "note": "frames drawn per wall second while the robot ran (goal >= 30); viewer_rate 60 Hz"},
+         "note": "frames per wall second while the robot ran (goal >= 30); viewer_rate 40 Hz"},
         overhead("video_overhead", "video", "video:=true, 480x360 at 10 frames per simulated s, render process"),
         {"name": "video_frame_cost", "ours_us": 1e3 * _median(frame_ms) if frame_ms else None,
          "baseline_us": _on_step_us(), "ratio": None, "p99_us": None, "n": len(frame_ms),
          "note": f"CPU per frame in the render process vs the recorder's cost per step in the simulator; "
                  f"rendered inside the step a frame would cost {inline_ms:.0f} ms every 100 steps "
-                 f"({100 * inline_ms / period_ms:.0f} % of the loop at {base:,.0f} steps/s); {dropped} frames dropped"},
+                 f"({100 * inline_ms / period_ms:.0f} % of the loop at {_median(all_base):,.0f} steps/s); "
+                 f"{dropped} frames dropped"},
     ]
-    return rows
 
 
 if __name__ == "__main__":

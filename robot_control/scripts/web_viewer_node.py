@@ -15,7 +15,7 @@ Private parameters:
 * ``~viewer_port`` (7000): web port on 127.0.0.1, 0 = a free one;
 * ``~mode`` ("web"): the launch's ``viewer`` argument, only "web" is known;
 * ``~world`` ("tavolo"): world name or .yaml file (as the simulator's), "none" = nothing;
-* ``~robot_name`` ("ur5"); ``~viewer_rate`` (60 Hz); ``~trail_length`` (2000 points).
+* ``~robot_name`` ("ur5"); ``~viewer_rate`` (40 Hz); ``~trail_length`` (2000 points).
 
 Sets ``~url``, ``~zmq_url`` and ``~mesh_count`` once the scene is up, logs
 ``web viewer: http://127.0.0.1:PORT/static/``; at the end it logs the frame
@@ -55,6 +55,8 @@ SKIPPED_NAMESPACES = frozenset({"obstacles"})
 STILL = 1e-5
 #: CPU priority of the view (and its server): below the control loop's.
 NICENESS = 10
+#: Frames per wall second by default: above the 30 asked for, and each frame costs the browser a render.
+DEFAULT_RATE = 40.0
 
 
 class ParameterError(ValueError):
@@ -109,7 +111,7 @@ def _read_parameters() -> dict:
         port = check_port(rospy.get_param("~viewer_port", DEFAULT_PORT))
     except ViewerServerError as exc:
         raise ParameterError(str(exc)) from None
-    rate = rospy.get_param("~viewer_rate", 60.0)
+    rate = rospy.get_param("~viewer_rate", DEFAULT_RATE)
     if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not 1.0 <= rate <= 240.0:
         raise ParameterError(f"viewer_rate must be a number of Hz in [1, 240], got {rate!r}")
     trail = rospy.get_param("~trail_length", 2000)
