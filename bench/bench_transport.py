@@ -448,9 +448,15 @@ def sim_core_row() -> dict:
     }
 
 
+def _with_load(rows: list[dict]) -> list[dict]:
+    """Each note ends with the 1-minute load average at the end (the machine may be shared)."""
+    load = os.getloadavg()[0]
+    return [{**row, "note": f"{row['note']}; load average {load:.1f}"} for row in rows]
+
+
 def run() -> list[dict]:
     """The three rows: transport_bound, sim_lockstep_rate, sim_core_rate."""
-    return ros_rows() + [sim_core_row()]
+    return _with_load(ros_rows() + [sim_core_row()])
 
 
 def main() -> int:
@@ -468,7 +474,7 @@ def main() -> int:
     elif args.role == "sim-client":
         role_sim_client(args.robot)
     else:
-        rows = ros_rows(args.sim_arg) + [sim_core_row()]
+        rows = _with_load(ros_rows(args.sim_arg) + [sim_core_row()])
         print(json.dumps(rows, indent=2))
     return 0
 
