@@ -12,6 +12,7 @@ from __future__ import annotations
 import importlib
 import json
 import logging
+import os
 import platform
 import sys
 import time
@@ -20,7 +21,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
-MODULES = ("bench_components", "bench_planner", "bench_transport", "bench_closed_loop")
+MODULES = ("bench_components", "bench_planner", "bench_transport", "bench_closed_loop", "bench_viewer")
 
 GOALS = {
     "planner_tick": "<= 100 us, ratio >= 500",
@@ -68,12 +69,12 @@ def main() -> int:
         for row in produced:
             context[row["name"]] = row
         rows.extend(produced)
-    machine = f"{platform.node() and 'this machine'}: {platform.processor() or platform.machine()}, Python {platform.python_version()}"
-    output = {"machine": machine, "seconds": time.perf_counter() - started, "rows": rows}
+    machine = (f"{os.cpu_count()} cores {platform.machine()}, Python {platform.python_version()}, "
+               f"load average {os.getloadavg()[0]:.1f} at the end")
     (HERE / "results.json").write_text(json.dumps(rows, indent=2) + "\n")
-    (HERE / "results_meta.json").write_text(json.dumps({k: v for k, v in output.items() if k != "rows"}, indent=2) + "\n")
     sys.stdout.write(table(rows) + "\n\n")
-    sys.stdout.write(f"{len(rows)} rows in {output['seconds']:.0f} s; written to bench/results.json\n")
+    sys.stdout.write(f"{len(rows)} rows in {time.perf_counter() - started:.0f} s on {machine}; "
+                     "written to bench/results.json\n")
     return 0
 
 
