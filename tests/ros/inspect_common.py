@@ -57,12 +57,13 @@ def column(header: list[str], data: np.ndarray, name: str) -> tuple[np.ndarray, 
     return rows[:, 0], rows[:, index]
 
 
-def check_push_csv(test, path: Path, push_force: np.ndarray, push_start: float, push_duration: float) -> dict:
+def check_push_csv(test, path: Path, push_force: np.ndarray, push_start: float, push_duration: float,
+                   lossless: bool = True) -> dict:
     """Check a CSV of FORCE_SPEC and JOINT_COLUMN recorded over a push; returns measured figures.
 
     During the push (edges excluded) the force is push_force within FORCE_TOLERANCE of
-    its norm; before it, zero within the same bound; times increase; the joint states
-    come every DT without a gap.
+    its norm; before it, zero within the same bound; times increase; with ``lossless``,
+    the joint states come every DT without a gap.
     """
     header, data = read_csv(path)
     test.assertEqual(header, ["time", *FORCE_COLUMNS, JOINT_COLUMN])
@@ -73,7 +74,8 @@ def check_push_csv(test, path: Path, push_force: np.ndarray, push_start: float, 
     test.assertTrue(np.all(np.diff(t_force) > 0.0), "contact force times do not increase")
     test.assertTrue(np.all(np.diff(t_joint) > 0.0), "joint state times do not increase")
     steps = np.round(np.diff(t_joint) / DT).astype(int)
-    test.assertLessEqual(int(steps.max()), 1, f"joint states missing: a gap of {steps.max()} steps")
+    if lossless:
+        test.assertLessEqual(int(steps.max()), 1, f"joint states missing: a gap of {steps.max()} steps")
     bound = FORCE_TOLERANCE * float(np.linalg.norm(push_force))
     during = (t_force > push_start + EDGE) & (t_force < push_start + push_duration - EDGE)
     before = t_force < push_start - EDGE
@@ -83,6 +85,7 @@ def check_push_csv(test, path: Path, push_force: np.ndarray, push_start: float, 
     error_before = float(np.abs(force[before]).max())
     test.assertLess(error_during, bound, f"force during the push off by {error_during:.3f} N (bound {bound:.2f} N)")
     test.assertLess(error_before, bound, f"force before the push: {error_before:.3f} N")
-    return {"force_samples": int(len(t_force)), "joint_samples": int(len(t_joint)), "error_during": error_during,
+    return {"force_samples": int(len(t_force)), "joint_samples": int(len(t_joint)),
+            "joint_gaps": int(np.sum(steps > 1)), "error_during": error_during,
             "mean_during": force[during].mean(axis=0).tolist(), "q0_last": float(q0[-1]),
             "t_first": float(data[0, 0]), "t_last": float(data[-1, 0])}

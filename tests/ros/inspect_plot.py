@@ -11,8 +11,8 @@ closed by roslaunch itself (two runs: one ends by itself, one by Ctrl-C):
    simulated time. The live CSV holds the push force within 5 % during the push,
    zero before, increasing times and every joint state (1 ms apart). Then L8.bag
    is closed (no ``.active``) and holds every lab topic, and ``plot_topics --bag``
-   gives the same series as the live recording, sample for sample; a topic not in
-   the bag exits 2 naming it.
+   gives the push force within 5 % and the same values as the live recording at
+   the same stamps; a topic not in the bag exits 2 naming it.
 2. exercise 2.5, stopped with Ctrl-C (SIGINT to roslaunch's process group, as a
    terminal does) once payload estimates are published. Before that, a missing
    topic and a non-numeric field exit 2 naming them (live). The bag is closed and
@@ -52,6 +52,8 @@ from inspect_common import (
 PUSH_FORCE = np.array([10.0, 0.0, -25.0])
 PUSH_TIME, PUSH_DURATION, DURATION = 0.5, 1.5, 3.0
 REPOSITORY = Path(__file__).resolve().parents[2]
+#: Share of the live samples the bag must hold over their common span (see _assert_same_samples).
+MIN_BAG_SHARE = 0.95
 
 
 def lab_environment() -> dict:
@@ -132,29 +134,39 @@ class PlotAndRecordCheck(unittest.TestCase):
                              "--output", str(results / "bag.png"), "--csv", str(bag_csv))
         self.assertEqual(result.returncode, 0, result.stderr)
         self.assertEqual((results / "bag.png").read_bytes()[:4], b"\x89PNG")
-        bag_figures = check_push_csv(self, bag_csv, PUSH_FORCE, push_start, PUSH_DURATION)
+        bag_figures = check_push_csv(self, bag_csv, PUSH_FORCE, push_start, PUSH_DURATION, lossless=False)
         self.assertEqual(bag_figures["joint_samples"], joint_messages)
         self._assert_same_samples(live_csv, bag_csv)
+        rospy.loginfo("inspect_plot bag 2.3: %s", bag_figures)
         self._assert_refused("/ur5/payload_estimate/data", ["/ur5/payload_estimate/data", "topics of L8.bag"],
                              "--bag", str(results / "L8.bag"))
 
     def _assert_same_samples(self, live_csv: Path, bag_csv: Path) -> None:
-        """Live and bag agree, stamp for stamp and value for value, from the bag's first sample on.
+        """Where both have a sample (same stamp), live and bag hold the same value; the bag lacks few.
 
-        rosbag record connects to each publisher a moment after it appears, so
-        the bag may lack the first samples of a topic; it must lack none after.
+        The live recording has every sample (checked before). rosbag record
+        connects to each publisher a moment after it appears (the bag may lack
+        the first samples of a topic), and its subscriber queue holds 100
+        messages: on a machine too busy to run it for 0.1 s of simulated time it
+        drops some. Hence: over the common span, at least MIN_BAG_SHARE of the
+        live samples are in the bag, and every bag sample is a live one.
         """
         live_header, live = read_csv(live_csv)
         bag_header, bag = read_csv(bag_csv)
         self.assertEqual(live_header, bag_header)
         for index in range(1, len(live_header)):
-            live_rows = live[~np.isnan(live[:, index])][:, [0, index]]
-            bag_rows = {t: v for t, v in bag[~np.isnan(bag[:, index])][:, [0, index]]}
-            live_rows = live_rows[live_rows[:, 0] >= min(bag_rows)]
-            self.assertGreater(len(live_rows), 100, f"{live_header[index]}: live and bag hardly overlap")
-            missing = [t for t, _ in live_rows if t not in bag_rows]
-            self.assertFalse(missing, f"{live_header[index]}: {len(missing)} live sample(s) not in the bag")
-            np.testing.assert_array_equal(live_rows[:, 1], [bag_rows[t] for t in live_rows[:, 0]])
+            name = live_header[index]
+            live_rows = {t: v for t, v in live[~np.isnan(live[:, index])][:, [0, index]]}
+            bag_rows = bag[~np.isnan(bag[:, index])][:, [0, index]]
+            start, end = max(min(live_rows), bag_rows[0, 0]), min(max(live_rows), bag_rows[-1, 0])
+            common = bag_rows[(bag_rows[:, 0] >= start) & (bag_rows[:, 0] <= end)]
+            live_count = sum(1 for t in live_rows if start <= t <= end)
+            self.assertGreater(live_count, 100, f"{name}: live and bag hardly overlap")
+            unknown = [t for t, _ in common if t not in live_rows]
+            self.assertFalse(unknown, f"{name}: {len(unknown)} bag sample(s) with a stamp the live run never saw")
+            np.testing.assert_array_equal(common[:, 1], [live_rows[t] for t in common[:, 0]], err_msg=name)
+            self.assertGreaterEqual(len(common), MIN_BAG_SHARE * live_count,
+                                    f"{name}: the bag has {len(common)} of {live_count} samples")
 
     def test_2_bag_of_a_lab_stopped_with_ctrl_c(self) -> None:
         results = self.folder / "lab_2_5"
