@@ -59,7 +59,8 @@ class Exercise:
 
     @property
     def command(self) -> str:
-        args = " ".join(f"{key}:={_launch_value(value)}" for key, value in {"exercise": self.name, **self.values}.items())
+        values = {"exercise": self.name, **self.values}
+        args = " ".join(f"{key}:={_launch_value(value)}" for key, value in values.items())
         return f"roslaunch launch/L8_admittance.launch {args}"
 
     @property
@@ -326,7 +327,8 @@ def ros_pictures(results: Path, with_rviz: bool) -> None:
             xvfb.wait(timeout=10)
     subprocess.run(["rosrun", "robot_control", "plot_topics", "--bag", str(folder / "L8.bag"),
                     "/ur5/contact_force/wrench/force/x:y:z", "/ur5/ee_pose/position/z,/ur5/ee_pose_des/position/z",
-                    "--title", "plot_topics --bag L8.bag (exercise 2.3)", "--output", str(DOCS / "plot_topics_2_3.png")],
+                    "--title", "plot_topics --bag L8.bag (exercise 2.3)",
+                    "--output", str(DOCS / "plot_topics_2_3.png")],
                    check=True, env=env, timeout=120)
 
 

@@ -52,7 +52,8 @@ class TFCollector:
         header = raw._connection_header
         type_name = header["type"]
         if type_name not in self._classes:
-            self._classes[type_name] = genpy.dynamic.generate_dynamic(type_name, header["message_definition"])[type_name]
+            generated = genpy.dynamic.generate_dynamic(type_name, header["message_definition"])
+            self._classes[type_name] = generated[type_name]
         return self._classes[type_name]().deserialize(raw._buff)
 
     def _on_message(self, raw: rospy.AnyMsg, static: bool) -> None:

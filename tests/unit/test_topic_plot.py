@@ -68,8 +68,10 @@ def _joints(t: float, q: list[float]) -> JointState:
         ("/a/x,,/b/y,", ["/a/x", "/b/y"]),
         ("/foo/pos:vel", ["/foo/pos", "/foo/vel"]),
         ("/ur5/contact_force/wrench/force/x:y:z",
-         ["/ur5/contact_force/wrench/force/x", "/ur5/contact_force/wrench/force/y", "/ur5/contact_force/wrench/force/z"]),
-        ("/ur5/joint_states/position[0]:position[5]", ["/ur5/joint_states/position[0]", "/ur5/joint_states/position[5]"]),
+         ["/ur5/contact_force/wrench/force/x", "/ur5/contact_force/wrench/force/y",
+          "/ur5/contact_force/wrench/force/z"]),
+        ("/ur5/joint_states/position[0]:position[5]",
+         ["/ur5/joint_states/position[0]", "/ur5/joint_states/position[5]"]),
         ("/a/p/x:y,/b/q[2]/z", ["/a/p/x", "/a/p/y", "/b/q[2]/z"]),
         ("/vis/markers[1]/pose/position/x", ["/vis/markers[1]/pose/position/x"]),
     ],
@@ -132,8 +134,8 @@ def test_unknown_topic_names_the_path_and_suggests() -> None:
 
 def test_resolve_nested_array_and_time_fields() -> None:
     force = _resolve("/ur5/contact_force/wrench/force/z")
-    assert (force.topic, force.steps, force.ros_type) == ("/ur5/contact_force", (Step("wrench"), Step("force"), Step("z")),
-                                                          "float64")
+    assert force.topic == "/ur5/contact_force" and force.ros_type == "float64"
+    assert force.steps == (Step("wrench"), Step("force"), Step("z"))
     joint = _resolve("/ur5/joint_states/position[0]")
     assert joint.steps == (Step("position", 0),) and joint.spec == "/ur5/joint_states/position[0]"
     marker = _resolve("/vis/markers[1]/pose/position/x")
@@ -168,7 +170,8 @@ def test_bad_fields_are_refused_naming_them(path: str, error: type, named: list[
 
 
 def test_resolve_groups_keeps_the_layout() -> None:
-    groups = parse_arguments(["/ur5/contact_force/wrench/force/x:y:z", "/ur5/joint_states/position[0],/ur5/payload_estimate/data"])
+    groups = parse_arguments(["/ur5/contact_force/wrench/force/x:y:z",
+                              "/ur5/joint_states/position[0],/ur5/payload_estimate/data"])
     resolved = resolve_groups(groups, TOPICS, TOPICS.__getitem__, LOOKUP)
     assert [[f.spec for f in group] for group in resolved] == groups
     with pytest.raises(UnknownTopicError, match="/nothing/x"):
