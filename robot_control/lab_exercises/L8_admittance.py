@@ -19,6 +19,7 @@ its plots and ``summary.json`` under ``results/L8_<exercise>/``.
 """
 from __future__ import annotations
 
+import copy
 import logging
 import math
 import sys
@@ -55,6 +56,10 @@ CYLINDER_HEIGHT = 0.3
 CYLINDER_CENTER = np.array([0.6, 0.25, 1.0])
 #: Node options that are not exercise values (set by the launch file).
 NODE_OPTIONS = {"start_simulator", "world", "robot_name", "checked_config"}
+#: Most samples per signal the plots draw. Plotting costs time in proportion to the samples,
+#: and after Ctrl-C roslaunch allows 15 s before SIGTERM: a 12-minute run took 15.4 s in full.
+#: 20 s at 1 kHz are drawn in full; longer runs every k-th sample.
+PLOT_SAMPLES = 20000
 #: Where the simulator starts the arm in process: the default ``q_init`` of
 #: ros_impedance_controller_ur5.launch, away from q_0 so that homing (1.1) has work to do, rad.
 SIMULATOR_START = np.array([0.0, -0.8, 1.0, -1.8, -1.57, 0.0])
@@ -87,6 +92,23 @@ def _check_gains(lab: dict) -> None:
             raise ConfigError(f"parameter '{name}': {matrix.tolist()} must be positive definite (a stiffness > 0)")
         if eigenvalues.min() < 0.0:
             raise ConfigError(f"parameter '{name}': {matrix.tolist()} must be positive semi-definite")
+
+
+class StridedLog:
+    """Every ``stride``-th row of a log (same interface as ``LogBuffer`` for reading): what the plots draw."""
+
+    def __init__(self, log: Any, stride: int) -> None:
+        self._log = log
+        self._stride = max(int(stride), 1)
+
+    def __len__(self) -> int:
+        return len(range(0, len(self._log), self._stride))
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self._log[name][:: self._stride]
+
+    def __contains__(self, name: str) -> bool:
+        return name in self._log
 
 
 class LabAdmittanceController(BaseControllerFixed):
@@ -470,23 +492,32 @@ class LabAdmittanceController(BaseControllerFixed):
             figures["return_error"] = float(np.linalg.norm(log["x_ee"][after][-1] - log["p_nominal"][after][-1]))
         return figures
 
+    def plot_view(self) -> LabAdmittanceController:
+        """This controller as the plots see it: the same, with its log thinned to ``PLOT_SAMPLES`` rows."""
+        view = copy.copy(self)
+        view.log = StridedLog(self.log, math.ceil(len(self.log) / PLOT_SAMPLES))
+        return view
+
     def writeResults(self, summary: dict) -> Path:
         """summary.json, then the plots (PNG), into ``results_dir()``.
 
         The summary is written first, atomically, so that a failing plot or a
         second Ctrl-C never loses the figures; it is rewritten with the list
-        of plots once they exist.
+        of plots once they exist. The plots draw at most ``PLOT_SAMPLES``
+        samples per signal, so that writing takes seconds whatever the run's
+        length (Ctrl-C: roslaunch sends SIGTERM 15 s after SIGINT).
         """
+        started = wallclock.perf_counter()
         folder = self.results_dir()
         folder.mkdir(parents=True, exist_ok=True)
         summary["plots"] = []
         write_json_atomic(folder / "summary.json", summary)
         try:
-            summary["plots"] = [p.name for p in write_plots(self, folder)]
+            summary["plots"] = [p.name for p in write_plots(self.plot_view(), folder)]
         except (ImportError, ValueError, RuntimeError, KeyError, OSError) as exc:
             self._warn(f"plots not written: {exc}")
         write_json_atomic(folder / "summary.json", summary)
-        self._info(f"results written to {folder}")
+        self._info(f"results written to {folder} in {wallclock.perf_counter() - started:.1f} s")
         return folder
 
 

@@ -13,6 +13,7 @@ is, and the next command must then be dropped, not raise.
 """
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 import time
@@ -66,6 +67,63 @@ def test_shutdown_in_the_middle_of_a_tick_drops_the_command(tmp_path: Path) -> N
     assert woke < 20.0, f"wait_for_state woke {woke} s after the shutdown"
 
 
+class LongLog:
+    """A log of ``rows`` ticks made from a short run's log repeated (``time`` kept increasing)."""
+
+    def __init__(self, log, rows: int, dt: float) -> None:
+        self._log, self._rows, self._dt = log, rows, dt
+
+    def __len__(self) -> int:
+        return self._rows
+
+    def __contains__(self, name: str) -> bool:
+        return name in self._log
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        if name == "time":
+            return np.arange(self._rows) * self._dt
+        values = self._log[name]
+        return np.resize(values, (self._rows, *values.shape[1:]))
+
+
+def test_plots_of_a_long_run_draw_a_bounded_number_of_samples(tmp_path: Path, monkeypatch) -> None:
+    """Writing the results of a long run costs what a 20 s run costs: at most PLOT_SAMPLES points per line.
+
+    Plotting time grows with the samples drawn: in full, a 12-minute run took
+    15.4 s to write, past roslaunch's SIGINT-to-SIGTERM delay.
+    """
+    import matplotlib.axes
+
+    from lab_exercises.L8_admittance import PLOT_SAMPLES, LabAdmittanceController, load_parameters
+
+    values = {"exercise": "2.3", "duration": 0.3, "results_dir": str(tmp_path)}
+    lab, robot = load_parameters(values.get, set(values))
+    controller = LabAdmittanceController(lab, robot, "in_process", {"q_init": Q0.copy()})
+    controller.startSimulator("tavolo", use_torque_control=False)
+    controller.loadModelAndPublishers()
+    summary = controller.run()
+    controller.deregister_node()
+    controller.log = LongLog(controller.log, 10 * PLOT_SAMPLES, controller.dt)
+    drawn: list[int] = []
+    plot = matplotlib.axes.Axes.plot
+
+    def counting_plot(self, *args, **kwargs):
+        drawn.append(len(np.atleast_1d(args[0])))
+        return plot(self, *args, **kwargs)
+
+    monkeypatch.setattr(matplotlib.axes.Axes, "plot", counting_plot)
+    started = time.monotonic()
+    controller.writeResults(summary)
+    elapsed = time.monotonic() - started
+    assert drawn and max(drawn) <= PLOT_SAMPLES, f"a plot drew {max(drawn)} samples"
+    saved = read_summary(tmp_path)
+    assert len(saved["plots"]) >= 6
+    for name in saved["plots"]:
+        assert_png(tmp_path / name)
+    assert not leftovers(tmp_path), leftovers(tmp_path)
+    print(f"results of a {10 * PLOT_SAMPLES}-tick run written in {elapsed:.1f} s")
+
+
 def _interrupted_run(tmp_path: Path, sim_time: float, arguments: dict[str, str]) -> tuple[Path, dict, str, float]:
     """Run the lab (2.3, record) until /clock reaches ``sim_time``, Ctrl-C it; results, summary, output, stop time."""
     port = free_port()
@@ -83,6 +141,9 @@ def _interrupted_run(tmp_path: Path, sim_time: float, arguments: dict[str, str])
         launch.stop()
     output = launch.output()
     assert "escalating to SIGTERM" not in output and "required SIGKILL" not in output, output[-5000:]
+    written = re.search(r"results written to \S+ in ([0-9.]+) s", output)
+    assert written, f"the lab did not report its results:\n{output[-5000:]}"
+    print(f"results written in {written.group(1)} s; roslaunch ended {stop_time:.1f} s after SIGINT")
     return results, read_summary(results), output, stop_time
 
 
@@ -129,5 +190,4 @@ def test_ctrl_c_writes_complete_results(tmp_path: Path, moment: str) -> None:
         assert home_error < 0.1, f"{home_error:.3f} rad from q_0: not interrupted during the exercise"
         assert summary["exercise_start"] > 0.5
         assert len(summary["admittance_shift"]) == 3 and summary["contact_force"][2] > 25.0, summary
-    print(f"Ctrl-C during {moment}: roslaunch ended {stop_time:.1f} s after SIGINT; "
-          f"sim_time {summary['sim_time']:.3f} s, {summary['ticks']} ticks")
+    print(f"Ctrl-C during {moment}: sim_time {summary['sim_time']:.3f} s, {summary['ticks']} ticks")
