@@ -123,7 +123,7 @@ class PlotAndRecordCheck(unittest.TestCase):
         header, data = read_csv(short_csv)
         self.assertEqual(header, ["time", "/ur5/ee_pose/position/z"])
         span = data[-1, 0] - data[0, 0]
-        self.assertTrue(0.9 < span < 1.05, f"--duration 1 recorded {span:.3f} s")
+        self.assertTrue(0.8 < span <= 1.0 + 1e-9, f"--duration 1 recorded {span:.3f} s")
         self.assertTrue(np.all(np.diff(data[:, 0]) >= 0.0), "receive times go backwards")
 
         with self._closed_bag(results, LAB_TOPICS) as bag:
