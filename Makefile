@@ -14,7 +14,7 @@ APT_PACKAGES := ros-core python3-rospy python3-rostest python3-roslaunch python3
   python3-catkin-pkg ros-message-generation libstd-msgs-dev python3-std-msgs python3-std-srvs \
   python3-sensor-msgs python3-geometry-msgs python3-visualization-msgs python3-rosgraph-msgs \
   librostest-dev libgeometry-msgs-dev ros-geometry-msgs ros-std-msgs ros-robot-state-publisher python3-venv cmake g++ make \
-  rviz chromium
+  rviz chromium tf2-tools libtf2-ros-dev python3-tk python3-pil.imagetk
 
 CATKIN_INPUTS := CMakeLists.txt $(wildcard */package.xml */CMakeLists.txt */setup.py \
   ros_impedance_controller/msg/*.msg ros_impedance_controller/srv/*.srv)

@@ -6,7 +6,7 @@
 # before sourcing, the master and every node stay on loopback
 # (ROS_MASTER_URI=http://127.0.0.1:11311, ROS_IP=127.0.0.1). To run across
 # hosts deliberately, export your own ROS_MASTER_URI and ROS_IP first
-# (README, "Two hosts").
+# (README, "Simulator and lab on two hosts").
 
 _l8_root="$(cd "$(dirname "${BASH_SOURCE[0]:-$0}")" && pwd)"
 

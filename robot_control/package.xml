@@ -16,5 +16,9 @@
   <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>rosbag</exec_depend>
   <exec_depend>ros_impedance_controller</exec_depend>
+  <exec_depend>robot_urdf</exec_depend>
+  <exec_depend>robot_state_publisher</exec_depend>
+  <exec_depend>tf2_ros</exec_depend>
+  <exec_depend>rviz</exec_depend>
   <test_depend>rostest</test_depend>
 </package>

@@ -92,6 +92,7 @@ def plotSignals(title: str, time: np.ndarray, series: dict[str, np.ndarray], yla
         ax.axhline(value, color="k", ls="--", lw=1.0, label=label)
     ax.set_xlabel("time [s]")
     ax.set_ylabel(ylabel)
+    ax.ticklabel_format(axis="y", useOffset=False)
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best", fontsize=8)
     ax.set_title(title)
