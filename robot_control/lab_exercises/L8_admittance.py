@@ -138,6 +138,7 @@ class LabAdmittanceController(BaseControllerFixed):
         self.payload_estimate = math.nan
         self.goal_error = math.nan
         self.min_distance = math.nan
+        self.goal_clearance = math.nan
         self.obstacle_distances = np.full((5, 2), math.nan)
         self.ik_success = True
         self.ik_failures = 0
@@ -265,8 +266,19 @@ class LabAdmittanceController(BaseControllerFixed):
         elif self.exercise in ADMITTANCE_EXERCISES:
             self.force_bias = self._measured_force_raw() if self.params["control_type"] == "position" else np.zeros(3)
         if self.exercise == PLANNER_EXERCISE:
+            self._check_goal()
             zeros = np.zeros(len(self.joint_names))
             self.setPdGains(zeros, zeros, zeros)
+
+    def _check_goal(self) -> None:
+        """Exercise 3: the goal's distance to the obstacles (m); a warning when it lies in one (unreachable)."""
+        goal = self.lab["des_ee_goal"]
+        clearances = {name: self.planner.getDistance(name, goal)[0] for name in self.planner.obstacle_names}
+        self.goal_clearance = min(clearances.values(), default=math.inf)
+        inside = [name for name, distance in clearances.items() if distance <= 0.0]
+        if inside:
+            self._warn(f"des_ee_goal {goal.tolist()} is inside obstacle {', '.join(inside)}: tool0 cannot reach it, "
+                       "the fields hold it outside (goal_error stays > 0)")
 
     # ------------------------------------------------------------------ references
     def computeReference(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -469,6 +481,7 @@ class LabAdmittanceController(BaseControllerFixed):
         if ex == PLANNER_EXERCISE:
             figures["goal_error"] = float(np.linalg.norm(self.lab["des_ee_goal"] - self.world(x_ee)))
             figures["min_obstacle_distance"] = self.min_distance
+            figures["goal_clearance"] = self.goal_clearance
             figures["goal"] = self.lab["des_ee_goal"]
         return figures
 
