@@ -407,6 +407,8 @@ class LabAdmittanceController(BaseControllerFixed):
         error: str | None = None
         try:
             self.startupProcedure()
+            self.p_nominal = self.x_ee.copy()
+            self.p_reference = self.x_ee.copy()
             self.homing_procedure(self.dt, self.lab["homing_velocity"], self.q0, self.rate)
             self.updateKinematicsDynamics()
             self.prepareExercise()
