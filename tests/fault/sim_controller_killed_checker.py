@@ -11,10 +11,11 @@ measured joint positions:
   lockstep timeout; free-run: every step) and warns that it holds the arm;
 - over the 3 s of wall time after the kill the tool stays within 1 cm of
   where it was at the kill (free-run: and the arm is at rest by then);
-- a controller started again takes the measured state as its start (its
-  first command seen here asks for the position of the state it answers,
-  found by stamp, to 1e-3 rad; that state is within 0.01 rad of the held
-  one) and the arm then follows its commands again.
+- a controller started again takes the measured state as its start (a
+  command of its initial hold asks for the position of the state it
+  answers, found by stamp, to 1e-4 rad; that state is within 0.01 rad of
+  the held one) and the arm then follows its swing again (within a quarter
+  of the amplitude of the commanded position).
 """
 from __future__ import annotations
 
@@ -56,6 +57,10 @@ class CommandRecorder:
     def _on_command(self, message: JointState) -> None:
         with self._lock:
             self.commands.append((message._connection_header["callerid"], message))
+
+    def last_from(self, node: str) -> JointState:
+        with self._lock:
+            return next(m for caller, m in reversed(self.commands) if caller == node)
 
     def first_from(self, node: str, timeout: float = STARTUP) -> JointState:
         deadline = time.monotonic() + timeout
@@ -116,6 +121,12 @@ class TestControllerKilled(unittest.TestCase):
             time.sleep(0.002)
         raise AssertionError(f"the arm never reached {speed} rad/s")
 
+    def state_stamped(self, command: JointState) -> JointState:
+        """The joint state a command answers (it carries that state's stamp)."""
+        state = next((s for s in self.client.states_since(0) if s.header.stamp == command.header.stamp), None)
+        self.assertIsNotNone(state, f"no joint state stamped {command.header.stamp.to_sec()} s")
+        return state
+
     def test_killed_controller_leaves_the_arm_held_and_a_new_one_takes_over(self) -> None:
         peak = self.amplitude * 2.0 * math.pi * self.frequency
         first = self.start_controller("sim_moving_controller_first")
@@ -140,25 +151,24 @@ class TestControllerKilled(unittest.TestCase):
 
         held = q_of(after[-1])
         second = self.start_controller("sim_moving_controller_second")
-        first_command = self.commands.first_from("/sim_moving_controller_second")
-        answered = next((s for s in self.client.states_since(0) if s.header.stamp == first_command.header.stamp), None)
-        self.assertIsNotNone(answered, "the first command must answer a published state (its stamp)")
-        # The first command seen here may not be the controller's very first (this node connects
-        # to it late): it asks for the measured position plus at most a few ms of the swing.
-        np.testing.assert_allclose(first_command.position, q_of(answered), atol=1e-3,
+        name = "/sim_moving_controller_second"
+        first_command = self.commands.first_from(name)
+        answered = self.state_stamped(first_command)
+        # The controller holds its start for HOLD s before it swings: a command seen in that
+        # time (this node may connect to the controller late) asks for its start exactly.
+        np.testing.assert_allclose(first_command.position, q_of(answered), atol=1e-4,
                                    err_msg="a new controller must start from the measured state")
         np.testing.assert_allclose(q_of(answered), held, atol=0.01, err_msg="the arm stays where it was held")
-        swing = 1.5 / self.frequency / 4.0
-        restart_stamp = self.client.wait_state(self.client.count() - 1).header.stamp.to_sec()
         deadline = time.monotonic() + STARTUP
-        while self.client.wait_state(self.client.count() - 1).header.stamp.to_sec() - restart_stamp < swing:
+        while True:
+            latest = self.commands.last_from(name)
+            if abs(latest.position[0] - first_command.position[0]) >= self.amplitude:
+                break
             if time.monotonic() > deadline:
-                self.fail(f"the new controller did not drive the arm for {swing} s of simulated time")
+                self.fail(f"the new controller did not swing the arm by {self.amplitude} rad")
             time.sleep(0.01)
-        latest = self.client.wait_state(self.client.count() - 1)
-        moved = q_of(latest) - q_of(answered)
-        expected_move = self.amplitude * (1.0 - math.cos(2.0 * math.pi * self.frequency * swing))
-        self.assertAlmostEqual(moved[0], expected_move, delta=0.2 * expected_move, msg="the arm follows again")
+        tracking = np.abs(q_of(self.state_stamped(latest)) - np.asarray(latest.position)).max()
+        self.assertLess(tracking, 0.25 * self.amplitude, f"the arm must follow the commands again ({tracking} rad off)")
         second.send_signal(signal.SIGINT)
         second.wait(timeout=20)
 

@@ -2,10 +2,11 @@
 """A minimal lockstep controller for the fault suites, run as its own process (to be killed).
 
 ``sim_moving_controller.py NODE_NAME AMPLITUDE FREQUENCY``: from the first
-measured state q_start, the shoulder pan and lift joints follow
-q_start + A (1 - cos(2 pi f t)) (rad, t in s of simulated time since that
-state, so it starts at rest), with the matching velocity and the gravity
-feed-forward g(q) of Pinocchio's model; the other joints hold. One command
+measured state q_start, it holds q_start for ``HOLD`` s of simulated time,
+then the shoulder pan and lift joints follow q_start + A (1 - cos(2 pi f t))
+(rad, t in s since the hold, so the swing starts at rest), with the
+matching velocity and the gravity feed-forward g(q) of Pinocchio's model;
+the other joints hold. One command
 per received joint state, stamped with that state's stamp.
 """
 from __future__ import annotations
@@ -19,6 +20,8 @@ from sensor_msgs.msg import JointState
 
 from sim_client import RobotModel, command, q_of
 
+#: Simulated time the start is held before the swing, s.
+HOLD = 1.0
 #: Joints that move: shoulder pan and shoulder lift.
 MOVING = np.array([1.0, 1.0, 0.0, 0.0, 0.0, 0.0])
 
@@ -39,7 +42,7 @@ class MovingController:
         now = state.header.stamp.to_sec()
         if self._start is None:
             self._start = (now, q)
-        t = now - self._start[0]
+        t = max(0.0, now - self._start[0] - HOLD)
         q_des = self._start[1] + self._amplitude * (1.0 - math.cos(self._omega * t)) * MOVING
         qd_des = self._amplitude * self._omega * math.sin(self._omega * t) * MOVING
         message = command(q_des, qd_des, self._model.gravity(q))
