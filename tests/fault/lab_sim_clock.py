@@ -12,6 +12,7 @@ reached on standard output.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import threading
 
@@ -32,11 +33,20 @@ def main(argv: list[str] | None = None) -> int:
         if seen[0] >= args.sim_time:
             reached.set()
 
+    def give_up() -> None:
+        sys.stderr.write(f"lab_sim_clock: /clock at {seen[0]:.3f} s after {args.timeout} s of wall time, "
+                         f"waiting for {args.sim_time} s\n")
+        sys.stderr.flush()
+        os._exit(1)
+
+    # The deadline covers the wait for the master too (rospy.init_node retries until it answers).
+    watchdog = threading.Timer(args.timeout, give_up)
+    watchdog.daemon = True
+    watchdog.start()
     rospy.init_node("lab_sim_clock", anonymous=True, disable_signals=True)
     rospy.Subscriber("/clock", Clock, on_clock, queue_size=1)
-    if not reached.wait(args.timeout):
-        sys.stderr.write(f"lab_sim_clock: /clock at {seen[0]:.3f} s after {args.timeout} s, waiting for {args.sim_time}\n")
-        return 1
+    reached.wait()
+    watchdog.cancel()
     sys.stdout.write(f"{seen[0]:.3f}\n")
     return 0
 

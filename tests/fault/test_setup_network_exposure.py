@@ -14,7 +14,8 @@ import pytest
 
 from lab_tools import REPO
 
-PRINT = 'source "$1" >/dev/null && printf "%s|%s|%s\\n" "${ROS_MASTER_URI-unset}" "${ROS_IP-unset}" "${ROS_HOSTNAME-unset}"'
+PRINT = ('source "$1" >/dev/null && '
+         'printf "%s|%s|%s\\n" "${ROS_MASTER_URI-unset}" "${ROS_IP-unset}" "${ROS_HOSTNAME-unset}"')
 
 
 def sourced(**user: str) -> tuple[str, str, str]:
