@@ -15,6 +15,12 @@ if [ ! -f "$_l8_root/devel/setup.bash" ] || [ ! -f "$_l8_root/.venv/bin/activate
     return 1 2>/dev/null || exit 1
 fi
 
+# The user's own network settings, before ROS's environment hooks set their defaults
+# (catkin's 10.ros.sh sets ROS_MASTER_URI=http://localhost:11311 when it is unset).
+_l8_master="${ROS_MASTER_URI:-}"
+_l8_ip="${ROS_IP:-}"
+_l8_hostname="${ROS_HOSTNAME:-}"
+
 if [ -f /opt/ros/noetic/setup.bash ] && [ -z "${ROS_DISTRO:-}" ]; then
     # shellcheck disable=SC1091
     source /opt/ros/noetic/setup.bash
@@ -33,11 +39,12 @@ if [ -f "$_l8_root/.venv/ros_env.sh" ]; then
 fi
 
 export ROS_PYTHON_VERSION=3
-export ROS_MASTER_URI="${ROS_MASTER_URI:-http://127.0.0.1:11311}"
-if [ -z "${ROS_IP:-}" ] && [ -z "${ROS_HOSTNAME:-}" ]; then
+export ROS_MASTER_URI="${_l8_master:-http://127.0.0.1:11311}"
+if [ -z "$_l8_ip" ] && [ -z "$_l8_hostname" ]; then
+    unset ROS_HOSTNAME
     export ROS_IP=127.0.0.1
 fi
 export ROS_HOME="${ROS_HOME:-$_l8_root/.ros}"
 export MPLBACKEND="${MPLBACKEND:-Agg}"
 export L8_ROOT="$_l8_root"
-unset _l8_root
+unset _l8_root _l8_master _l8_ip _l8_hostname
