@@ -13,6 +13,7 @@
   <arg name="world" default="" doc="empty, tavolo or tavolo_obstacles (default: tavolo_obstacles for 3, else tavolo)"/>
   <arg name="sim" default="true" doc="false: use an already running simulator"/>
   <arg name="lockstep" default="true"/>
+  <arg name="lockstep_timeout" default="1.0" doc="s (wall) the simulator waits for each command before stepping with the last one"/>
   <arg name="max_rtf" default="$(eval 1.0 if arg('gui') else 0.0)" doc="pace cap against the wall clock (0: as fast as possible)"/>
   <arg name="payload_mass" default="" doc="kg attached at the tool (default: 1.5 for exercise 2.5, else 0)"/>
   <arg name="results_dir" default="" doc="default: results/L8_EXERCISE in the repository"/>
@@ -77,6 +78,7 @@
     <arg name="gui" value="$(arg gui)"/>
     <arg name="world" value="$(arg _world)"/>
     <arg name="lockstep" value="$(arg lockstep)"/>
+    <arg name="lockstep_timeout" value="$(arg lockstep_timeout)"/>
     <arg name="max_rtf" value="$(arg max_rtf)"/>
     <arg name="payload_mass" value="$(arg _payload_mass)"/>
     <arg name="robot_name" value="$(arg robot_name)"/>
@@ -94,7 +96,8 @@
     <arg name="robot_name" value="$(arg robot_name)"/>
   </include>
 
-  <node name="L8_admittance" pkg="robot_control" type="L8_admittance.py" output="screen" required="$(arg required)">
+  <node name="L8_admittance" pkg="robot_control" type="L8_admittance.py" output="screen" required="$(arg required)"
+        clear_params="true">
     <param name="start_simulator" value="false"/>
     <param name="exercise" type="str" value="$(arg exercise)"/>
     <param name="control_type" value="$(arg _control_type)"/>
