@@ -12,10 +12,10 @@ measured joint positions:
 - over the 3 s of wall time after the kill the tool stays within 1 cm of
   where it was at the kill (free-run: and the arm is at rest by then);
 - a controller started again takes the measured state as its start (a
-  command of its initial hold asks for the position of the state it
-  answers, found by stamp, to 1e-4 rad; that state is within 0.01 rad of
-  the held one) and the arm then follows its swing again (within a quarter
-  of the amplitude of the commanded position).
+  command of its initial hold asks for exactly the position of a state
+  published after its start, within 0.01 rad of the held one) and the arm
+  then follows its swing again (within a quarter of the amplitude of the
+  commanded position).
 """
 from __future__ import annotations
 
@@ -150,15 +150,17 @@ class TestControllerKilled(unittest.TestCase):
             self.assertLess(np.abs(after[-1].velocity).max(), 1e-3, "the arm must come to rest")
 
         held = q_of(after[-1])
+        restarted_at = self.client.count()
         second = self.start_controller("sim_moving_controller_second")
         name = "/sim_moving_controller_second"
         first_command = self.commands.first_from(name)
-        answered = self.state_stamped(first_command)
         # The controller holds its start for HOLD s before it swings: a command seen in that
-        # time (this node may connect to the controller late) asks for its start exactly.
-        np.testing.assert_allclose(first_command.position, q_of(answered), atol=1e-4,
-                                   err_msg="a new controller must start from the measured state")
-        np.testing.assert_allclose(q_of(answered), held, atol=0.01, err_msg="the arm stays where it was held")
+        # time (this node may connect to the controller late) asks for its start exactly,
+        # and that start must be a measured state, published after the restart.
+        start = np.asarray(first_command.position)
+        measured = [s for s in self.client.states_since(restarted_at) if np.array_equal(q_of(s), start)]
+        self.assertTrue(measured, f"a new controller must start from a measured state, it asks for {start.tolist()}")
+        np.testing.assert_allclose(start, held, atol=0.01, err_msg="the arm stays where it was held")
         deadline = time.monotonic() + STARTUP
         while True:
             latest = self.commands.last_from(name)

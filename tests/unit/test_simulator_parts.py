@@ -75,6 +75,15 @@ def test_schedule_keeps_a_wrench_over_its_half_open_interval() -> None:
     assert schedule.clear("wrist_3_link") == 1 and len(schedule) == 0
 
 
+def test_a_push_lasts_its_duration_in_steps_whatever_the_rounding_of_its_start() -> None:
+    """Step k starts at k * dt (a float): 0.1 s from any step's start covers exactly 100 steps of 1 ms."""
+    dt = 0.001
+    for start_step in range(0, 20000, 7):
+        wrench = make_wrench("tool0", start_step * dt, 0.1)
+        active = [k for k in range(start_step - 3, start_step + 104) if wrench.active_at(k * dt)]
+        assert active == list(range(start_step, start_step + 100)), f"push from step {start_step}"
+
+
 def test_schedule_clear_all() -> None:
     schedule = WrenchSchedule()
     for name in ("a", "b", "a"):

@@ -11,6 +11,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+#: Times closer than this are the same instant, s: step times are sums of floats
+#: (k dt), and a push from t0 for d must cover d / dt steps whatever t0's rounding.
+TIME_TOLERANCE = 1e-9
+
 
 @dataclass(frozen=True)
 class BodyWrench:
@@ -41,8 +45,8 @@ class BodyWrench:
         return math.inf if self.duration < 0.0 else self.start_time + self.duration
 
     def active_at(self, t: float) -> bool:
-        """Whether the wrench acts on a physics step that starts at ``t`` s."""
-        return self.start_time <= t < self.end_time
+        """Whether the wrench acts on a physics step that starts at ``t`` s (to ``TIME_TOLERANCE``)."""
+        return self.start_time - TIME_TOLERANCE <= t < self.end_time - TIME_TOLERANCE
 
 
 class WrenchSchedule:
@@ -63,7 +67,7 @@ class WrenchSchedule:
 
     def active(self, t: float) -> list[BodyWrench]:
         """Wrenches acting on a step that starts at ``t`` s; forgets those ended by ``t``."""
-        self._wrenches = [w for w in self._wrenches if w.end_time > t]
+        self._wrenches = [w for w in self._wrenches if w.end_time - TIME_TOLERANCE > t]
         return [w for w in self._wrenches if w.active_at(t)]
 
     def __len__(self) -> int:
