@@ -37,6 +37,7 @@ import socket
 import statistics
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from collections.abc import Iterator
@@ -93,19 +94,21 @@ def _stop(process: subprocess.Popen) -> None:
 
 @contextmanager
 def _ros_master() -> Iterator[dict[str, str]]:
-    """A roscore on a free port; yields the environment that points at it."""
+    """A roscore on a free port, logs in a temporary ROS_HOME; yields the environment that points at it."""
     port = _free_port()
-    env = dict(os.environ)
-    env["ROS_MASTER_URI"] = f"http://127.0.0.1:{port}"
-    env.setdefault("ROS_HOME", str(Path(os.environ.get("TMPDIR", "/tmp")) / f"bench_transport_ros_{port}"))
-    master = subprocess.Popen(
-        ["roscore", "-p", str(port)], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True
-    )
-    try:
-        _wait_for_master(env["ROS_MASTER_URI"], master)
-        yield env
-    finally:
-        _stop(master)
+    with tempfile.TemporaryDirectory(prefix="bench_transport_") as home:
+        env = dict(os.environ)
+        env["ROS_MASTER_URI"] = f"http://127.0.0.1:{port}"
+        env["ROS_HOME"] = home
+        master = subprocess.Popen(
+            ["roscore", "-p", str(port)], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+            start_new_session=True,
+        )
+        try:
+            _wait_for_master(env["ROS_MASTER_URI"], master)
+            yield env
+        finally:
+            _stop(master)
 
 
 def _wait_for_master(uri: str, master: subprocess.Popen) -> None:
