@@ -36,6 +36,7 @@ REPEATS_OTHERS = 3
 #: A run that does not end in this time is stuck, s.
 TIMEOUT = 300
 FPS_LINE = re.compile(r"web viewer: \d+ frames \(\d+ redrawn.*?\), (\d+) frames per wall second")
+CPU_LINE = re.compile(r"web viewer: .*CPU (\d+) % of a core")
 VIDEO_LINE = re.compile(r"video: .* \((\d+) frames.*?([\d.]+) ms of CPU per frame.*?(\d+) dropped")
 URL_LINE = re.compile(r"web viewer: (http://127\.0\.0\.1:\d+/static/)")
 
@@ -111,6 +112,14 @@ def _run(results: Path, extra: list[str]) -> tuple[dict, str]:
     """One lab run; (summary, roslaunch output)."""
     process = _launch(results, extra)
     return _finish(process, results, OutputReader(process))
+
+
+def _retried(run_once, results: Path, *args: object) -> tuple[dict, str]:
+    """``run_once(results, *args)``, once more in a fresh folder if the lab wrote no summary (a shared machine)."""
+    try:
+        return run_once(results, *args)
+    except RuntimeError:
+        return run_once(results.with_name(results.name + "_retry"), *args)
 
 
 def _run_with_browser(results: Path) -> tuple[dict, str]:
@@ -203,9 +212,12 @@ def run(context: dict | None = None) -> list[dict]:
             for kind, extra in kinds.items():
                 if kind != "viewer" and i >= REPEATS_OTHERS:
                     continue
-                base, _ = _run(Path(tmp) / f"base_{kind}{i}", [])
+                base, _ = _retried(_run, Path(tmp) / f"base_{kind}{i}", [])
                 folder = Path(tmp) / f"{kind}{i}"
-                summary, output = _run_with_browser(folder) if extra is None else _run(folder, extra)
+                if extra is None:
+                    summary, output = _retried(_run_with_browser, folder)
+                else:
+                    summary, output = _retried(_run, folder, extra)
                 baselines[kind].append(_steps_per_second(base))
                 rates[kind].append(_steps_per_second(summary))
                 fps += [float(m) for m in FPS_LINE.findall(output)] if kind == "viewer" else []

@@ -1,8 +1,9 @@
 #!/usr/bin/env python3
 """``/web_viewer``: a live 3D view of the lab in the browser (meshcat), on 127.0.0.1 only.
 
-Subscribes ``/<robot>/joint_states`` (queue_size 1; raw bytes, only the
-newest state is deserialised when a frame is drawn) and ``/vis`` (visualization_msgs/MarkerArray: targets, goal, contact
+Subscribes ``/<robot>/joint_states`` (queue_size 1; raw bytes, read in
+batches of half a frame, only the newest state is deserialised when a frame
+is drawn) and ``/vis`` (visualization_msgs/MarkerArray: targets, goal, contact
 force, closest points, repulsive forces). A loop at ``~viewer_rate`` Hz of
 wall time draws the newest state, never a backlog: the control loop never
 waits for the view; frames in which no joint moved are skipped, and the
@@ -28,6 +29,7 @@ import os
 import sys
 import threading
 import time
+from pathlib import Path
 
 import genpy
 import numpy as np
@@ -181,6 +183,7 @@ class ViewerNode:
         self._viewer = viewer
         self._joint_names = joint_names
         self._period = 1.0 / rate
+        self._batch = 0.5 / rate
         self._order: np.ndarray | None = None
         self._drawn: np.ndarray | None = None
         #: Frames actually sent (the others showed a robot that had not moved).
@@ -194,9 +197,16 @@ class ViewerNode:
         rospy.Subscriber("/vis", MarkerArray, self._markers.put, queue_size=10)
 
     def _on_state(self, message: rospy.AnyMsg) -> None:
-        """Keep the raw bytes of the newest state: 1 kHz of states cost no deserialisation here."""
+        """Keep the raw bytes of the newest state, then hold the receiving thread for half a frame.
+
+        While it sleeps the states pile up in the socket (a few kB); rospy then
+        reads them in one go and keeps only the newest (queue_size 1). The
+        node wakes up about twice per frame instead of once per control step
+        (1 to 2 kHz), which would take CPU time from the control loop.
+        """
         self._states.put(message._buff)
         self._rate.state_received()
+        time.sleep(self._batch)
 
     def _positions(self, raw: bytes) -> np.ndarray | None:
         """The positions of a serialised JointState in model order (None if malformed or a joint is missing)."""
@@ -252,6 +262,15 @@ class ViewerNode:
         return self._rate
 
 
+def _cpu_seconds(pid: int) -> float:
+    """CPU time (user + system, s) a process has used so far; 0 when it cannot be read."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return 0.0
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def main() -> int:
     """Start the server and the view; exit codes: 0 done, 1 cannot serve, 2 refused parameter."""
     # Wall time only: the view follows the newest state whatever the simulated clock does,
@@ -281,12 +300,16 @@ def main() -> int:
         rospy.set_param("~zmq_url", server.zmq_url)
         rospy.set_param("~mesh_count", viewer.mesh_count)
         rospy.loginfo(f"web viewer: {server.web_url}")
+        started, cpu_started = time.monotonic(), time.process_time() + _cpu_seconds(server.process.pid)
         node.spin()
         fps = node.rate.median()
+        cpu_used = time.process_time() + _cpu_seconds(server.process.pid) - cpu_started
+        cpu = cpu_used / max(time.monotonic() - started, 1e-9)
         rospy.loginfo(
             f"web viewer: {node.rate.total_frames} frames ({node.drawn_frames} redrawn, the others unchanged), "
             + (f"{fps:.0f} frames per wall second while the robot ran ({len(node.rate.busy_rates)} s)"
                if fps is not None else "the robot never ran faster than the view")
+            + f"; CPU {100 * cpu:.0f} % of a core (node and server)"
         )
     except ViewerError as exc:
         rospy.logerr(f"web viewer stopped: {exc}")

@@ -23,6 +23,7 @@ from ros_impedance_controller.video_recorder import (
     pop_video_options,
     render_urdf,
     stl_with_normals,
+    time_lapse_stride,
 )
 
 Q_HOME = np.array([0.0, -0.8, 1.0, -1.8, -1.57, 0.0])
@@ -118,8 +119,8 @@ def test_rendered_frames_show_the_arm_moving(renderer) -> None:
     assert 0 < changed_pixels(home, labelled) < 0.02 * SIZE[0] * SIZE[1]
 
 
-def test_frame_store_keeps_every_frame_then_halves(tmp_path: Path) -> None:
-    store = FrameStore(fps=10.0, max_frames=8)
+def test_frame_store_keeps_every_frame(tmp_path: Path) -> None:
+    store = FrameStore(frame_ms=100.0)
     image = Image.new("RGB", SIZE, (200, 200, 200))
     for k in range(7):
         labelled = image.copy()
@@ -128,11 +129,13 @@ def test_frame_store_keeps_every_frame_then_halves(tmp_path: Path) -> None:
     path = store.save(tmp_path / "v.gif")
     with Image.open(path) as gif:
         assert gif.n_frames == 7 and gif.info["duration"] == 100 and gif.info["loop"] == 0
-    for k in range(7, 12):
-        store.add(image)
-    assert len(store) == 6 and store.frame_duration_ms == 200
     with pytest.raises(VideoError, match="no frame"):
-        FrameStore(fps=10.0).save(tmp_path / "none.gif")
+        FrameStore(frame_ms=100.0).save(tmp_path / "none.gif")
+
+
+def test_long_runs_become_a_time_lapse() -> None:
+    assert time_lapse_stride(0) == 1 and time_lapse_stride(1200) == 1
+    assert time_lapse_stride(1201) == 2 and time_lapse_stride(6000, max_frames=1000) == 6
 
 
 def test_recorder_requests_one_frame_per_period_and_writes_the_gif(tmp_path: Path) -> None:

@@ -23,6 +23,7 @@ from base_controllers.params import base_offset
 from base_controllers.utils import rviz_markers as rm
 from base_controllers.utils.meshcat_server import LOOPBACK, ViewerServerError, check_port, start_server
 from base_controllers.utils.robot_model import getRobotModel
+from base_controllers.utils.scene import CameraView
 from base_controllers.utils.web_viewer import ROBOT, ROOT, WebViewer
 from ros_impedance_controller.world_description import load_world
 
@@ -131,7 +132,7 @@ def test_scene_holds_robot_world_camera(server, viewer) -> None:
     assert {p.split("/")[3] for p in robot} == names
     properties = {(m["path"], m["property"]): m["value"] for m in messages if m["type"] == "set_property"}
     assert properties[("/Cameras/default/rotated/<object>", "position")] == pytest.approx(
-        viewer._camera.meshcat_position())
+        CameraView().meshcat_position())
     assert properties[("/Grid", "visible")] is False
 
 

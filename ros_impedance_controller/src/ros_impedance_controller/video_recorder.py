@@ -2,24 +2,29 @@
 
 The simulator node calls ``VideoRecorder.on_step(state)`` after every step.
 Every ``1 / fps`` s of simulated time (every 100th step at 10 frames per
-simulated second and dt = 1 ms) it hands the joint positions to a render
-process: 8 bytes per joint through a pipe, never waiting (a full pipe drops
-the frame and counts it). The render process owns its own PyBullet client
-with the robot and the world, places the joints, renders the fixed camera
-with ``ER_TINY_RENDERER`` and keeps the frame (palette image). When the node
-ends, ``finish()`` closes the pipe; the render process writes
-``<results_dir>/video.gif`` (Pillow; one frame per 1 / fps s of simulated
-time, so it plays at the simulated pace) and reports its cost per frame.
+simulated second and dt = 1 ms) it hands the simulated time and the joint
+positions to a render process: 56 bytes through a pipe, never waiting (a
+full pipe would drop the request and count it). The render process only
+collects them while the simulation runs. When the node ends, ``finish()``
+closes the pipe; the render process then places the robot in its own
+PyBullet client (robot and world), renders each request from a fixed camera
+with ``ER_TINY_RENDERER`` and writes ``<results_dir>/video.gif`` (Pillow; one
+frame per 1 / fps s of simulated time, so it plays at the simulated pace,
+each labelled with its simulated time), and reports its cost per frame.
 
-Why another process: one 480x360 frame costs tens of ms of CPU, about as
-much as 20 to 50 control steps; rendered in the simulator's thread it would
-slow lockstep down by that much every 100 steps. The render process runs at
-a lower CPU priority (nice 10).
+Why not render while the simulation runs: one 480x360 frame costs about
+15 ms of CPU, as much as 20 to 30 control steps. Rendered in the
+simulator's thread that slows lockstep down by 15 to 30 %; rendered in
+parallel, on a 2-CPU machine whose CPUs share a core, it still took 10 to
+20 % from the loop. Collected and rendered afterwards it costs the loop
+nothing (well under a microsecond per step) and the end of the run about
+15 ms per frame (1.5 s for a 10 s run); runs longer than MAX_FRAMES frames
+become a time lapse (every k-th request, each shown k / fps s).
 
 The robot is drawn with its collision meshes (a tenth of the triangles of
 the visual meshes, which the tiny renderer shows without their colours
-anyway), in two greys; the world's objects with their own colours, but
-no floor (a plane filling half the picture doubles the cost of a frame).
+anyway), in two greys; the world's objects with their own colours, but no
+floor (a plane filling half the picture doubles the cost of a frame).
 
 Parameters (private parameters of the simulator node, removed before the
 node's own ones are checked): ``video`` (bool, default false),
@@ -31,6 +36,7 @@ from __future__ import annotations
 
 import argparse
 import copy
+import fcntl
 import math
 import os
 import struct
@@ -48,14 +54,19 @@ import numpy as np
 
 #: Name of the GIF in the results folder.
 VIDEO_FILE = "video.gif"
-#: Frames kept at most; beyond, every other frame is dropped and the rest play twice as long (time lapse).
+#: Frames in a GIF at most; a longer run keeps every k-th request, each shown k times as long (time lapse).
 MAX_FRAMES = 1200
 #: Colours in the GIF's shared palette.
 PALETTE_COLOURS = 96
 #: CPU priority of the render process (nice), below the simulator's.
 RENDER_NICENESS = 10
-#: How long ``finish`` waits for the render process to write the GIF, s of wall time.
-FINISH_TIMEOUT = 10.0
+#: Pipe to the render process, bytes: about 18,000 frame requests of a 6-joint robot (Linux's default maximum).
+PIPE_BYTES = 1 << 20
+#: Pause of the render process between two reads of the pipe while the simulation runs, s.
+READ_PAUSE = 0.5
+#: How long ``finish`` waits for the GIF, s of wall time (roslaunch escalates to SIGTERM 15 s after
+#: its Ctrl-C); a longer render goes on in the background and the GIF appears when done.
+FINISH_TIMEOUT = 12.0
 #: Robot link colours in the video: links whose name has one of these words are light, the others dark.
 LIGHT_LINKS = ("upper_arm", "forearm")
 LIGHT_RGBA = "0.78 0.79 0.82 1"
@@ -296,39 +307,25 @@ class FrameRenderer:
 
 
 class FrameStore:
-    """Frames in a shared palette, at most ``max_frames`` (then every other one goes: a time lapse)."""
+    """Frames in one shared palette, each shown ``frame_ms`` ms, written as a looping GIF."""
 
-    def __init__(self, fps: float, max_frames: int = MAX_FRAMES) -> None:
-        if max_frames < 2:
-            raise ValueError(f"max_frames must be >= 2, got {max_frames}")
-        self._fps = fps
-        self._max = max_frames
+    def __init__(self, frame_ms: float) -> None:
+        if frame_ms <= 0.0:
+            raise ValueError(f"frame_ms must be > 0, got {frame_ms}")
+        self.frame_duration_ms = max(10, int(round(frame_ms)))
         self._frames: list[Any] = []
         self._palette: Any | None = None
-        self._stride = 1
-        self._offered = 0
 
     def __len__(self) -> int:
         return len(self._frames)
 
-    @property
-    def frame_duration_ms(self) -> int:
-        """How long each kept frame shows, ms (1 / fps, times the time-lapse stride)."""
-        return max(10, int(round(1000.0 * self._stride / self._fps)))
-
     def add(self, image: Any) -> None:
-        """Keep ``image`` (RGB) if the time-lapse stride wants it."""
+        """Append an RGB image, quantised to the palette of the first one."""
         from PIL import Image
 
-        index, self._offered = self._offered, self._offered + 1
-        if index % self._stride:
-            return
         if self._palette is None:
             self._palette = image.quantize(colors=PALETTE_COLOURS, method=Image.Quantize.MEDIANCUT)
         self._frames.append(image.quantize(palette=self._palette, dither=Image.Dither.NONE))
-        if len(self._frames) >= self._max:
-            self._frames = self._frames[::2]
-            self._stride *= 2
 
     def save(self, path: Path) -> Path:
         """Write the GIF (looping) atomically; VideoError when there is no frame."""
@@ -341,6 +338,13 @@ class FrameStore:
                    loop=0, optimize=False)
         tmp.replace(path)
         return path
+
+
+def time_lapse_stride(requests: int, max_frames: int = MAX_FRAMES) -> int:
+    """Keep every k-th of ``requests`` frame requests so that at most ``max_frames`` remain; k."""
+    if max_frames < 1:
+        raise ValueError(f"max_frames must be >= 1, got {max_frames}")
+    return max(1, math.ceil(requests / max_frames))
 
 
 # ---------------------------------------------------------------------- the simulator side
@@ -367,7 +371,7 @@ class VideoReport:
             return f"video: no GIF ({self.error})"
         width, height = options.size
         return (f"video: {self.path} ({self.frames} frames, {width}x{height}, {options.fps:g} per simulated s); "
-                f"{self.render_ms:.1f} ms of CPU per frame in the render process, {self.dropped} dropped")
+                f"{self.render_ms:.1f} ms of CPU per frame, rendered after the run, {self.dropped} dropped")
 
 
 class VideoRecorder:
@@ -402,6 +406,10 @@ class VideoRecorder:
                                          stderr=self._stderr, env=env, start_new_session=True)
         os.close(child_end)
         os.set_blocking(self._pipe, False)
+        try:
+            fcntl.fcntl(self._pipe, fcntl.F_SETPIPE_SZ, PIPE_BYTES)
+        except (AttributeError, OSError):
+            pass  # the default pipe (64 kB) holds about 1,000 requests
 
     @classmethod
     def for_simulation(cls, options: VideoOptions, config: Any) -> "VideoRecorder":
@@ -433,7 +441,7 @@ class VideoRecorder:
             out, _ = self._process.communicate(timeout=timeout)
         except subprocess.TimeoutExpired:
             return VideoReport(None, 0, self.dropped, 0.0,
-                               f"render process still writing after {timeout} s; it goes on in the background")
+                               f"still rendering after {timeout} s; {self.options.path} appears when it is done")
         self._stderr.seek(0)
         errors = self._stderr.read().decode(errors="replace").strip().splitlines()
         self._stderr.close()
@@ -447,14 +455,17 @@ class VideoRecorder:
 # ---------------------------------------------------------------------- render process entry point
 
 
-def _read_exactly(stream: Any, size: int) -> bytes:
-    data = b""
-    while len(data) < size:
-        chunk = stream.read(size - len(data))
+def read_requests(fd: int, record: struct.Struct, pause: float = READ_PAUSE) -> list[tuple[float, ...]]:
+    """Every frame request on ``fd`` until EOF, reading a few times per second (the pipe buffers the rest)."""
+    data = bytearray()
+    while True:
+        chunk = os.read(fd, PIPE_BYTES)
         if not chunk:
-            return b""
+            break
         data += chunk
-    return data
+        time.sleep(pause)
+    whole = len(data) // record.size * record.size
+    return [record.unpack_from(data, offset) for offset in range(0, whole, record.size)]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -468,29 +479,26 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--fps", type=float, default=10.0)
     parser.add_argument("--out", required=True)
     args = parser.parse_args(argv)
-    # Below the simulator's CPU priority: on a busy machine the GIF waits, not the control loop.
     os.nice(RENDER_NICENESS)
     joints = args.joints.split(",")
-    record = _record_format(len(joints))
+    # Built first, so that a bad robot or world fails now rather than at the end of the run.
     renderer = FrameRenderer(Path(args.urdf), joints, [float(v) for v in args.spawn.split(",")],
                              args.world or None, parse_size(args.size))
-    store = FrameStore(args.fps)
-    cpu = 0.0
-    rendered = 0
     try:
-        while True:
-            data = _read_exactly(sys.stdin.buffer, record.size)
-            if not data:
-                break
-            started = time.process_time()
-            values = record.unpack(data)
+        requests = read_requests(sys.stdin.fileno(), _record_format(len(joints)))
+        stride = time_lapse_stride(len(requests))
+        store = FrameStore(1000.0 * stride / args.fps)
+        started = time.process_time()
+        for values in requests[::stride]:
             store.add(renderer.render(values[1:], sim_time=values[0]))
-            cpu += time.process_time() - started
-            rendered += 1
+        cpu = time.process_time() - started
     finally:
         renderer.close()
     store.save(Path(args.out))
-    print(f"frames={len(store)} render_ms={1e3 * cpu / max(rendered, 1):.2f}", flush=True)
+    try:
+        print(f"frames={len(store)} render_ms={1e3 * cpu / max(len(store), 1):.2f}", flush=True)
+    except BrokenPipeError:
+        pass  # the simulator node stopped waiting: the GIF is written all the same
     return 0
 
 
