@@ -87,7 +87,9 @@ def make_screenshot(tmp: Path) -> Path:
         process.terminate()
         process.wait(timeout=60)
     with Image.open(raw) as image:
-        image.convert("RGB").quantize(colors=128, method=Image.Quantize.MEDIANCUT).save(SCREENSHOT, optimize=True)
+        image.convert("RGB").save(SCREENSHOT, optimize=True)
+        if SCREENSHOT.stat().st_size > MAX_PNG_BYTES:
+            image.convert("RGB").quantize(colors=256, method=Image.Quantize.MEDIANCUT).save(SCREENSHOT, optimize=True)
     if SCREENSHOT.stat().st_size > MAX_PNG_BYTES:
         raise MediaError(f"{SCREENSHOT.name} is {SCREENSHOT.stat().st_size} bytes, more than {MAX_PNG_BYTES}")
     return SCREENSHOT

@@ -149,7 +149,7 @@ class ViewerLabTest(unittest.TestCase):
         self.assertGreater(window.mean(), 0.5, f"the pixels at the tool ({x}, {y}) do not show the robot")
         width, height = _bbox(_changed(full, no_arm_no_table))
         self.assertGreater(width, 0.55 * WIDTH, f"arm and table span {width} of {WIDTH} px")
-        self.assertGreater(height, 0.7 * HEIGHT, f"arm and table span {height} of {HEIGHT} px")
+        self.assertGreater(height, 0.65 * HEIGHT, f"arm and table span {height} of {HEIGHT} px")
 
     def test_3_bad_port_and_port_in_use_are_refused_clearly(self) -> None:
         bad = _run_viewer("99999")

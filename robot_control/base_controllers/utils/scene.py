@@ -40,8 +40,8 @@ class MarkerError(ValueError):
 class CameraView:
     """The default camera: looks at ``target`` from ``target + offset`` (world, m); ``fov`` vertical, degrees."""
 
-    target: tuple[float, float, float] = (0.5, 0.4, 1.24)
-    offset: tuple[float, float, float] = (0.55, -1.45, 0.52)
+    target: tuple[float, float, float] = (0.6, 0.55, 1.25)
+    offset: tuple[float, float, float] = (0.35, -1.75, 0.6)
     fov: float = 50.0
 
     def meshcat_position(self) -> list[float]:
