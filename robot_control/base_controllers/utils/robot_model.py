@@ -8,7 +8,7 @@ needed to build the model.
 from __future__ import annotations
 
 import os
-from functools import cache
+from functools import lru_cache
 from pathlib import Path
 
 import example_robot_data
@@ -55,7 +55,7 @@ def resolve_package_uris(urdf_text: str) -> str:
     return urdf_text.replace("package://example_robot_data/", f"{example_robot_data_share()}/")
 
 
-@cache
+@lru_cache(maxsize=None)
 def _load(robot_name: str) -> tuple[pin.Model, pin.GeometryModel]:
     text = resolve_package_uris(urdf_path(robot_name).read_text())
     model = pin.buildModelFromXML(text)
