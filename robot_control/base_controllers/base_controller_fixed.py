@@ -304,19 +304,23 @@ class BaseControllerFixed:
             if s >= 1.0 and (np.max(np.abs(self.q - q_home)) < tolerance or elapsed > motion_time + 2.0):
                 break
 
+    def _log_signals(self) -> dict:
+        """The signals logged every tick; a subclass adds its own to this dict."""
+        return {
+            "time": self.time,
+            "q": self.q,
+            "qd": self.qd,
+            "tau": self.tau,
+            "q_des": self.q_des,
+            "qd_des": self.qd_des,
+            "tau_ffwd": self.tau_ffwd,
+            "x_ee": self.x_ee,
+            "wrench": self.wrench,
+        }
+
     def logData(self) -> None:
         """Append this tick's signals to ``self.log`` (Locosim's ``*_log`` arrays)."""
-        self.log.append(
-            time=self.time,
-            q=self.q,
-            qd=self.qd,
-            tau=self.tau,
-            q_des=self.q_des,
-            qd_des=self.qd_des,
-            tau_ffwd=self.tau_ffwd,
-            x_ee=self.x_ee,
-            wrench=self.wrench,
-        )
+        self.log.append(**self._log_signals())
 
     def deregister_node(self) -> None:
         """Stop: release the transport and any simulator this controller started."""

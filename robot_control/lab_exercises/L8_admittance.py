@@ -378,24 +378,20 @@ class LabAdmittanceController(BaseControllerFixed):
         return self.q.copy(), np.zeros(len(self.joint_names)), tau
 
     # ------------------------------------------------------------------ logging
-    def logData(self) -> None:
-        self.log.append(
-            time=self.time,
-            q=self.q,
-            qd=self.qd,
-            tau=self.tau,
-            q_des=self.q_des,
-            qd_des=self.qd_des,
-            tau_ffwd=self.tau_ffwd,
-            x_ee=self.x_ee,
+    def _log_signals(self) -> dict:
+        signals = super()._log_signals()
+        signals.update(
             p_nominal=self.p_nominal,
             p_reference=self.p_reference,
             contact_force=self.contact_force,
-            wrench=self.wrench,
             payload_estimate=self.payload_estimate,
             goal_error=self.goal_error,
             obstacle_distances=self.obstacle_distances,
         )
+        return signals
+
+    def logData(self) -> None:
+        super().logData()
         if self.publishers is not None:
             self.publishers.publish(self.ticks)
 
