@@ -17,19 +17,17 @@ from __future__ import annotations
 
 import math
 import time
-import unittest
 
 import numpy as np
 import rospy
 import rostest
-from geometry_msgs.msg import Point, Vector3, Wrench
 from rosgraph_msgs.msg import Log
 from std_msgs.msg import Float64
 from std_srvs.srv import Empty, Trigger
 
 from ros_impedance_controller.msg import pid
-from ros_impedance_controller.srv import ApplyBodyWrench, ApplyBodyWrenchRequest, SetModelConfiguration, set_pids
-from sim_client import NAMES, Q0, SIMULATOR, RobotModel, RosoutRecorder, SimClient, command, q_of, reset_to, wait_for_simulator
+from ros_impedance_controller.srv import ApplyBodyWrench, SetModelConfiguration, set_pids
+from sim_client import NAMES, Q0, SIMULATOR, SimulatorTestCase, command, push_request, q_of, reset_to
 
 NAN, INF = math.nan, math.inf
 #: The valid parts of every bad command ask for a big move: any of it taken would show.
@@ -46,33 +44,17 @@ BAD_COMMANDS = [
 ]
 #: Wall time each malformed command is sent for, s.
 BAD_FOR = 2.0
+#: Force of the pushes, N (on tool0, world axes, for 0.1 s).
 PUSH = (12.0, -8.0, 20.0)
 
 
-def push_request(force=PUSH, body="ur5::tool0", frame="world", duration=0.1) -> ApplyBodyWrenchRequest:
-    return ApplyBodyWrenchRequest(
-        body_name=body,
-        reference_frame=frame,
-        reference_point=Point(0.0, 0.0, 0.0),
-        wrench=Wrench(force=Vector3(*force), torque=Vector3(0.0, 0.0, 0.0)),
-        start_time=rospy.Time(0),
-        duration=rospy.Duration(duration),
-    )
-
-
-class TestBadInput(unittest.TestCase):
-    client: SimClient
-    rosout: RosoutRecorder
-    model: RobotModel
+class TestBadInput(SimulatorTestCase):
+    NODE = "sim_bad_input_checker"
+    WITH_ROSOUT = True
 
     @classmethod
     def setUpClass(cls) -> None:
-        rospy.init_node("sim_bad_input_checker")
-        cls.model = RobotModel()
-        cls.client = SimClient()
-        cls.rosout = RosoutRecorder()
-        wait_for_simulator(cls.client)
-        cls.rosout.wait_connected()
+        super().setUpClass()
         cls.push = rospy.ServiceProxy("/pybullet/apply_body_wrench", ApplyBodyWrench)
         cls.configure = rospy.ServiceProxy("/pybullet/set_model_configuration", SetModelConfiguration)
         cls.set_pids = rospy.ServiceProxy("/set_pids", set_pids)
@@ -118,10 +100,10 @@ class TestBadInput(unittest.TestCase):
     def test_malformed_service_requests_are_refused_and_change_nothing(self) -> None:
         self.settle_at_q0()
         refusals = [
-            (self.push(push_request(force=(0.0, NAN, 1.0))), "force"),
-            (self.push(push_request(force=(INF, 0.0, 1.0))), "force"),
-            (self.push(push_request(body="ur5::hand")), "hand"),
-            (self.push(push_request(frame="nowhere")), "nowhere"),
+            (self.push(push_request((0.0, NAN, 1.0))), "force"),
+            (self.push(push_request((INF, 0.0, 1.0))), "force"),
+            (self.push(push_request(PUSH, body="ur5::hand")), "hand"),
+            (self.push(push_request(PUSH, frame="nowhere")), "nowhere"),
             (self.configure(["elbow"], [0.0]), "elbow"),
             (self.configure(NAMES[:2], [0.0]), "2 joint names but 1 positions"),
             (self.configure(["elbow_joint"], [NAN]), "finite"),
@@ -151,7 +133,7 @@ class TestBadInput(unittest.TestCase):
         self.settle_at_q0()
         fixed = command(Q0, tau=self.model.gravity(Q0))
         self.client.exchange(fixed)
-        self.assertTrue(self.push(push_request()).success)
+        self.assertTrue(self.push(push_request(PUSH)).success)
         return np.array([q_of(self.client.exchange(fixed)) for _ in range(300)])
 
     def test_refused_set_pids_leave_the_gains_and_the_response_unchanged(self) -> None:

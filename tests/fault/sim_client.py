@@ -1,26 +1,29 @@
-"""Shared parts of the simulator's fault suites: a client of the node, the tool's FK, /rosout capture.
+"""Shared parts of the simulator's test nodes: a client of the node, the tool's FK, /rosout capture, set-up.
 
-Imported by the ``sim_*_checker.py`` test nodes of this folder (rostest puts
-a script's folder first on ``sys.path``). Frames: joint vectors in the UR5's
-joint order; tool positions in the world frame (m), from Pinocchio's model
-of the same URDF on the measured joint positions.
+Imported by the ``sim_*`` test nodes of this folder (rostest puts a script's
+folder first on ``sys.path``) and by ``tests/ros/simulator_node_checker.py``
+(which puts this folder on ``sys.path`` itself). Frames: joint vectors in the
+UR5's joint order; tool positions in the world frame (m), from Pinocchio's
+model of the same URDF on the measured joint positions.
 """
 from __future__ import annotations
 
 import threading
 import time
-from collections.abc import Callable
+import unittest
+from collections.abc import Callable, Iterable
+from typing import ClassVar
 
 import numpy as np
 import pinocchio as pin
 import rospy
-from geometry_msgs.msg import WrenchStamped
+from geometry_msgs.msg import Point, Vector3, Wrench, WrenchStamped
 from rosgraph_msgs.msg import Log
 from sensor_msgs.msg import JointState
 
 import base_controllers.params as conf
 from base_controllers.utils.robot_model import getRobotModel
-from ros_impedance_controller.srv import SetModelConfiguration
+from ros_impedance_controller.srv import ApplyBodyWrenchRequest, SetModelConfiguration
 
 Q0 = np.array([0.5, -1.0, 1.0, -1.7, -1.7, 0.0])
 NAMES = ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint", "wrist_2_joint", "wrist_3_joint"]
@@ -210,7 +213,51 @@ def reset_to(q: np.ndarray) -> None:
 
 
 def wait_for_simulator(client: SimClient) -> None:
+    """Wait for the simulator's services, then for ``client``'s topics to connect and its first joint state."""
     for name in SERVICES:
         rospy.wait_for_service(name, timeout=WAIT)
     client.wait_connected()
     client.wait_state(0)
+
+
+def push_request(
+    force: Iterable[float], duration: float = 0.1, body: str = "ur5::tool0", frame: str = "world"
+) -> ApplyBodyWrenchRequest:
+    """A /pybullet/apply_body_wrench request: ``force`` (N, axes of ``frame``) at ``body``'s origin, no torque.
+
+    It starts at once (start time 0) and lasts ``duration`` s of simulated time.
+    """
+    return ApplyBodyWrenchRequest(
+        body_name=body,
+        reference_frame=frame,
+        reference_point=Point(0.0, 0.0, 0.0),
+        wrench=Wrench(force=Vector3(*force), torque=Vector3(0.0, 0.0, 0.0)),
+        start_time=rospy.Time(0),
+        duration=rospy.Duration(duration),
+    )
+
+
+class SimulatorTestCase(unittest.TestCase):
+    """A test case against the running simulator node: the model and a client, connected before the tests.
+
+    Subclasses name their ROS node (``NODE``); ``CLIENT`` is the client's
+    class; with ``WITH_ROSOUT`` they also get ``rosout``, connected too.
+    """
+
+    NODE: ClassVar[str]
+    CLIENT: ClassVar[type[SimClient]] = SimClient
+    WITH_ROSOUT: ClassVar[bool] = False
+    model: RobotModel
+    client: SimClient
+    rosout: RosoutRecorder
+
+    @classmethod
+    def setUpClass(cls) -> None:
+        rospy.init_node(cls.NODE)
+        cls.model = RobotModel()
+        cls.client = cls.CLIENT()
+        if cls.WITH_ROSOUT:
+            cls.rosout = RosoutRecorder()
+        wait_for_simulator(cls.client)
+        if cls.WITH_ROSOUT:
+            cls.rosout.wait_connected()

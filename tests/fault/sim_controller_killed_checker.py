@@ -26,7 +26,6 @@ import subprocess
 import sys
 import threading
 import time
-import unittest
 from pathlib import Path
 
 import numpy as np
@@ -35,7 +34,7 @@ import rostest
 from rosgraph_msgs.msg import Log
 from sensor_msgs.msg import JointState
 
-from sim_client import NAMES, RobotModel, RosoutRecorder, SimClient, q_of, wait_for_simulator
+from sim_client import NAMES, SimulatorTestCase, q_of
 
 CONTROLLER = Path(__file__).resolve().with_name("sim_moving_controller.py")
 #: Wall time watched after the kill, s.
@@ -73,22 +72,16 @@ class CommandRecorder:
         raise AssertionError(f"no /command from {node} within {timeout} s")
 
 
-class TestControllerKilled(unittest.TestCase):
-    client: SimClient
-    rosout: RosoutRecorder
-    model: RobotModel
+class TestControllerKilled(SimulatorTestCase):
+    NODE = "sim_controller_killed_checker"
+    WITH_ROSOUT = True
 
     @classmethod
     def setUpClass(cls) -> None:
-        rospy.init_node("sim_controller_killed_checker")
+        super().setUpClass()
         cls.amplitude = float(rospy.get_param("~amplitude"))
         cls.frequency = float(rospy.get_param("~frequency"))
-        cls.model = RobotModel()
-        cls.client = SimClient()
-        cls.rosout = RosoutRecorder()
         cls.commands = CommandRecorder()
-        wait_for_simulator(cls.client)
-        cls.rosout.wait_connected()
         cls.processes: list[subprocess.Popen] = []
 
     @classmethod

@@ -10,15 +10,12 @@ it reads zero. The simulator's control type is the launch file's.
 """
 from __future__ import annotations
 
-import unittest
-
 import numpy as np
 import rospy
 import rostest
-from geometry_msgs.msg import Point, Vector3, Wrench
 
-from ros_impedance_controller.srv import ApplyBodyWrench, ApplyBodyWrenchRequest
-from sim_client import Q0, RobotModel, SimClient, reset_to, wait_for_simulator
+from ros_impedance_controller.srv import ApplyBodyWrench
+from sim_client import Q0, SimulatorTestCase, push_request, reset_to
 
 FORCE = np.array([12.0, -8.0, 20.0])
 #: Push length and the steps averaged at its end, 1 ms each.
@@ -31,16 +28,8 @@ def wrench_of(message) -> np.ndarray:
     return np.array([f.x, f.y, f.z, t.x, t.y, t.z])
 
 
-class TestPushWrench(unittest.TestCase):
-    client: SimClient
-    model: RobotModel
-
-    @classmethod
-    def setUpClass(cls) -> None:
-        rospy.init_node("sim_push_wrench_checker")
-        cls.model = RobotModel()
-        cls.client = SimClient()
-        wait_for_simulator(cls.client)
+class TestPushWrench(SimulatorTestCase):
+    NODE = "sim_push_wrench_checker"
 
     def mean_wrench(self, first_ns: int, last_ns: int) -> np.ndarray:
         self.client.wait_wrench(last_ns)
@@ -54,14 +43,7 @@ class TestPushWrench(unittest.TestCase):
         quiet = self.client.hold(self.model, Q0, 200)
         quiet_ns = quiet.header.stamp.to_nsec()
         np.testing.assert_allclose(self.mean_wrench(quiet_ns - 100_000_000, quiet_ns), np.zeros(6), atol=1e-6)
-        request = ApplyBodyWrenchRequest(
-            body_name="ur5::tool0",
-            reference_frame="world",
-            reference_point=Point(0.0, 0.0, 0.0),
-            wrench=Wrench(force=Vector3(*FORCE), torque=Vector3(0.0, 0.0, 0.0)),
-            start_time=rospy.Time(0),
-            duration=rospy.Duration(PUSH_STEPS * 1e-3),
-        )
+        request = push_request(FORCE, PUSH_STEPS * 1e-3)
         response = rospy.ServiceProxy("/pybullet/apply_body_wrench", ApplyBodyWrench)(request)
         self.assertTrue(response.success, response.status_message)
         pushed = self.client.hold(self.model, Q0, PUSH_STEPS)

@@ -28,6 +28,7 @@ from PIL import Image
 from base_controllers.utils.headless_browser import HeadlessBrowser
 from base_controllers.utils.meshcat_server import LOOPBACK
 from base_controllers.utils.web_viewer import ROOT, client, scene_paths_expression, scene_ready_expression
+from net_tools import LOOPBACK_HEX, listening
 
 #: Wall time allowed for the viewer to come up and for the page to load its scene, s.
 WAIT = 90.0
@@ -53,17 +54,6 @@ def _param(name: str, timeout: float) -> object:
             return rospy.get_param(name)
         time.sleep(0.2)
     raise AssertionError(f"{name} not set within {timeout} s: the viewer did not start")
-
-
-def _listening(port: int) -> list[str]:
-    found = []
-    for table in ("/proc/net/tcp", "/proc/net/tcp6"):
-        for line in Path(table).read_text().splitlines()[1:]:
-            fields = line.split()
-            address, port_hex = fields[1].rsplit(":", 1)
-            if fields[3] == "0A" and int(port_hex, 16) == port:
-                found.append(address)
-    return found
 
 
 def _changed(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -105,9 +95,9 @@ class ViewerLabTest(unittest.TestCase):
         self.assertEqual(address.hostname, LOOPBACK)
         with urllib.request.urlopen(self.url, timeout=10) as page:
             self.assertIn("MeshCat.Viewer", page.read().decode())
-        self.assertEqual(_listening(address.port), ["0100007F"])
+        self.assertEqual(listening(address.port), [LOOPBACK_HEX])
         zmq_port = int(self.zmq_url.rsplit(":", 1)[1])
-        self.assertEqual(_listening(zmq_port), ["0100007F"])
+        self.assertEqual(listening(zmq_port), [LOOPBACK_HEX])
 
     def _hide(self, vis: object, browser: HeadlessBrowser, parts: list[str], visible: bool) -> None:
         for part in parts:

@@ -27,21 +27,13 @@ from base_controllers.utils.scene import CameraView
 from base_controllers.utils.web_viewer import ROBOT, ROOT, WebViewer
 from ros_impedance_controller.world_description import load_world
 
+# The /proc/net/tcp reader is shared with the viewer's rostest node (tests/ros).
+sys.path.append(str(Path(__file__).resolve().parents[1] / "ros"))
+from net_tools import LOOPBACK_HEX, listening  # noqa: E402
+
 Q_HOME = np.array([0.0, -0.8, 1.0, -1.8, -1.57, 0.0])
 #: Wall time a quiet websocket means "the whole scene has arrived", s.
 QUIET = 0.5
-
-
-def listening(port: int) -> list[str]:
-    """Local addresses (hex, as in /proc/net/tcp{,6}) of the sockets listening on ``port``."""
-    found = []
-    for table in ("/proc/net/tcp", "/proc/net/tcp6"):
-        for line in Path(table).read_text().splitlines()[1:]:
-            fields = line.split()
-            address, port_hex = fields[1].rsplit(":", 1)
-            if fields[3] == "0A" and int(port_hex, 16) == port:
-                found.append(address)
-    return found
 
 
 def scene_messages(port: int) -> list[dict]:
@@ -83,8 +75,8 @@ def test_server_listens_on_loopback_only(server) -> None:
     assert server.web_url == f"http://{LOOPBACK}:{server.port}/static/"
     for host, port in server.bound:
         assert host == LOOPBACK
-        # 0100007F is 127.0.0.1 in /proc/net/tcp's byte order; nothing on 0.0.0.0 or IPv6.
-        assert listening(port) == ["0100007F"], (port, listening(port))
+        # Nothing on 0.0.0.0 or IPv6.
+        assert listening(port) == [LOOPBACK_HEX], (port, listening(port))
 
 
 def test_page_and_viewer_script_are_served_from_the_package(server) -> None:
