@@ -23,13 +23,15 @@ import os
 import shutil
 import signal
 import socket
+import string
 import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -37,6 +39,7 @@ DOCS = Path(__file__).resolve().parent
 ROOT = DOCS.parent
 README = ROOT / "README.md"
 FIGURES = DOCS / "exercises.json"
+LAB_LAUNCH = ROOT / "launch" / "L8_admittance.launch"
 #: Size limits of the committed pictures, bytes.
 MAX_PICTURE = 150_000
 MAX_TOTAL = 2_000_000
@@ -47,13 +50,17 @@ MAX_TOTAL = 2_000_000
 
 @dataclass(frozen=True)
 class Exercise:
-    """One exercise of the README: its launch values, the plot shown, and what the student should see."""
+    """One exercise of the README: its launch values, the plot shown, and what the student should see.
+
+    ``text`` is that last part, a template of :data:`TEXT` filled in from the
+    exercise's summary figures (:meth:`describe`).
+    """
 
     name: str
     title: str
     values: dict[str, Any]
     plot: str
-    describe: Callable[[dict], str]
+    text: str
     #: What the launch file chooses by itself for this exercise and run_lab does not (not shown in the command).
     launch_defaults: dict[str, Any] = field(default_factory=dict)
 
@@ -66,6 +73,10 @@ class Exercise:
     @property
     def picture(self) -> str:
         return f"L8_{self.name}.png"
+
+    def describe(self, summary: dict) -> str:
+        """The exercise's text with the figures of its run."""
+        return TEXT.format(self.text, **summary, **_derived(summary))
 
 
 def _launch_value(value: Any) -> str:
@@ -87,81 +98,80 @@ def _clean(values: list[float], digits: int) -> list[float]:
     return [0.0 if abs(v) < 0.5 * 10 ** -digits else v for v in values]
 
 
-def _describe_1_1(s: dict) -> str:
-    return (f"The arm starts at the simulator's q = [0, -0.8, 1, -1.8, -1.57, 0] and each joint is driven to "
-            f"q_0 = [0.5, -1, 1, -1.7, -1.7, 0] rad at `homing_velocity` (0.6 rad/s), then held: homing takes "
-            f"{s['exercise_start']:.2f} s, and the largest joint error at the end is {s['final_joint_error']:.1e} rad.")
+class _TextFormatter(string.Formatter):
+    """``str.format`` with the units of the exercise texts as format specs (any other spec is Python's).
+
+    ``{x:length}`` a length in µm or mm (:func:`_mm`); ``{x:m}`` a position
+    vector in m to 1 mm; ``{x:mm}`` a displacement vector (m) written in mm
+    to 0.1 mm; ``{x:N}`` a force vector in N to 0.1 N. The vectors write
+    components under half their last digit as 0.
+    """
+
+    UNITS: ClassVar[dict[str, Callable[[Any], str]]] = {
+        "length": _mm,
+        "m": lambda metres: _vector(metres, "m", 3),
+        "mm": lambda metres: _vector([1000 * v for v in _clean(metres, 4)], "mm", 1),
+        "N": lambda force: _vector(_clean(force, 2), "N", 1),
+    }
+
+    def format_field(self, value: Any, format_spec: str) -> str:
+        unit = self.UNITS.get(format_spec)
+        return unit(value) if unit is not None else super().format_field(value, format_spec)
 
 
-def _describe_1_2(s: dict) -> str:
-    return ("Every joint follows q_0 + 0.15 sin(2 pi 0.25 t) rad (`amplitude`, `frequency`) with its velocity "
-            f"set-point; in `joint_position.png` the actual and desired curves overlap: the largest joint "
-            f"tracking error at the end is {s['final_joint_error']:.1e} rad.")
+TEXT = _TextFormatter()
 
 
-def _describe_1_3(s: dict) -> str:
-    return (f"IK on the position of tool0 (3D, postural task towards q_0) for `ee_reference` = [-0.3, 0.5, -0.5] m "
-            f"(base frame); the joints step to the solution: tool0 ends {_mm(s['final_position_error'])} from the "
-            f"reference, at {_vector(s['final_position'], 'm', 3)}.")
-
-
-def _describe_1_4(s: dict) -> str:
-    return (f"6D IK: the same position and the orientation `ee_orient_reference` = [-1.9, -0.5, -0.1] rad "
-            f"(roll-pitch-yaw): final position error {_mm(s['final_position_error'])}, orientation error "
-            f"{s['final_orientation_error']:.1e} rad.")
-
-
-def _describe_1_5(s: dict) -> str:
-    return (f"A quintic polynomial (`poly_type`, `poly_duration` = 8 s) from FK(q_0) to `ee_reference`, solved by IK "
-            f"at every tick; `ee_position.png` shows the smooth S-shaped coordinates, and tool0 ends "
-            f"{_mm(s['final_position_error'])} from the reference. `poly_type:=cubic` for the cubic, "
-            f"`poly_orientation:=true` to also interpolate the orientation (slower: see the parameters).")
-
-
-def _describe_2_3(s: dict) -> str:
-    shift = _clean(s["admittance_shift"], 4)
-    return (f"Admittance control (Kx = 1000 N/m, Dx = 300 N s/m) with a {s['push_force'][2]:.0f} N push along world z "
-            f"on the tool from t = 5 s for 3 s: the reference moves by F/K = 3 cm. Over the last second of the push "
-            f"the contact force is {_vector(_clean(s['contact_force'], 2), 'N', 1)}, the admittance shift "
-            f"{_vector([1000 * v for v in shift], 'mm', 1)} and the tool deflection "
-            f"{_vector([1000 * v for v in _clean(s['deflection'], 4)], 'mm', 1)}; 2 s after the push the tool is "
-            f"back within {_mm(s['return_error'])} of the nominal set-point (`admittance_tracking.png`).")
-
-
-def _describe_2_4(s: dict) -> str:
-    return (f"The same push while the postural reference follows the 1.2 sinusoid: the nominal tool position "
-            f"oscillates and the push adds its shift on top (mean shift over the last second of the push "
-            f"{_vector([1000 * v for v in _clean(s['admittance_shift'], 4)], 'mm', 1)}, contact force "
-            f"{_vector(_clean(s['contact_force'], 2), 'N', 1)}).")
-
-
-def _describe_2_5(s: dict) -> str:
-    return (f"A {s['payload_mass']:.1f} kg payload hangs at the tool (`payload_mass`, set in the simulator); the "
-            f"contact wrench estimated from the joint torques feeds a Kalman filter of the mass, which settles on "
-            f"{s['payload_estimate']:.3f} kg ({abs(s['payload_estimate'] - s['payload_mass']) / s['payload_mass']:.1%} "
-            f"off) while the arm holds q_0 (largest joint error {s['final_joint_error']:.1e} rad).")
-
-
-def _describe_3(s: dict) -> str:
-    return (f"Potential fields in torque mode in the world `tavolo_obstacles` (a cube and a cylinder): attraction to "
-            f"`des_ee_goal` = [0.7, 1.1, 1.2] m (world) and repulsion of the five control points; tool0 ends "
-            f"{_mm(s['goal_error'])} from the goal after {s['sim_time']:.0f} s, never closer than "
-            f"{_mm(s['min_obstacle_distance'])} to an obstacle (`tool_path_3d.png`, `obstacle_distances.png`).")
+def _derived(summary: dict) -> dict[str, float]:
+    """Figures the texts use that summary.json does not hold: the payload estimate's relative error."""
+    if "payload_estimate" not in summary or "payload_mass" not in summary:
+        return {}
+    return {"payload_error": abs(summary["payload_estimate"] - summary["payload_mass"]) / summary["payload_mass"]}
 
 
 EXERCISES: tuple[Exercise, ...] = (
-    Exercise("1.1", "Homing in joint space", {"duration": 3.0}, "joint_position.png", _describe_1_1),
-    Exercise("1.2", "Sinusoidal joint reference", {"duration": 8.0}, "joint_position.png", _describe_1_2),
-    Exercise("1.3", "Cartesian position (IK, 3D)", {"duration": 3.0}, "ee_position.png", _describe_1_3),
+    Exercise("1.1", "Homing in joint space", {"duration": 3.0}, "joint_position.png",
+             "The arm starts at the simulator's q = [0, -0.8, 1, -1.8, -1.57, 0] and each joint is driven to "
+             "q_0 = [0.5, -1, 1, -1.7, -1.7, 0] rad at `homing_velocity` (0.6 rad/s), then held: homing takes "
+             "{exercise_start:.2f} s, and the largest joint error at the end is {final_joint_error:.1e} rad."),
+    Exercise("1.2", "Sinusoidal joint reference", {"duration": 8.0}, "joint_position.png",
+             "Every joint follows q_0 + 0.15 sin(2 pi 0.25 t) rad (`amplitude`, `frequency`) with its velocity "
+             "set-point; in `joint_position.png` the actual and desired curves overlap: the largest joint "
+             "tracking error at the end is {final_joint_error:.1e} rad."),
+    Exercise("1.3", "Cartesian position (IK, 3D)", {"duration": 3.0}, "ee_position.png",
+             "IK on the position of tool0 (3D, postural task towards q_0) for `ee_reference` = [-0.3, 0.5, -0.5] m "
+             "(base frame); the joints step to the solution: tool0 ends {final_position_error:length} from the "
+             "reference, at {final_position:m}."),
     Exercise("1.4", "Cartesian position and orientation (IK, 6D)", {"duration": 5.0}, "ee_orientation.png",
-             _describe_1_4),
-    Exercise("1.5", "Polynomial trajectory", {"duration": 10.0}, "ee_position.png", _describe_1_5),
+             "6D IK: the same position and the orientation `ee_orient_reference` = [-1.9, -0.5, -0.1] rad "
+             "(roll-pitch-yaw): final position error {final_position_error:length}, orientation error "
+             "{final_orientation_error:.1e} rad."),
+    Exercise("1.5", "Polynomial trajectory", {"duration": 10.0}, "ee_position.png",
+             "A quintic polynomial (`poly_type`, `poly_duration` = 8 s) from FK(q_0) to `ee_reference`, solved by IK "
+             "at every tick; `ee_position.png` shows the smooth S-shaped coordinates, and tool0 ends "
+             "{final_position_error:length} from the reference. `poly_type:=cubic` for the cubic, "
+             "`poly_orientation:=true` to also interpolate the orientation (slower: see the parameters)."),
     Exercise("2.3", "Admittance control, a push on the tool", {"duration": 11.0}, "admittance_tracking.png",
-             _describe_2_3),
-    Exercise("2.4", "Admittance with a moving posture", {"duration": 11.0}, "admittance_tracking.png", _describe_2_4),
-    Exercise("2.5", "Payload estimation", {"duration": 8.0}, "payload_estimate.png", _describe_2_5,
+             "Admittance control (Kx = 1000 N/m, Dx = 300 N s/m) with a {push_force[2]:.0f} N push along world z "
+             "on the tool from t = 5 s for 3 s: the reference moves by F/K = 3 cm. Over the last second of the push "
+             "the contact force is {contact_force:N}, the admittance shift {admittance_shift:mm} and the tool "
+             "deflection {deflection:mm}; 2 s after the push the tool is back within {return_error:length} of the "
+             "nominal set-point (`admittance_tracking.png`)."),
+    Exercise("2.4", "Admittance with a moving posture", {"duration": 11.0}, "admittance_tracking.png",
+             "The same push while the postural reference follows the 1.2 sinusoid: the nominal tool position "
+             "oscillates and the push adds its shift on top (mean shift over the last second of the push "
+             "{admittance_shift:mm}, contact force {contact_force:N})."),
+    Exercise("2.5", "Payload estimation", {"duration": 8.0}, "payload_estimate.png",
+             "A {payload_mass:.1f} kg payload hangs at the tool (`payload_mass`, set in the simulator); the "
+             "contact wrench estimated from the joint torques feeds a Kalman filter of the mass, which settles on "
+             "{payload_estimate:.3f} kg ({payload_error:.1%} off) while the arm holds q_0 (largest joint error "
+             "{final_joint_error:.1e} rad).",
              {"payload_mass": 1.5}),
-    Exercise("3", "Potential-field planning around obstacles", {"duration": 30.0}, "tool_path_3d.png", _describe_3,
+    Exercise("3", "Potential-field planning around obstacles", {"duration": 30.0}, "tool_path_3d.png",
+             "Potential fields in torque mode in the world `tavolo_obstacles` (a cube and a cylinder): attraction to "
+             "`des_ee_goal` = [0.7, 1.1, 1.2] m (world) and repulsion of the five control points; tool0 ends "
+             "{goal_error:length} from the goal after {sim_time:.0f} s, never closer than "
+             "{min_obstacle_distance:length} to an obstacle (`tool_path_3d.png`, `obstacle_distances.png`).",
              {"control_type": "torque"}),
 )
 
@@ -279,10 +289,15 @@ def replace_block(text: str, name: str, content: str) -> str:
 # ---------------------------------------------------------------- over ROS: plot_topics on a bag, rviz
 
 
-def _free_port() -> int:
+def own_master_env(ros_home: Path | None = None) -> dict[str, str]:
+    """This environment with a ROS master of its own, on a free loopback port (and ``ros_home`` as ROS_HOME)."""
     with socket.socket() as sock:
         sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
+        port = sock.getsockname()[1]
+    env = dict(os.environ, ROS_MASTER_URI=f"http://127.0.0.1:{port}")
+    if ros_home is not None:
+        env["ROS_HOME"] = str(ros_home)
+    return env
 
 
 def start_xvfb() -> tuple[subprocess.Popen, str]:
@@ -301,10 +316,10 @@ def start_xvfb() -> tuple[subprocess.Popen, str]:
 
 def ros_pictures(results: Path, with_rviz: bool) -> None:
     """A ROS run of 2.3 with record:=true: plot_topics on its bag; rviz under Xvfb when possible."""
-    env = dict(os.environ, ROS_MASTER_URI=f"http://127.0.0.1:{_free_port()}")
+    env = own_master_env()
     folder = results / "ros_2_3"
     xvfb = None
-    args = ["roslaunch", str(ROOT / "launch" / "L8_admittance.launch"), "exercise:=2.3", "duration:=9",
+    args = ["roslaunch", str(LAB_LAUNCH), "exercise:=2.3", "duration:=9",
             "record:=true", f"results_dir:={folder}"]
     if with_rviz:
         xvfb, env["DISPLAY"] = start_xvfb()

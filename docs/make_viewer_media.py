@@ -6,13 +6,12 @@
 Each picture comes from a real run of the lab launch (own master on a free
 port, headless): the screenshot by headless Chromium on the live page once
 the tool has drawn a trail, the GIF by ``video:=true`` on exercise 2.3
-(homing, then the 30 N push at 5 s).
+(homing, then the 30 N push at 5 s). Paths and the master of its own are
+``make_pictures``'s (this folder is on ``sys.path`` when the script runs).
 """
 from __future__ import annotations
 
-import os
 import shutil
-import socket
 import subprocess
 import sys
 import tempfile
@@ -23,9 +22,8 @@ from PIL import Image
 
 from base_controllers.utils.headless_browser import HeadlessBrowser
 from base_controllers.utils.web_viewer import scene_ready_expression
+from make_pictures import DOCS, LAB_LAUNCH, ROOT, own_master_env
 
-DOCS = Path(__file__).resolve().parent
-ROOT = DOCS.parent
 SCREENSHOT = DOCS / "viewer.png"
 ANIMATION = DOCS / "L8_2_3.gif"
 MAX_PNG_BYTES = 200_000
@@ -41,13 +39,8 @@ class MediaError(RuntimeError):
 
 def _launch(results: Path, args: list[str]) -> tuple[subprocess.Popen, dict[str, str]]:
     """roslaunch of the lab with its own master on a free port, output into results/launch.log; (process, env)."""
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    env = dict(os.environ)
-    env["ROS_MASTER_URI"] = f"http://127.0.0.1:{port}"
-    env["ROS_HOME"] = str(results / "ros_home")
-    command = ["roslaunch", "--screen", str(ROOT / "launch" / "L8_admittance.launch"), f"results_dir:={results}", *args]
+    env = own_master_env(results / "ros_home")
+    command = ["roslaunch", "--screen", str(LAB_LAUNCH), f"results_dir:={results}", *args]
     results.mkdir(parents=True, exist_ok=True)
     with (results / "launch.log").open("w") as log:
         process = subprocess.Popen(command, env=env, stdout=log, stderr=subprocess.STDOUT, text=True)
