@@ -20,6 +20,7 @@ in Locosim.
 from __future__ import annotations
 
 import logging
+import math
 from typing import Any
 
 import numpy as np
@@ -43,6 +44,21 @@ TICK_TIMEOUT = 5.0
 SET_POINT_SPEED_FRACTION = 0.8
 #: Joint set-point acceleration limit, rad/s^2.
 SET_POINT_ACCELERATION = 15.0
+
+
+def _valid_command(command: tuple[np.ndarray, np.ndarray, np.ndarray], n: int) -> bool:
+    """True when every vector of ``command`` has ``n`` finite values.
+
+    The sum of squares is finite exactly when every value is finite, unless
+    it overflows (values above ~1e154): only then is each value looked at.
+    """
+    q, qd, tau = command
+    shape = (n,)
+    if q.shape != shape or qd.shape != shape or tau.shape != shape:
+        return False
+    if math.isfinite(q.dot(q) + qd.dot(qd) + tau.dot(tau)):
+        return True
+    return all(bool(np.isfinite(c).all()) for c in command)
 
 
 class StateRate:
@@ -237,7 +253,7 @@ class BaseControllerFixed:
         """
         n = len(self.joint_names)
         command = (np.asarray(q_des, dtype=float), np.asarray(qd_des, dtype=float), np.asarray(tau_ffwd, dtype=float))
-        if any(c.shape != (n,) for c in command) or not all(np.isfinite(c).all() for c in command):
+        if not _valid_command(command, n):
             self._warn_bad_command(command)
             if self._last_valid_command is None:
                 command = (self.q.copy(), np.zeros(n), self.g.copy())

@@ -397,12 +397,18 @@ class LabAdmittanceController(BaseControllerFixed):
 
     # ------------------------------------------------------------------ run
     def run(self) -> dict:
-        """Home to q_0, run the exercise until ``duration`` (or shutdown), write the results; the summary."""
+        """Home to q_0, run the exercise until ``duration`` (or shutdown), write the results; the summary.
+
+        The summary's ``wall_time`` (s) counts from the robot's first joint
+        state, like ``sim_time``: waiting for the simulator to start is not
+        part of the run's pace.
+        """
         wall_start = wallclock.perf_counter()
         duration = self.lab["duration"]
         error: str | None = None
         try:
             self.startupProcedure()
+            wall_start = wallclock.perf_counter()
             self.p_nominal = self.x_ee.copy()
             self.p_reference = self.x_ee.copy()
             self.homing_procedure(self.dt, self.lab["homing_velocity"], self.q0, self.rate)
@@ -559,7 +565,10 @@ def main() -> int:
     """ROS entry point: parameters from the private namespace, exit code 2 on bad configuration."""
     import rospy
 
-    rospy.init_node("L8_admittance", anonymous=False)
+    # The lab's clock is the stamp of each joint state (simulated time): the node does not
+    # subscribe /clock (one message less to read on every 1 kHz tick); its log lines and
+    # throttles run on the wall clock, as the simulator's do.
+    rospy.init_node("L8_admittance", anonymous=False, disable_rostime=True)
     prefix = rospy.get_name() + "/"
     given = {name[len(prefix):] for name in rospy.get_param_names() if name.startswith(prefix)}
     given = {name for name in given if "/" not in name}

@@ -143,3 +143,43 @@ def test_potential_fields_reach_another_goal(tmp_path) -> None:
                        "results_dir": str(tmp_path)})
     assert summary["goal_error"] < 0.02
     assert summary["min_obstacle_distance"] > 0.02
+
+
+def test_command_check_tells_finite_from_non_finite_even_past_overflow() -> None:
+    from base_controllers.base_controller_fixed import _valid_command
+
+    ok = np.zeros(6)
+    assert _valid_command((ok, ok, ok), 6)
+    assert _valid_command((ok, ok, np.full(6, 1e200)), 6)  # squares overflow, values finite
+    for bad in (np.inf, -np.inf, np.nan):
+        vector = ok.copy()
+        vector[3] = bad
+        assert not _valid_command((ok, vector, ok), 6)
+        assert not _valid_command((np.full(6, 1e200), ok, vector), 6)
+    assert not _valid_command((ok, np.zeros(5), ok), 6)
+    assert not _valid_command((ok, ok, np.zeros((6, 1))), 6)
+
+
+def test_a_bad_command_is_replaced_by_the_last_valid_one() -> None:
+    from base_controllers.base_controller_fixed import BaseControllerFixed
+
+    controller = BaseControllerFixed("ur5", transport="in_process")
+    controller.startSimulator("empty")
+    controller.loadModelAndPublishers()
+    try:
+        controller.startupProcedure()
+        target = controller.q + 1e-4
+        controller.send_des_jstate(target, np.zeros(6), controller.g)
+        controller.rate.sleep()
+        valid = (controller.q_des.copy(), controller.qd_des.copy(), controller.tau_ffwd.copy())
+        assert np.all(valid[0] > controller.q - 1e-3) and np.all(np.isfinite(valid[1]))  # the limiter's first step
+        nan_speed = np.zeros(6)
+        nan_speed[2] = np.nan
+        for bad in ((target + 0.1, nan_speed, controller.g), (target[:5], np.zeros(5), controller.g[:5])):
+            controller.send_des_jstate(*bad)
+            controller.rate.sleep()
+            for sent, kept in zip((controller.q_des, controller.qd_des, controller.tau_ffwd), valid):
+                np.testing.assert_array_equal(sent, kept)
+        assert np.all(np.isfinite(controller.q)) and np.max(np.abs(controller.q - target)) < 1e-3
+    finally:
+        controller.deregister_node()

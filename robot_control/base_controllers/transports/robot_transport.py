@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 
-@dataclass
+@dataclass(slots=True)
 class JointStateSample:
     """One measurement of the robot, in the transport's ``joint_names`` order.
 

@@ -57,6 +57,9 @@ class RosTransport(RobotTransport):
         self._state: JointStateSample | None = None
         self._seq = 0
         self._returned_seq = 0
+        #: Joint names of the last state message and their indices in ``joint_names`` order
+        #: (None: the message is already in that order, or unnamed).
+        self._names: list[str] | None = None
         self._order: np.ndarray | None = None
         self._wrench = np.zeros(6)
         self._wrench_time = -1.0
@@ -94,15 +97,16 @@ class RosTransport(RobotTransport):
             raise TransportError(f"joint state lacks a joint of the controller: {exc}") from exc
 
     def _on_state(self, msg: JointState) -> None:
-        if self._order is None or len(msg.name) != len(self._order):
-            self._order = self._joint_order(list(msg.name)) if msg.name else np.arange(len(self.joint_names))
+        names = msg.name
+        if self._names != names:
+            self._order = None if not names or list(names) == self.joint_names else self._joint_order(list(names))
+            self._names = names
         order = self._order
-        sample = JointStateSample(
-            time=msg.header.stamp.to_sec(),
-            q=np.asarray(msg.position)[order],
-            qd=np.asarray(msg.velocity)[order],
-            tau=np.asarray(msg.effort)[order] if len(msg.effort) else np.zeros(len(order)),
-        )
+        q, qd = np.array(msg.position, dtype=float), np.array(msg.velocity, dtype=float)
+        tau = np.array(msg.effort, dtype=float) if len(msg.effort) else np.zeros(len(self.joint_names))
+        if order is not None:
+            q, qd, tau = q[order], qd[order], tau[order] if len(msg.effort) else tau
+        sample = JointStateSample(time=msg.header.stamp.to_sec(), q=q, qd=qd, tau=tau)
         with self._cond:
             self._state = sample
             self._seq += 1

@@ -28,6 +28,10 @@ class SetPointLimiter:
         self.dt = float(dt)
         self.q: np.ndarray | None = None
         self.v = np.zeros_like(self.v_max)
+        # Pass-through test of one tick as a single comparison: rows |v_wanted|, |v_wanted - v|,
+        # |qd_target - v| against v_max, a_max dt, a_max dt (preallocated, no per-tick allocation).
+        self._bounds = np.vstack([self.v_max, self.a_max * self.dt, self.a_max * self.dt])
+        self._rates = np.empty_like(self._bounds)
 
     def reset(self, q: np.ndarray, v: np.ndarray | None = None) -> None:
         """Start from position ``q`` (rad) moving at ``v`` (rad/s, default 0)."""
@@ -45,19 +49,21 @@ class SetPointLimiter:
             self.reset(q_target, qd_target)
             return self.q.copy(), self.v.copy()
         dt = self.dt
+        q_target = np.asarray(q_target, dtype=float)
+        qd_target = np.asarray(qd_target, dtype=float)
         error = q_target - self.q
+        rates = self._rates
+        v_wanted = np.divide(error, dt, out=rates[0])
+        np.subtract(v_wanted, self.v, out=rates[1])
+        np.subtract(qd_target, self.v, out=rates[2])
+        np.abs(rates, out=rates)
+        if (rates <= self._bounds).all():
+            self.q = q_target.copy()
+            self.v = np.minimum(np.maximum(qd_target, -self.v_max), self.v_max)
+            return self.q.copy(), self.v.copy()
         v_wanted = error / dt
         dv = self.a_max * dt
-        qd_target = np.asarray(qd_target, dtype=float)
-        passes = (
-            (np.abs(v_wanted) <= self.v_max)
-            & (np.abs(v_wanted - self.v) <= dv)
-            & (np.abs(qd_target - self.v) <= dv)
-        )
-        if passes.all():
-            self.q = np.array(q_target, dtype=float)
-            self.v = np.clip(qd_target, -self.v_max, self.v_max)
-            return self.q.copy(), self.v.copy()
+        passes = (rates <= self._bounds).all(axis=0)
         # Fastest speed from which braking at a_max, one tick at a time, stops within |error|:
         # v (v + a dt) / (2 a) <= |error|.
         a = self.a_max
