@@ -282,12 +282,10 @@ class BaseControllerFixed:
     def updateKinematicsDynamics(self) -> None:
         """x_ee, w_R_e (base frame), J6 / J (LOCAL_WORLD_ALIGNED), g(q), h = g + C qd at the current state."""
         model, data = self.model, self.data
-        pin.forwardKinematics(model, data, self.q, self.qd)
-        pin.updateFramePlacement(model, data, self.ee_frame_id)
-        placement = data.oMf[self.ee_frame_id]
+        pin.computeJointJacobians(model, data, self.q)  # also the joint placements (forward kinematics)
+        placement = pin.updateFramePlacement(model, data, self.ee_frame_id)
         self.x_ee = placement.translation.copy()
         self.w_R_e = placement.rotation.copy()
-        pin.computeJointJacobians(model, data, self.q)
         self.J6 = pin.getFrameJacobian(model, data, self.ee_frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
         self.J = self.J6[:3]
         self.g = pin.computeGeneralizedGravity(model, data, self.q).copy()
