@@ -46,16 +46,28 @@ def _median(values: list[float]) -> float:
 
 
 def closed_loop_rows(context: dict, extra: list[str] | None = None, name: str = "closed_loop_rtf") -> list[dict]:
-    """Exercise 2.3 over ROS, median of REPEATS runs."""
-    rtfs, rates, missed = [], [], []
+    """Exercise 2.3 over ROS, median of REPEATS runs.
+
+    ``ratio`` is over the lean ping-pong (``transport_bound``); the note also
+    gives the ratio over rospy's queued ping-pong and the lab node's CPU per
+    tick (every thread of the process: the loop and its subscribers).
+    """
+    rtfs, rates, missed, cpu = [], [], [], []
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(REPEATS):
             summary = _ros_run(Path(tmp) / f"run{i}", extra or [])
             rtfs.append(summary["sim_time"] / summary["wall_time"])
             rates.append(summary["ticks"] / summary["wall_time"])
             missed.append(summary["missed_ticks"])
-    bound = context.get("transport_bound", {}).get("ours")
+            cpu.append(summary["cpu_time"] / summary["ticks"] * 1e6)
+    bound_row = context.get("transport_bound", {})
+    bound, queued = bound_row.get("ours"), bound_row.get("queued_rate")
     rate = _median(rates)
+    parts = [f"{rate:,.0f} ticks/s" + (f" vs ping-pong {bound:,.0f}/s" if bound else ""),
+             f"missed ticks {max(missed)}", f"lab node CPU {_median(cpu):.0f} us per tick"]
+    if queued:
+        parts.append(f"{rate / queued:.2f} of rospy's queued ping-pong ({queued:,.0f}/s)")
+    note = "; ".join(parts)
     return [{
         "name": name,
         "ours": _median(rtfs),
@@ -63,21 +75,22 @@ def closed_loop_rows(context: dict, extra: list[str] | None = None, name: str = 
         "ratio": rate / bound if bound else None,
         "p99_us": None,
         "n": REPEATS,
-        "note": f"{rate:,.0f} ticks/s vs ping-pong {bound:,.0f}/s; missed ticks {max(missed)}" if bound else
-                f"{rate:,.0f} ticks/s; missed ticks {max(missed)}",
+        "note": note,
     }]
 
 
 def in_process_rows() -> list[dict]:
     from lab_exercises.L8_admittance import run_lab
 
-    rtfs = []
+    rtfs, cpu = [], []
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(REPEATS):
             summary = run_lab({"exercise": "2.3", "duration": DURATION, "results_dir": f"{tmp}/run{i}"})
             rtfs.append(summary["sim_time"] / summary["wall_time"])
+            cpu.append(summary["cpu_time"] / summary["ticks"] * 1e6)
     return [{"name": "in_process_rtf", "ours": _median(rtfs), "baseline_us": None, "ratio": None, "p99_us": None,
-             "n": REPEATS, "note": "exercise 2.3, in-process transport, simulated s per wall s"}]
+             "n": REPEATS, "note": f"exercise 2.3, in-process transport, simulated s per wall s; "
+                                   f"CPU {_median(cpu):.0f} us per tick (controller and simulator)"}]
 
 
 def run(context: dict | None = None) -> list[dict]:

@@ -396,6 +396,7 @@ def _bound_row(bound: list[dict], queued: list[dict]) -> dict:
         "ours": _median([r["rate"] for r in bound]),
         "n": REPEATS * EXCHANGES,
         "p99_us": _median([r["p99_us"] for r in bound]),
+        "queued_rate": _median([r["rate"] for r in queued]),
         "note": f"rospy ping-pong, one JointState each way, 2 processes, publishers without queue thread, TCP_NODELAY: "
         f"round trips/s, median of {REPEATS} x {EXCHANGES}; median round trip {_median([r['p50_us'] for r in bound]):.0f} us, "
         f"CPU {_median([r['cpu_us'] for r in bound]):.0f} us per round trip on the pinging side; "

@@ -399,16 +399,16 @@ class LabAdmittanceController(BaseControllerFixed):
     def run(self) -> dict:
         """Home to q_0, run the exercise until ``duration`` (or shutdown), write the results; the summary.
 
-        The summary's ``wall_time`` (s) counts from the robot's first joint
-        state, like ``sim_time``: waiting for the simulator to start is not
-        part of the run's pace.
+        The summary's ``wall_time`` and ``cpu_time`` (s) count from the
+        robot's first joint state, like ``sim_time``: waiting for the
+        simulator to start is not part of the run's pace.
         """
-        wall_start = wallclock.perf_counter()
+        wall_start, cpu_start = wallclock.perf_counter(), wallclock.process_time()
         duration = self.lab["duration"]
         error: str | None = None
         try:
             self.startupProcedure()
-            wall_start = wallclock.perf_counter()
+            wall_start, cpu_start = wallclock.perf_counter(), wallclock.process_time()
             self.p_nominal = self.x_ee.copy()
             self.p_reference = self.x_ee.copy()
             self.homing_procedure(self.dt, self.lab["homing_velocity"], self.q0, self.rate)
@@ -430,7 +430,7 @@ class LabAdmittanceController(BaseControllerFixed):
         except KeyboardInterrupt:
             self._info("interrupted: writing the results")
         wall_time = wallclock.perf_counter() - wall_start
-        summary = self.summary(wall_time, error)
+        summary = self.summary(wall_time, error, wallclock.process_time() - cpu_start)
         self.writeResults(summary)
         return summary
 
@@ -440,8 +440,13 @@ class LabAdmittanceController(BaseControllerFixed):
             return Path(given).expanduser()
         return repository_root() / "results" / f"L8_{self.exercise}"
 
-    def summary(self, wall_time: float, error: str | None) -> dict:
-        """Figures of the run, SI units (see README: what summary.json holds)."""
+    def summary(self, wall_time: float, error: str | None, cpu_time: float | None = None) -> dict:
+        """Figures of the run, SI units (see README: what summary.json holds).
+
+        ``cpu_time``: CPU seconds of this process over ``wall_time`` (every
+        thread: the loop and, over ROS, the subscriber threads; in process
+        also the simulator).
+        """
         sim_time = max(self.time - self.start_time, 0.0)
         data: dict[str, Any] = {
             "exercise": self.exercise,
@@ -451,6 +456,7 @@ class LabAdmittanceController(BaseControllerFixed):
             "start_time": self.start_time,
             "exercise_start": self.exercise_start,
             "wall_time": wall_time,
+            "cpu_time": cpu_time,
             "real_time_factor": sim_time / wall_time if wall_time > 0 else None,
             "ticks": self.ticks,
             "missed_ticks": self.missed_ticks,
