@@ -442,6 +442,42 @@ def test_stepping_is_deterministic(robot) -> None:
     np.testing.assert_array_equal(results[0], results[1])
 
 
+def test_every_kind_of_command_vector_steps_the_same(sim_factory) -> None:
+    """Float arrays, lists and tuples (taken as they are) and what numpy converts: the same states, bit for bit."""
+    rng = np.random.default_rng(5)
+    commands = [(Q0 + rng.normal(0, 0.05, 6), rng.normal(0, 0.1, 6), rng.normal(0, 2.0, 6)) for _ in range(50)]
+    kinds = {
+        "float64 array": lambda v: v,
+        "list of floats": lambda v: v.tolist(),
+        "tuple of floats": lambda v: tuple(v.tolist()),
+        "numpy scalars": lambda v: [np.float64(x) for x in v],
+        "row array": lambda v: v.reshape(1, 6),
+        "strided array": lambda v: np.repeat(v, 2)[::2],
+    }
+    results = {}
+    for kind, convert in kinds.items():
+        for control_type in ("torque", "position"):
+            sim = sim_factory(control_type=control_type)
+            states = [sim.step(*(convert(v) for v in c)) for c in commands]
+            rows = [np.concatenate([[s.time], s.q, s.qd, s.tau, s.wrench]) for s in states]
+            results[kind, control_type] = np.array(rows)
+            assert all(isinstance(a, np.ndarray) and a.dtype == float for a in (states[-1].q, states[-1].tau))
+    for (kind, control_type), result in results.items():
+        np.testing.assert_array_equal(result, results["float64 array", control_type], err_msg=kind)
+
+
+def test_refusals_are_the_same_for_every_kind_of_vector(sim_factory) -> None:
+    sim = sim_factory()
+    for bad in ([0.0] * 5, (0.0,) * 7, np.zeros(5), np.zeros((2, 3, 2))):
+        with pytest.raises(ValueError, match=r"q_des must have 6 values \(joints \['shoulder_pan_joint'"):
+            sim.step(bad, ZERO, ZERO)
+    for bad in ([0.0, np.nan, 0.0, 0.0, 0.0, 0.0], (0.0, 0.0, 0.0, 0.0, 0.0, -np.inf), np.array([np.inf] + [0.0] * 5)):
+        with pytest.raises(ValueError, match=r"qd_des must be finite, got \[.*(nan|inf)"):
+            sim.step(Q0, bad, ZERO)
+    sim.step(Q0, [1e308] * 6, ZERO)
+    assert sim.time == pytest.approx(0.001), "huge finite values are finite (only the fast sum overflows)"
+
+
 def test_bad_commands_and_requests_are_refused_without_stepping(sim_factory) -> None:
     sim = sim_factory()
     with pytest.raises(ValueError, match="q_des must have 6"):

@@ -18,6 +18,7 @@ from ros_impedance_controller.sim_config import UR5_JOINT_NAMES, ControlType
 from ros_impedance_controller.world_description import WorldError, available_worlds, load_world
 
 NAMES = list(UR5_JOINT_NAMES)
+NAN, INF = float("nan"), float("inf")
 LIMITS = np.array([150.0, 150.0, 150.0, 28.0, 28.0, 28.0])
 
 
@@ -189,6 +190,67 @@ def test_huge_finite_values_are_not_mistaken_for_infinite_ones() -> None:
     """The fast finiteness check sums the values: an overflowing sum of finite numbers is still accepted."""
     command = merge_command(JointCommand.hold(np.zeros(6)), NAMES, [], [1e308] * 6, [], [])
     np.testing.assert_array_equal(command.q_des, [1e308] * 6)
+
+
+def test_a_message_in_joint_order_gives_the_same_command_as_any_other_form() -> None:
+    """What rospy gives (a list of names, tuples of floats) takes a shorter path: same command, same arrays."""
+    rng = np.random.default_rng(3)
+    q, qd, tau = (tuple(rng.normal(0, 1, 6).tolist()) for _ in range(3))
+    expected = merge_command(JointCommand.hold(np.zeros(6)), NAMES, NAMES[::-1], q[::-1], qd[::-1], tau[::-1])
+    for names in ([], [str(n) for n in NAMES], tuple(NAMES)):
+        for convert in (tuple, list, np.array):
+            source = CommandSource(NAMES, JointCommand.hold(np.zeros(6)), 0.1)
+            source.accept(names, convert(q), convert(qd), convert(tau))
+            for got, want in zip(
+                (source.command.q_des, source.command.qd_des, source.command.tau_ffwd),
+                (expected.q_des, expected.qd_des, expected.tau_ffwd),
+            ):
+                assert isinstance(got, np.ndarray) and got.dtype == float
+                np.testing.assert_array_equal(got, want)
+
+
+@pytest.mark.parametrize(
+    ("position", "velocity", "effort", "reason", "field", "message"),
+    [
+        ((0.0,) * 6, (0.0,) * 6, (0.0, 0.0, NAN, 0.0, 0.0, 0.0), "non-finite value", "effort", "effort must be finite"),
+        ((INF,) * 6, (NAN,) * 6, (0.0,) * 6, "non-finite value", "position", "position must be finite"),
+        ((0.0,) * 6, (0.0,) * 5, (0.0,) * 6, "wrong length", "velocity", "velocity has 5 values for 6 joints"),
+        ((0.0,) * 6, (0.0,) * 6, ("x",) * 6, "non-finite value", "effort", "effort must be numbers"),
+    ],
+)
+def test_a_message_in_joint_order_is_refused_as_any_other(position, velocity, effort, reason, field, message) -> None:
+    source = CommandSource(NAMES, JointCommand.hold(np.zeros(6)), 0.1)
+    for names in ([], list(NAMES)):
+        with pytest.raises(CommandError, match=message) as refused:
+            source.accept(names, position, velocity, effort)
+        assert (refused.value.reason, refused.value.field) == (reason, field)
+    assert source.accepted == 0 and source.holding
+
+
+def test_huge_finite_values_in_joint_order_are_accepted() -> None:
+    source = CommandSource(NAMES, JointCommand.hold(np.zeros(6)), 0.1)
+    source.accept(list(NAMES), (1e308,) * 6, (1e308,) * 6, (-1e308,) * 6)
+    np.testing.assert_array_equal(source.command.qd_des, [1e308] * 6)
+
+
+def test_a_source_with_a_repeated_joint_still_refuses_every_command() -> None:
+    source = CommandSource(NAMES + NAMES[:1], JointCommand.hold(np.zeros(7)), 0.1)
+    with pytest.raises(CommandError, match="repeated joint"):
+        source.accept([], (0.0,) * 7, (), ())
+
+
+def test_pd_law_without_integral_matches_the_formula() -> None:
+    kp, kd = np.array([300.0, 300.0, 300.0, 30.0, 30.0, 1.0]), np.array([20.0, 20.0, 20.0, 5.0, 5.0, 0.5])
+    pid = JointPIDController(NAMES, kp, np.zeros(6), kd, LIMITS)
+    rng = np.random.default_rng(8)
+    for _ in range(20):
+        q, qd, q_des, qd_des, ffwd = (rng.normal(0, 1, 6) for _ in range(5))
+        tau = pid.torque(q.tolist(), qd.tolist(), q_des.tolist(), qd_des.tolist(), ffwd.tolist(), 0.001)
+        expected = [
+            float(np.clip(p * (a - b) + d * (c - e) + f, -lim, lim))
+            for p, d, a, b, c, e, f, lim in zip(kp, kd, q_des, q, qd_des, qd, ffwd, LIMITS)
+        ]
+        assert tau == expected, "the same arithmetic in the same order: equal to the last bit"
 
 
 # ---------------------------------------------------------------- command loss, throttling, pacing

@@ -15,6 +15,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+#: The element types of the vectors ``_plain_command`` takes.
+_FLOAT_ONLY = {float}
+
 
 @dataclass(frozen=True)
 class JointCommand:
@@ -87,13 +90,34 @@ def merge_command(
     """
     order = list(joint_names)
     addressed = list(names) if len(names) else order
+    _check_names(addressed, order)
+    return _merge_fields(previous, order, addressed, position, velocity, effort)
+
+
+def _check_names(addressed: list[str], order: list[str]) -> None:
+    """CommandError when ``addressed`` repeats a joint or names one that is not in ``order``."""
     if len(set(addressed)) != len(addressed):
         repeated = sorted({name for name in addressed if addressed.count(name) > 1})
         raise CommandError("repeated joint", "name", f"command: repeated joint name(s) {repeated} in {addressed}")
     unknown = [name for name in addressed if name not in order]
     if unknown:
         raise CommandError("unknown joint", "name", f"command: unknown joint(s) {unknown}; known: {order}")
+
+
+def _merge_fields(
+    previous: JointCommand,
+    order: list[str],
+    addressed: list[str],
+    position: Sequence[float],
+    velocity: Sequence[float],
+    effort: Sequence[float],
+) -> JointCommand:
+    """``merge_command`` once the names are known to be valid: check the vectors, merge them."""
     count = len(addressed)
+    if addressed == order:
+        command = _plain_command(position, velocity, effort, count)
+        if command is not None:
+            return command
     q = _field("position", position, count, required=True)
     qd = _field("velocity", velocity, count, required=False)
     tau = _field("effort", effort, count, required=False)
@@ -105,6 +129,26 @@ def merge_command(
     qd_des[indices] = qd
     tau_ffwd[indices] = tau
     return JointCommand(q_des=q_des, qd_des=qd_des, tau_ffwd=tau_ffwd)
+
+
+def _plain_command(
+    position: Sequence[float], velocity: Sequence[float], effort: Sequence[float], count: int
+) -> JointCommand | None:
+    """The command when all three vectors are lists or tuples of ``count`` finite Python floats; else None.
+
+    That is what a JointState message for every joint carries. One check of
+    the eighteen numbers replaces three conversions by numpy (``_field``);
+    for anything else the caller runs those, which accept or refuse it as
+    they always did.
+    """
+    for vector in (position, velocity, effort):
+        if not (type(vector) is tuple or type(vector) is list) or len(vector) != count:
+            return None
+    values = [*position, *velocity, *effort]
+    # A sum of finite numbers is finite unless it overflows: then _field looks at each value.
+    if set(map(type, values)) != _FLOAT_ONLY or not math.isfinite(sum(values)):
+        return None
+    return JointCommand(q_des=np.array(position), qd_des=np.array(velocity), tau_ffwd=np.array(effort))
 
 
 class CommandSource:
@@ -127,6 +171,9 @@ class CommandSource:
         if not (math.isfinite(timeout) and timeout > 0.0):
             raise ValueError(f"command timeout must be a positive number of s, got {timeout!r}")
         self._names = tuple(joint_names)
+        self._order = list(self._names)
+        # A message that names every joint in this order, or none, needs no name check.
+        self._order_is_distinct = len(set(self._order)) == len(self._order)
         self._command = initial
         self._timeout = float(timeout)
         self._clock = clock
@@ -159,11 +206,19 @@ class CommandSource:
 
         Raises CommandError (and nothing changes) on a malformed message.
         """
-        self._command = merge_command(self._command, self._names, names, position, velocity, effort)
+        if self._names_every_joint_in_order(names):
+            command = _merge_fields(self._command, self._order, self._order, position, velocity, effort)
+        else:
+            command = merge_command(self._command, self._names, names, position, velocity, effort)
+        self._command = command
         self._last_valid = self._clock()
         self._accepted += 1
         resumed, self._holding = self._holding, False
         return resumed
+
+    def _names_every_joint_in_order(self, names: Sequence[str]) -> bool:
+        """True when ``names`` is empty or is the joint order itself (a list, as rospy gives): no name to check."""
+        return self._order_is_distinct and (not len(names) or (type(names) is list and names == self._order))
 
     def lost(self) -> bool:
         """True when commands were in force and none valid arrived for more than ``timeout`` s."""

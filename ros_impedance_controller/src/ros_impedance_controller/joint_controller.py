@@ -101,15 +101,35 @@ class JointPIDController:
 
         The integral accumulates ``(q_des - q) dt`` before it is used. Plain
         Python on six numbers: this runs on every physics sub-step, where a
-        numpy call costs about as much as the whole law.
+        numpy call costs about as much as the whole law; without an integral
+        term (every ki zero, Locosim's gains) one loop does it all.
         """
+        if self._integral_active:
+            return self._pid_torque(q, qd, q_des, qd_des, tau_ffwd, dt)
+        torques: list[float] = []
+        for kp, kd, lim, d, m, vd, v, ff in zip(
+            self._kp_list, self._kd_list, self._limits_list, q_des, q, qd_des, qd, tau_ffwd
+        ):
+            t = kp * (d - m) + kd * (vd - v) + ff
+            torques.append(-lim if t < -lim else lim if t > lim else t)
+        return torques
+
+    def _pid_torque(
+        self,
+        q: Sequence[float],
+        qd: Sequence[float],
+        q_des: Sequence[float],
+        qd_des: Sequence[float],
+        tau_ffwd: Sequence[float],
+        dt: float,
+    ) -> list[float]:
+        """``torque`` with the integral term (some ki > 0); the same arithmetic, in the same order."""
         error = [d - m for d, m in zip(q_des, q)]
         tau = [
             kp * e + kd * (vd - v) + ff
             for kp, kd, e, vd, v, ff in zip(self._kp_list, self._kd_list, error, qd_des, qd, tau_ffwd)
         ]
-        if self._integral_active:
-            self._integral += np.asarray(error) * dt
-            np.clip(self._integral, -self._integral_bound, self._integral_bound, out=self._integral)
-            tau = [t + ki * i for t, ki, i in zip(tau, self._ki_list, self._integral.tolist())]
+        self._integral += np.asarray(error) * dt
+        np.clip(self._integral, -self._integral_bound, self._integral_bound, out=self._integral)
+        tau = [t + ki * i for t, ki, i in zip(tau, self._ki_list, self._integral.tolist())]
         return [-lim if t < -lim else lim if t > lim else t for t, lim in zip(tau, self._limits_list)]

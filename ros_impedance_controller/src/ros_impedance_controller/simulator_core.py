@@ -50,19 +50,38 @@ _ACTUATED_TYPES = (pb.JOINT_REVOLUTE, pb.JOINT_PRISMATIC)
 _FRICTION_SMOOTHING_VELOCITY = 1e-3
 #: Prefix of Gazebo-style scoped link names ("ur5::tool0").
 _SCOPE_SEPARATOR = "::"
+#: The dtype of the command arrays the fast path takes as they are (numpy's builtin dtypes are singletons).
+_FLOAT64 = np.dtype(np.float64)
 
 
 class SimulatorError(RuntimeError):
     """The simulator cannot be built or driven as asked."""
 
 
-def _accumulate(mean: list[float], sample: list[float], k: int, count: int) -> list[float]:
+def _accumulate(mean: Sequence[float], sample: Sequence[float], k: int, count: int) -> Sequence[float]:
     """Running mean of ``count`` samples after adding sample ``k`` (0-based) to the mean of the first k."""
     if count == 1:
         return sample
     if k == 0:
         return [v / count for v in sample]
     return [m + v / count for m, v in zip(mean, sample)]
+
+
+def _plain_float_list(value: object, size: int) -> list[float] | None:
+    """``value`` as a new list when it already holds ``size`` Python floats; else None.
+
+    Taken as they are: a 1-D float64 array, a list or a tuple of floats. For
+    anything else (ints, numpy scalars, other shapes) the caller converts with
+    numpy; both give the same floats, this skips numpy's conversion (about a
+    microsecond a vector) in the common case.
+    """
+    kind = type(value)
+    if kind is np.ndarray:
+        if value.dtype is _FLOAT64 and value.shape == (size,):
+            return value.tolist()
+    elif (kind is list or kind is tuple) and len(value) == size and all(type(v) is float for v in value):
+        return list(value)
+    return None
 
 
 class PyBulletSimulator:
@@ -171,6 +190,7 @@ class PyBulletSimulator:
         if cfg.sensor_joint not in joints:
             raise SimulatorError(f"sensor joint {cfg.sensor_joint!r} is not in {cfg.urdf_path.name}")
         self._sensor_joint = int(joints[cfg.sensor_joint][0])
+        # The sensor joint last: _read_joints_and_sensor relies on it.
         self._read_indices = self._joints + [self._sensor_joint]
         self._sensor_child = self._sensor_joint
         for name in (cfg.tool_link, cfg.payload_link):
@@ -294,7 +314,7 @@ class PyBulletSimulator:
         ``joint_names`` order. Raises ValueError on a wrong size or a
         non-finite value (nothing is stepped then).
 
-        The per-step path works on Python lists: numpy costs about a
+        The per-step path works on Python lists and tuples: numpy costs about a
         microsecond per call on six numbers, and this runs on every sub-step.
         """
         q_des_v = self._command_vector("q_des", q_des)
@@ -316,11 +336,11 @@ class PyBulletSimulator:
 
     def _step_torque(
         self, q_des: list[float], qd_des: list[float], tau_ffwd: list[float]
-    ) -> tuple[list[float], list[float]]:
+    ) -> tuple[Sequence[float], Sequence[float]]:
         """Torque mode: the PID closed on every sub-step; mean torque and mean sensor wrench."""
         cfg = self._config
-        tau_mean: list[float] = []
-        wrench_mean: list[float] = []
+        tau_mean: Sequence[float] = []
+        wrench_mean: Sequence[float] = []
         for k in range(cfg.substeps):
             tau = self._pid.torque(self._q, self._qd, q_des, qd_des, tau_ffwd, cfg.sub_dt)
             pb.setJointMotorControlArray(
@@ -331,7 +351,7 @@ class PyBulletSimulator:
             wrench_mean = _accumulate(wrench_mean, wrench, k, cfg.substeps)
         return tau_mean, wrench_mean
 
-    def _step_position(self, q_des: list[float], qd_des: list[float]) -> tuple[list[float], list[float]]:
+    def _step_position(self, q_des: list[float], qd_des: list[float]) -> tuple[Sequence[float], Sequence[float]]:
         """Position mode: PyBullet's servo tracks the references; mean servo torque and sensor wrench."""
         cfg = self._config
         pb.setJointMotorControlArray(
@@ -345,8 +365,8 @@ class PyBulletSimulator:
             forces=self._servo_forces,
             physicsClientId=self._client,
         )
-        tau_mean: list[float] = []
-        wrench_mean: list[float] = []
+        tau_mean: Sequence[float] = []
+        wrench_mean: Sequence[float] = []
         for k in range(cfg.substeps):
             if self._has_friction:
                 self._apply_servo_friction()
@@ -364,27 +384,25 @@ class PyBulletSimulator:
 
     def _command_vector(self, name: str, value: Sequence[float]) -> list[float]:
         """``value`` as a list of one finite float per joint, or ValueError naming ``name``."""
-        values = np.asarray(value, dtype=float).reshape(-1).tolist()
-        if len(values) != len(self._joints):
-            raise ValueError(
-                f"{name} must have {len(self._joints)} values (joints {list(self.joint_names)}), got {len(values)}"
-            )
+        count = len(self._joints)
+        values = _plain_float_list(value, count)
+        if values is None:
+            values = np.asarray(value, dtype=float).reshape(-1).tolist()
+            if len(values) != count:
+                raise ValueError(f"{name} must have {count} values (joints {list(self.joint_names)}), got {len(values)}")
         # A sum of finite numbers is finite unless it overflows: then look at each value.
         if not math.isfinite(sum(values)) and not all(math.isfinite(v) for v in values):
             raise ValueError(f"{name} must be finite, got {values}")
         return values
 
     def _read_joints_and_sensor(self) -> list[float]:
-        """Refresh the cached joint positions, velocities and motor torques; return the sensor wrench.
+        """Refresh the cached joint positions, velocities and motor torques (tuples); return the sensor wrench.
 
-        One PyBullet call reads the actuated joints and the sensor joint.
+        One PyBullet call reads the actuated joints and, last, the sensor joint.
         """
         states = pb.getJointStates(self._robot, self._read_indices, physicsClientId=self._client)
-        n = len(self._joints)
-        self._q = [s[0] for s in states[:n]]
-        self._qd = [s[1] for s in states[:n]]
-        self._motor_torques = [s[3] for s in states[:n]]
-        reaction = states[n][2]
+        self._q, self._qd, _, self._motor_torques = zip(*states[:-1])
+        reaction = states[-1][2]
         if self._sensor_at_origin:
             return [-r for r in reaction]
         link = pb.getLinkState(self._robot, self._sensor_child, computeForwardKinematics=True, physicsClientId=self._client)
