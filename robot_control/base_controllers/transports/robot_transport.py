@@ -1,13 +1,17 @@
 """The interface between a controller and the robot (simulated or real)."""
 from __future__ import annotations
 
+import sys
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 
 import numpy as np
 
+#: ``__slots__`` for the per-tick sample where dataclasses can make them (3.10+); plain on 3.8.
+_SLOTS = {"slots": True} if sys.version_info >= (3, 10) else {}
 
-@dataclass(slots=True)
+
+@dataclass(**_SLOTS)
 class JointStateSample:
     """One measurement of the robot, in the transport's ``joint_names`` order.
 

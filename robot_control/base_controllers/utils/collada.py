@@ -122,7 +122,8 @@ def _triangle_indices(primitive: ET.Element, where: str) -> tuple[str, np.ndarra
     stride = max(int(i.get("offset", "0")) for i in inputs) + 1
     vertex_input = next((i for i in inputs if i.get("semantic") == "VERTEX"), None)
     if vertex_input is None:
-        raise ColladaError(f"{where}: a {primitive.tag.removeprefix(_NS)} without a VERTEX input")
+        kind = primitive.tag.rpartition("}")[2]
+        raise ColladaError(f"{where}: a {kind} without a VERTEX input")
     offset = int(vertex_input.get("offset", "0"))
     if primitive.tag == _tag("polylist"):
         counts = _floats(getattr(primitive.find(_tag("vcount")), "text", ""))

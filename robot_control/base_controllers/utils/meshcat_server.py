@@ -190,7 +190,8 @@ def _loopback_bridge_class() -> type:
 
         def bound_addresses(self) -> list[tuple[str, int]]:
             """Every (host, port) the bridge listens on: web sockets first, then ZeroMQ."""
-            host, _, port = self.zmq_url.removeprefix("tcp://").rpartition(":")
+            address = self.zmq_url[len("tcp://"):] if self.zmq_url.startswith("tcp://") else self.zmq_url
+            host, _, port = address.rpartition(":")
             return [*self.app.bound, (host, int(port))]
 
     return LoopbackBridge
