@@ -19,7 +19,7 @@ APT_PACKAGES := ros-core python3-rospy python3-rostest python3-roslaunch python3
 CATKIN_INPUTS := CMakeLists.txt $(wildcard */package.xml */CMakeLists.txt */setup.py \
   ros_impedance_controller/msg/*.msg ros_impedance_controller/srv/*.srv)
 
-.PHONY: setup system venv build run test bench clean
+.PHONY: setup system venv build run test bench check-py38 clean
 
 setup: system $(STAMPS)/venv $(STAMPS)/build
 
@@ -37,15 +37,34 @@ system:
 	  $$sudo apt-get update -q && DEBIAN_FRONTEND=noninteractive $$sudo apt-get install -y -q $$missing; \
 	fi
 
+# requirements.txt pins Python 3.8 (Ubuntu 20.04, ROS Noetic) and >= 3.11 (Debian 12).
+# $(call python_supported,PYTHON): refuse any other version before pip sees it.
+define python_supported
+$(1) -c 'import sys; v = sys.version_info[:2]; sys.exit(0 if v == (3, 8) or v >= (3, 11) else \
+  "setup: $(1) is Python %d.%d; supported: 3.8 (Ubuntu 20.04, ROS Noetic) and 3.11 or newer (Debian 12)" % v)'
+endef
+
+# $(call ros_share,VENV): example-robot-data's share folder as the ROS package
+# example_robot_data on VENV/ros_share, and VENV/ros_env.sh putting it on ROS_PACKAGE_PATH.
+# Releases before 5.0 (Python 3.8's) name their package.xml example-robot-data: for
+# those a folder with the renamed package.xml and a link to robots/.
+define ros_share
+share=$$($(1)/bin/python -c "import example_robot_data, pathlib; \
+  print(pathlib.Path(example_robot_data.getModelPath('ur_description/urdf/ur5_robot.urdf')).parent.resolve())") && \
+  mkdir -p $(1)/ros_share && link=$(1)/ros_share/example_robot_data && \
+  if grep -q '<name>example_robot_data</name>' "$$share/package.xml"; then ln -sfn "$$share" "$$link"; \
+  else rm -rf "$$link" && mkdir "$$link" && ln -s "$$share/robots" "$$link/robots" && \
+    sed 's|<name>example-robot-data</name>|<name>example_robot_data</name>|' "$$share/package.xml" > "$$link/package.xml"; fi && \
+  printf 'export ROS_PACKAGE_PATH="$${ROS_PACKAGE_PATH:+$$ROS_PACKAGE_PATH:}%s"\n' "$(ROOT)/$(1)/ros_share" > $(1)/ros_env.sh
+endef
+
 $(STAMPS)/venv: requirements.txt
 	@mkdir -p $(STAMPS)
+	@$(call python_supported,$(SYS_PYTHON))
 	@[ -x $(VENV)/bin/python ] || $(SYS_PYTHON) -m venv --system-site-packages $(VENV)
 	$(VENV)/bin/python -m pip install -q --disable-pip-version-check -r requirements.txt
 	@touch $(VENV)/CATKIN_IGNORE
-	@share=$$($(VENV)/bin/python -c "import example_robot_data, pathlib; \
-	  print(pathlib.Path(example_robot_data.getModelPath('ur_description/urdf/ur5_robot.urdf')).parent.resolve())") && \
-	  mkdir -p $(VENV)/ros_share && ln -sfn "$$share" $(VENV)/ros_share/example_robot_data && \
-	  printf 'export ROS_PACKAGE_PATH="$${ROS_PACKAGE_PATH:+$$ROS_PACKAGE_PATH:}%s"\n' "$(ROOT)/$(VENV)/ros_share" > $(VENV)/ros_env.sh
+	@$(call ros_share,$(VENV))
 	@touch $@
 
 $(STAMPS)/build: $(CATKIN_INPUTS) $(STAMPS)/venv
@@ -69,6 +88,38 @@ test: setup
 
 bench: setup
 	@source setup.bash && python bench/run_bench.py
+
+# Python 3.8 without ROS: the requirements.txt pins of 3.8 in their own venv ($(VENV38)),
+# then the unit tests that need neither rospy, ROS messages nor a master. Not part of `make test`.
+PYTHON38 ?= python3.8
+VENV38 := .venv38
+# What Noetic's apt provides on Ubuntu 20.04 and the simulator core uses (package:// URIs).
+PY38_ROS_STANDINS := rospkg==1.6.3
+# Unit tests that import ROS message packages (genpy, geometry_msgs, ...) or start
+# roslaunch: not run here.
+PY38_ROS_TESTS := test_topic_plot.py test_topic_plot_cli.py test_viewer_scene.py test_viewer_server.py \
+  test_video_run.py
+# Not run either: the messages catkin generates (devel/), and robot_urdf/ur5.urdf
+# regenerated from example-robot-data 5.0's UR5 (the 3.11 pins; 4.3.0's URDF has no
+# visual materials, and the generator uses ElementTree.indent, 3.9+).
+PY38_DESELECT := test_foundation.py::test_set_pids_md5_is_locosims test_foundation.py::test_urdf_is_generator_output
+
+check-py38: $(STAMPS)/venv38
+	@export PYTHONPATH="$(ROOT)/robot_control:$(ROOT)/ros_impedance_controller/src" \
+	  ROS_PACKAGE_PATH="$(ROOT):$(ROOT)/$(VENV38)/ros_share" ROS_HOME="$(ROOT)/.ros" \
+	  L8_ROOT="$(ROOT)" MPLBACKEND=Agg && \
+	$(VENV38)/bin/python -m pytest tests/unit -p no:cacheprovider \
+	  $(addprefix --ignore=tests/unit/,$(PY38_ROS_TESTS)) $(addprefix --deselect=tests/unit/,$(PY38_DESELECT)) $(PYTEST_ARGS)
+
+$(STAMPS)/venv38: requirements.txt
+	@$(PYTHON38) -c 'import sys; sys.exit(0 if sys.version_info[:2] == (3, 8) else \
+	  "check-py38: $(PYTHON38) is Python %d.%d, not 3.8 (set PYTHON38=...)" % sys.version_info[:2])'
+	@mkdir -p $(STAMPS)
+	@[ -x $(VENV38)/bin/python ] || $(PYTHON38) -m venv $(VENV38)
+	$(VENV38)/bin/python -m pip install -q --disable-pip-version-check -r requirements.txt $(PY38_ROS_STANDINS)
+	@touch $(VENV38)/CATKIN_IGNORE
+	@$(call ros_share,$(VENV38))
+	@touch $@
 
 clean:
 	rm -rf build devel $(STAMPS) results .ros
