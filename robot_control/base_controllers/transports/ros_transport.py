@@ -105,7 +105,7 @@ class RosTransport(RobotTransport):
         q, qd = np.array(msg.position, dtype=float), np.array(msg.velocity, dtype=float)
         tau = np.array(msg.effort, dtype=float) if len(msg.effort) else np.zeros(len(self.joint_names))
         if order is not None:
-            q, qd, tau = q[order], qd[order], tau[order] if len(msg.effort) else tau
+            q, qd, tau = q[order], qd[order], tau[order]
         sample = JointStateSample(time=msg.header.stamp.to_sec(), q=q, qd=qd, tau=tau)
         with self._cond:
             self._state = sample

@@ -1,0 +1,65 @@
+"""RosTransport's joint-state callback: joints reordered by name into the controller's order (no master needed)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+rospy = pytest.importorskip("rospy")
+sensor_msgs = pytest.importorskip("sensor_msgs.msg")
+
+from base_controllers.transports.ros_transport import RosTransport  # noqa: E402
+from base_controllers.transports.robot_transport import TransportError  # noqa: E402
+
+NAMES = ["a", "b", "c"]
+
+
+class _Publisher:
+    """Stands in for rospy.Publisher: the transport is built without a master."""
+
+    def __init__(self, *args: object, **kwargs: object) -> None:
+        del args, kwargs
+
+    def publish(self, message: object) -> None:
+        del message
+
+    def unregister(self) -> None:
+        pass
+
+
+@pytest.fixture()
+def transport(monkeypatch: pytest.MonkeyPatch) -> RosTransport:
+    monkeypatch.setattr(rospy, "Publisher", _Publisher)
+    monkeypatch.setattr(rospy, "Subscriber", _Publisher)
+    monkeypatch.setattr(rospy, "on_shutdown", lambda hook: None)
+    return RosTransport(NAMES, "ur5")
+
+
+def _state(names: list[str], position: list[float], effort: list[float], secs: int = 1) -> object:
+    message = sensor_msgs.JointState(name=names, position=position, velocity=[10 * p for p in position], effort=effort)
+    message.header.stamp = rospy.Time(secs, 500_000_000)
+    return message
+
+
+def test_states_in_any_joint_order_come_out_in_the_controllers(transport: RosTransport) -> None:
+    cases = [
+        (NAMES, [1.0, 2.0, 3.0], [4.0, 5.0, 6.0], [4.0, 5.0, 6.0]),
+        (["c", "a", "b"], [3.0, 1.0, 2.0], [6.0, 4.0, 5.0], [4.0, 5.0, 6.0]),
+        (["c", "a", "b"], [3.0, 1.0, 2.0], [], [0.0, 0.0, 0.0]),
+        (["b", "c", "a"], [2.0, 3.0, 1.0], [5.0, 6.0, 4.0], [4.0, 5.0, 6.0]),
+        ([], [1.0, 2.0, 3.0], [4.0, 5.0, 6.0], [4.0, 5.0, 6.0]),
+    ]
+    for k, (names, position, effort, tau) in enumerate(cases):
+        transport._on_state(_state(names, position, effort, secs=k))
+        sample = transport.wait_for_state(0.1)
+        np.testing.assert_array_equal(sample.q, [1.0, 2.0, 3.0], err_msg=str(names))
+        np.testing.assert_array_equal(sample.qd, [10.0, 20.0, 30.0], err_msg=str(names))
+        np.testing.assert_array_equal(sample.tau, tau, err_msg=str(names))
+        assert sample.time == k + 0.5
+
+
+def test_a_state_without_a_controller_joint_is_refused_every_time(transport: RosTransport) -> None:
+    for _ in range(2):
+        with pytest.raises(TransportError, match="lacks a joint"):
+            transport._on_state(_state(["a", "b", "x"], [1.0, 2.0, 3.0], []))
+    transport._on_state(_state(NAMES, [1.0, 2.0, 3.0], []))
+    np.testing.assert_array_equal(transport.wait_for_state(0.1).q, [1.0, 2.0, 3.0])
