@@ -207,6 +207,38 @@ def test_warm_started_ticks_on_a_moving_target(robot: pin.RobotWrapper, ik: robo
     np.testing.assert_allclose(q, q_first, atol=1e-6)
 
 
+def test_call_at_the_verified_optimum_answers_as_a_full_solve(
+    robot: pin.RobotWrapper, ik: robotKinematics, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A warm start at the optimum the last call verified skips the Jacobian, and answers bit for bit as a
+    fresh solver: a still target, one creeping by less than the tolerance, one moving, a new posture."""
+    target = _pose(robot, LAB_Q0).translation + np.array([0.01, -0.02, 0.015])
+    q, ok, _ = ik.endeffectorInverseKinematicsLineSearch(target, "tool0", LAB_Q0, q_postural=LAB_Q0)
+    q, ok, _ = ik.endeffectorInverseKinematicsLineSearch(target, "tool0", q, q_postural=LAB_Q0)  # verifies q
+    assert ok
+    jacobians = []
+    original = pin.computeFrameJacobian
+    monkeypatch.setattr(pin, "computeFrameJacobian", lambda *args: jacobians.append(1) or original(*args))
+    posture = LAB_Q0 + 0.05
+    # (target, posture, whether the call may skip the Jacobian: None when it depends on how the last call ended)
+    calls = [(target, LAB_Q0, True), (target + 3e-8, LAB_Q0, True), (target - 4e-8, LAB_Q0, True),
+             (target, posture, False), (target, posture, None), (target, LAB_Q0, False),
+             (target + 1e-5, LAB_Q0, False), (target + 2e-5, LAB_Q0, None), (target + 2e-5, LAB_Q0, None)]
+    for goal, q_postural, skips in calls:
+        before = len(jacobians)
+        fresh = robotKinematics(robot, "tool0")
+        expected = fresh.endeffectorInverseKinematicsLineSearch(goal, "tool0", q, q_postural=q_postural)
+        assert len(jacobians) > before
+        before = len(jacobians)
+        got = ik.endeffectorInverseKinematicsLineSearch(goal, "tool0", q, q_postural=q_postural)
+        used = len(jacobians) - before
+        assert skips is None or (used == 0) == skips, (goal, q_postural, used)
+        np.testing.assert_array_equal(got[0], expected[0])
+        assert got[1:] == expected[1:]
+        assert (ik.iterations, ik.error_norm) == (fresh.iterations, fresh.error_norm)
+        q = got[0]
+
+
 def test_solution_is_wrapped_near_the_guess(robot: pin.RobotWrapper, ik: robotKinematics) -> None:
     q_true = np.array([0.4, -1.1, 1.2, -1.6, -1.5, 0.2])
     target = _pose(robot, q_true).translation

@@ -51,7 +51,12 @@ the guess ``q0``.
 * Warm start: a call stops as soon as a full Newton step of at most
   ``step_tolerance`` lands within the tolerances (the next step would be
   second order), so a warm-started call on a slowly moving target costs one
-  Jacobian, one SVD and one forward kinematics.
+  Jacobian, one SVD and one forward kinematics. A postural call whose guess
+  and posture are the configuration and posture that the previous call
+  verified optimal (both tolerances met there, as when a controller holds a
+  still set-point) only compares the new target with that configuration's
+  position: the optimality of a configuration does not depend on the
+  target, so the answer is the one a full check would give.
 
 * The result is wrapped per joint by multiples of 2 pi to the value nearest
   the guess inside the joint limits.
@@ -229,6 +234,27 @@ def _is_finite(vec: np.ndarray) -> bool:
     return math.isfinite(vec.dot(vec))
 
 
+@dataclass(frozen=True)
+class _VerifiedOptimum:
+    """A configuration ``q`` (rad) where the postural solver verified both tolerances for posture ``q_post``.
+
+    ``position`` is the frame's position there (m, base frame), as the
+    solver's check computed it, under ``settings``. Optimality for the posture (the null-space
+    gradient) depends on ``q`` and ``q_post`` only, not on the target.
+    """
+
+    settings: IKSettings
+    frame_id: int
+    q: np.ndarray
+    q_post: np.ndarray
+    position: np.ndarray
+
+    def holds(self, settings: IKSettings, frame_id: int, q: np.ndarray, q_post: np.ndarray) -> bool:
+        """Whether a call with these settings, frame, guess and posture starts exactly at this optimum."""
+        return settings is self.settings and frame_id == self.frame_id and (q == self.q).all() and \
+            (q_post == self.q_post).all()
+
+
 class robotKinematics:
     """Inverse kinematics of ``robot`` (a chain of revolute joints) for ``ee_frame`` or any frame,
     base frame (Locosim's API).
@@ -254,6 +280,7 @@ class robotKinematics:
         self._neutral = pin.neutral(self.model)
         self.iterations = 0
         self.error_norm = 0.0
+        self._optimum: _VerifiedOptimum | None = None
 
     # ----------------------------------------------------------------- API
 
@@ -294,12 +321,27 @@ class robotKinematics:
         p_des = self._target(ee_pos_des)
         fid = self._frame_id(frame_name)
         q_guess = self._joint_vector(q0, self._neutral, "q0")
-        if postural_task:
-            q_post = self._joint_vector(q_postural, self._neutral, "q_postural")
-            q, success, stationary = self._solve_position_postural(p_des, fid, q_guess, q_post, verbose)
-        else:
+        if not postural_task:
             q, success, stationary = self._solve_position(p_des, fid, q_guess, verbose)
-        return self._finish(q, q_guess, success, stationary, wrap, verbose)
+            return self._finish(q, q_guess, success, stationary, wrap, verbose)
+        q_post = self._joint_vector(q_postural, self._neutral, "q_postural")
+        optimum = self._optimum
+        if optimum is not None and optimum.holds(self.settings, fid, q_guess, q_post):
+            error = p_des - optimum.position
+            en = math.sqrt(error.dot(error))
+            if en < self.settings.position_tolerance:  # the optimum was returned unwrapped, within the limits
+                self.iterations = 1
+                self.error_norm = en
+                if verbose:
+                    _LOG.info("IK: at the verified optimum of the last call, error %.3e", en)
+                return q_guess.copy(), True, False
+        self._optimum = None
+        q, success, stationary = self._solve_position_postural(p_des, fid, q_guess, q_post, verbose)
+        q_out, success, out_of_workspace = self._finish(q, q_guess, success, stationary, wrap, verbose)
+        verified = self._optimum
+        if verified is not None and not (success and (q_out == verified.q).all()):
+            self._optimum = None  # wrapped or clipped: the verified configuration is not the answer
+        return q_out, success, out_of_workspace
 
     def endeffectorFrameInverseKinematicsLineSearch(
         self,
@@ -473,7 +515,8 @@ class robotKinematics:
 
         for iteration in range(1, st.max_iterations + 1):
             J6 = pin.computeFrameJacobian(model, data, q, fid, _LWA)
-            e = p_des - pin.updateFramePlacement(model, data, fid).translation
+            position = pin.updateFramePlacement(model, data, fid).translation
+            e = p_des - position
             en = math.sqrt(e.dot(e))
             z = q_post - q
             U, s, Vt = svd(J6[:3])
@@ -481,6 +524,7 @@ class robotKinematics:
             Vz = Vt.dot(z)
             reduced_gradient = Vz[3:]
             if en < tol and reduced_gradient.dot(reduced_gradient) < tol_post2:
+                self._optimum = _VerifiedOptimum(st, fid, q.copy(), q_post.copy(), position.copy())
                 break
             ue = U.T.dot(e)
             lam = damping(s[2], en, st, levenberg=False)
