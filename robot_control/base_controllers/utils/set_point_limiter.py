@@ -32,6 +32,12 @@ class SetPointLimiter:
         # |qd_target - v| against v_max, a_max dt, a_max dt (preallocated, no per-tick allocation).
         self._bounds = np.vstack([self.v_max, self.a_max * self.dt, self.a_max * self.dt])
         self._rates = np.empty_like(self._bounds)
+        self._within = np.empty(self._bounds.shape, dtype=bool)
+        # Constants of the limited step: a dt, (a dt)^2 and 8 a per joint, and -v_max.
+        self._dv = self.a_max * self.dt
+        self._dv2 = self._dv ** 2
+        self._eight_a = 8.0 * self.a_max
+        self._v_min = -self.v_max
 
     def reset(self, q: np.ndarray, v: np.ndarray | None = None) -> None:
         """Start from position ``q`` (rad) moving at ``v`` (rad/s, default 0)."""
@@ -57,19 +63,20 @@ class SetPointLimiter:
         np.subtract(v_wanted, self.v, out=rates[1])
         np.subtract(qd_target, self.v, out=rates[2])
         np.abs(rates, out=rates)
-        if (rates <= self._bounds).all():
+        within = np.less_equal(rates, self._bounds, out=self._within)
+        if within.all():
             self.q = q_target.copy()
             self.v = np.minimum(np.maximum(qd_target, -self.v_max), self.v_max)
             return self.q.copy(), self.v.copy()
         v_wanted = error / dt
-        dv = self.a_max * dt
-        passes = (rates <= self._bounds).all(axis=0)
+        dv = self._dv
+        passes = within.all(axis=0)
         # Fastest speed from which braking at a_max, one tick at a time, stops within |error|:
-        # v (v + a dt) / (2 a) <= |error|.
-        a = self.a_max
-        braking = np.sign(error) * 0.5 * (np.sqrt((a * dt) ** 2 + 8.0 * a * np.abs(error)) - a * dt)
-        v_goal = np.clip(np.where(np.abs(braking) < np.abs(v_wanted), braking, v_wanted), -self.v_max, self.v_max)
-        v_new = np.clip(v_goal, self.v - dv, self.v + dv)
+        # v (v + a dt) / (2 a) <= |error|. (rates[0] holds |v_wanted|; minimum/maximum clip.)
+        braking = np.sign(error) * 0.5 * (np.sqrt(self._dv2 + self._eight_a * np.abs(error)) - dv)
+        v_goal = np.where(np.abs(braking) < rates[0], braking, v_wanted)
+        v_goal = np.minimum(np.maximum(v_goal, self._v_min), self.v_max)
+        v_new = np.minimum(np.maximum(v_goal, self.v - dv), self.v + dv)
         v_new = np.where(passes, v_wanted, v_new)
         self.q = self.q + v_new * dt
         self.v = v_new
