@@ -518,19 +518,26 @@ class PyBulletSimulator:
         name = None if body_name is None else body_name.split(_SCOPE_SEPARATOR)[-1]
         return self._wrenches.clear(name)
 
+    def _link_origin(self, link: int) -> list[float]:
+        """World position (m) of the URDF frame of robot link ``link``, without its rotation."""
+        if link == -1:
+            return self._link_frame(link)[0].tolist()
+        state = pb.getLinkState(self._robot, link, computeForwardKinematics=True, physicsClientId=self._client)
+        return list(state[4])
+
     def _apply_wrenches(self, t: float) -> None:
+        """Apply the wrenches acting at ``t`` s (world-frame ones on Python floats: this runs every sub-step)."""
+        client = self._client
         for wrench in self._wrenches.active(t):
             if wrench.frame_link is None:
-                force, torque = wrench.force, wrench.torque
-                point = self._link_frame(wrench.link_index)[0] + wrench.point
+                force, torque = wrench.force.tolist(), wrench.torque
+                point = [o + d for o, d in zip(self._link_origin(wrench.link_index), wrench.point.tolist())]
             else:
                 origin, rotation = self._link_frame(wrench.frame_link)
-                force, torque, point = rotation @ wrench.force, rotation @ wrench.torque, origin + rotation @ wrench.point
-            client = self._client
-            pb.applyExternalForce(
-                self._robot, wrench.link_index, force.tolist(), point.tolist(), pb.WORLD_FRAME, physicsClientId=client
-            )
-            if np.any(torque):
+                force, torque = (rotation @ wrench.force).tolist(), rotation @ wrench.torque
+                point = (origin + rotation @ wrench.point).tolist()
+            pb.applyExternalForce(self._robot, wrench.link_index, force, point, pb.WORLD_FRAME, physicsClientId=client)
+            if torque.any():
                 pb.applyExternalTorque(self._robot, wrench.link_index, torque.tolist(), pb.WORLD_FRAME, physicsClientId=client)
 
     # ------------------------------------------------------------------ configuration
