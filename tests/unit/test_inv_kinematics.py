@@ -265,6 +265,22 @@ def test_wrap_to_limits() -> None:
     assert not inside and wrapped[1] == 0.5
 
 
+def test_no_wrap_shortcut_agrees_with_wrap_to_limits(ik: robotKinematics) -> None:
+    """Where the solver skips wrap_to_limits (every joint within its limits and less than half a turn from the
+    guess), wrap_to_limits would have returned the configuration unchanged; the shortcut is taken often."""
+    rng = np.random.default_rng(4)
+    lower, upper = ik.model.lowerPositionLimit, ik.model.upperPositionLimit
+    taken = 0
+    for _ in range(3000):
+        q = rng.uniform(lower - 0.5, upper + 0.5)
+        guess = q + rng.normal(0.0, rng.choice([0.1, 2.0, 6.0]), q.shape)
+        if ik._needs_no_wrap(q, guess):
+            taken += 1
+            wrapped, inside = wrap_to_limits(q, guess, lower, upper)
+            assert inside and np.array_equal(wrapped, q)
+    assert taken > 300
+
+
 def test_lagrangian_hessian_matches_finite_differences(robot: pin.RobotWrapper) -> None:
     model, data = robot.model, robot.data
     fid = model.getFrameId("tool0")

@@ -79,6 +79,7 @@ _LOG = logging.getLogger(__name__)
 _TWO_PI = 2.0 * math.pi
 _INV_TWO_PI = 1.0 / _TWO_PI
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+_FLOAT64 = np.dtype(np.float64)
 
 
 @dataclass(frozen=True)
@@ -234,6 +235,20 @@ def _is_finite(vec: np.ndarray) -> bool:
     return math.isfinite(vec.dot(vec))
 
 
+def _float_copy(value: object, size: int) -> np.ndarray | None:
+    """A new float (size,) array of ``value``'s entries if there are ``size`` of them, all finite; else None.
+
+    A float64 array of that shape is copied without numpy's conversion machinery.
+    """
+    if type(value) is np.ndarray and value.dtype == _FLOAT64 and value.shape == (size,):
+        vec = value.copy()
+    else:
+        vec = np.array(value, dtype=float).reshape(-1)
+        if vec.shape != (size,):
+            return None
+    return vec if _is_finite(vec) else None
+
+
 @dataclass(frozen=True)
 class _VerifiedOptimum:
     """A configuration ``q`` (rad) where the postural solver verified both tolerances for posture ``q_post``.
@@ -277,6 +292,8 @@ class robotKinematics:
         self._frame_id(ee_frame)
         self._lower = np.array(self.model.lowerPositionLimit, dtype=float)
         self._upper = np.array(self.model.upperPositionLimit, dtype=float)
+        self._lower_list: list[float] = self._lower.tolist()
+        self._upper_list: list[float] = self._upper.tolist()
         self._neutral = pin.neutral(self.model)
         self.iterations = 0
         self.error_norm = 0.0
@@ -382,27 +399,39 @@ class robotKinematics:
     def _joint_vector(self, value: np.ndarray | None, default: np.ndarray, name: str) -> np.ndarray:
         if value is None:
             return default.copy()
-        vec = np.array(value, dtype=float).reshape(-1)
-        if vec.shape != (self.nq,) or not _is_finite(vec):
+        vec = _float_copy(value, self.nq)
+        if vec is None:
             raise ValueError(f"{name} must be {self.nq} finite joint angles (rad), got {value!r}")
         return vec
 
     @staticmethod
     def _target(value: np.ndarray) -> np.ndarray:
-        vec = np.array(value, dtype=float).reshape(-1)
-        if vec.shape != (3,) or not _is_finite(vec):
+        vec = _float_copy(value, 3)
+        if vec is None:
             raise ValueError(f"ee_pos_des must be 3 finite coordinates (m, base frame), got {value!r}")
         return vec
 
+    def _needs_no_wrap(self, q: np.ndarray, q_guess: np.ndarray) -> bool:
+        """True when every joint is within its limits and less than half a turn from the guess.
+
+        :func:`wrap_to_limits` then returns ``q`` unchanged; this test runs on
+        Python floats (numpy costs about a microsecond per call on six numbers).
+        """
+        pi = math.pi
+        for value, guess, lower, upper in zip(q.tolist(), q_guess.tolist(), self._lower_list, self._upper_list):
+            if not (lower <= value <= upper and -pi < guess - value < pi):
+                return False
+        return True
+
     def _finish(self, q: np.ndarray, q_guess: np.ndarray, success: bool, stationary: bool,
                 wrap: bool, verbose: bool) -> tuple[np.ndarray, bool, bool]:
-        if wrap:
+        if not wrap or self._needs_no_wrap(q, q_guess):
+            q = q.copy()
+        else:
             q, inside = wrap_to_limits(q, q_guess, self._lower, self._upper)
             if not inside:
                 success = False
                 _LOG.warning("IK solution outside the joint limits, clipped to %s", q)
-        else:
-            q = q.copy()
         if verbose:
             _LOG.info("IK: %d iterations, error %.3e, success %s, stationary %s",
                       self.iterations, self.error_norm, success, stationary)
