@@ -4,7 +4,9 @@
 ROS (headless, ``max_rtf:=0``), with its missed ticks; ``ratio`` is its
 control ticks per wall second over the bare ping-pong rate measured in the
 same run (``transport_bound``), the bound for any lockstep exchange over ROS.
-``in_process_rtf``: the same exercise through the in-process transport.
+``in_process_rtf``: the same exercise through the in-process transport; its
+tick time plus the bare round trip is the ceiling of a lockstep tick over ROS,
+given in ``closed_loop_rtf``'s note.
 """
 from __future__ import annotations
 
@@ -18,6 +20,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 DURATION = 10.0
 REPEATS = 3
+#: In-process runs take about 2 s each: more of them steady the median on a noisy host.
+IN_PROCESS_REPEATS = 7
 
 
 def _free_port() -> int:
@@ -67,6 +71,13 @@ def closed_loop_rows(context: dict, extra: list[str] | None = None, name: str = 
              f"missed ticks {max(missed)}", f"lab node CPU {_median(cpu):.0f} us per tick"]
     if queued:
         parts.append(f"{rate / queued:.2f} of rospy's queued ping-pong ({queued:,.0f}/s)")
+    tick_us = context.get("in_process_rtf", {}).get("tick_us")
+    if bound and tick_us:
+        # A lockstep tick over ROS needs at least one bare round trip plus the work of the tick itself,
+        # which the in-process run measures without any transport.
+        ceiling = 1.0 / (1.0 / bound + tick_us * 1e-6)
+        parts.append(f"ceiling of a lockstep tick (round trip + in-process tick of {tick_us:.0f} us): "
+                     f"{ceiling:,.0f}/s, ratio {ceiling / bound:.2f}")
     note = "; ".join(parts)
     return [{
         "name": name,
@@ -82,20 +93,25 @@ def closed_loop_rows(context: dict, extra: list[str] | None = None, name: str = 
 def in_process_rows() -> list[dict]:
     from lab_exercises.L8_admittance import run_lab
 
-    rtfs, cpu = [], []
+    rtfs, cpu, ticks = [], [], []
     with tempfile.TemporaryDirectory() as tmp:
-        for i in range(REPEATS):
+        for i in range(IN_PROCESS_REPEATS):
             summary = run_lab({"exercise": "2.3", "duration": DURATION, "results_dir": f"{tmp}/run{i}"})
             rtfs.append(summary["sim_time"] / summary["wall_time"])
             cpu.append(summary["cpu_time"] / summary["ticks"] * 1e6)
+            ticks.append(summary["wall_time"] / summary["ticks"] * 1e6)
     return [{"name": "in_process_rtf", "ours": _median(rtfs), "baseline_us": None, "ratio": None, "p99_us": None,
-             "n": REPEATS, "note": f"exercise 2.3, in-process transport, simulated s per wall s; "
-                                   f"CPU {_median(cpu):.0f} us per tick (controller and simulator)"}]
+             "n": IN_PROCESS_REPEATS, "tick_us": _median(ticks),
+             "note": f"exercise 2.3, in-process transport, simulated s per wall s; wall {_median(ticks):.0f} us and "
+                     f"CPU {_median(cpu):.0f} us per tick (controller and simulator)"}]
 
 
 def run(context: dict | None = None) -> list[dict]:
-    context = context or {}
-    return closed_loop_rows(context) + in_process_rows()
+    """The in-process run first: its tick time bounds the closed loop's (see closed_loop_rows' note)."""
+    context = dict(context or {})
+    in_process = in_process_rows()
+    context["in_process_rtf"] = in_process[0]
+    return closed_loop_rows(context) + in_process
 
 
 if __name__ == "__main__":
