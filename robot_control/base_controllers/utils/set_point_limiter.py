@@ -28,8 +28,8 @@ class SetPointLimiter:
         self.dt = float(dt)
         self.q: np.ndarray | None = None
         self.v = np.zeros_like(self.v_max)
-        # Pass-through test of one tick as a single comparison: rows |v_wanted|, |v_wanted - v|,
-        # |qd_target - v| against v_max, a_max dt, a_max dt (preallocated, no per-tick allocation).
+        # Per-joint tests of the limited step: rows |v_wanted|, |v_wanted - v|, |qd_target - v|
+        # against v_max, a_max dt, a_max dt (preallocated, no per-tick allocation).
         self._bounds = np.vstack([self.v_max, self.a_max * self.dt, self.a_max * self.dt])
         self._rates = np.empty_like(self._bounds)
         self._within = np.empty(self._bounds.shape, dtype=bool)
@@ -38,11 +38,26 @@ class SetPointLimiter:
         self._dv2 = self._dv ** 2
         self._eight_a = 8.0 * self.a_max
         self._v_min = -self.v_max
+        self._v_max_list: list[float] = self.v_max.tolist()
+        self._dv_list: list[float] = self._dv.tolist()
 
     def reset(self, q: np.ndarray, v: np.ndarray | None = None) -> None:
         """Start from position ``q`` (rad) moving at ``v`` (rad/s, default 0)."""
         self.q = np.array(q, dtype=float)
         self.v = np.zeros_like(self.q) if v is None else np.array(v, dtype=float)
+
+    def _passes_through(self, q_target: np.ndarray, qd_target: np.ndarray) -> bool:
+        """Whether every joint reaches the request this tick within the limits:
+        ``|e / dt| <= v_max``, ``|e / dt - v| <= a_max dt`` and ``|qd_target - v| <= a_max dt``
+        with ``e = q_target - q``. Runs on Python floats (the common case of a tracked reference).
+        """
+        dt = self.dt
+        for target, q, rate, v, v_max, dv in zip(q_target.tolist(), self.q.tolist(), qd_target.tolist(),
+                                                   self.v.tolist(), self._v_max_list, self._dv_list):
+            wanted = (target - q) / dt
+            if not (abs(wanted) <= v_max and abs(wanted - v) <= dv and abs(rate - v) <= dv):
+                return False
+        return True
 
     def __call__(self, q_target: np.ndarray, qd_target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The limited (q_des, qd_des) of this tick for the requested ones.
@@ -57,6 +72,10 @@ class SetPointLimiter:
         dt = self.dt
         q_target = np.asarray(q_target, dtype=float)
         qd_target = np.asarray(qd_target, dtype=float)
+        if self._passes_through(q_target, qd_target):
+            self.q = q_target.copy()
+            self.v = np.minimum(np.maximum(qd_target, self._v_min), self.v_max)
+            return self.q.copy(), self.v.copy()
         error = q_target - self.q
         rates = self._rates
         v_wanted = np.divide(error, dt, out=rates[0])
@@ -64,10 +83,6 @@ class SetPointLimiter:
         np.subtract(qd_target, self.v, out=rates[2])
         np.abs(rates, out=rates)
         within = np.less_equal(rates, self._bounds, out=self._within)
-        if within.all():
-            self.q = q_target.copy()
-            self.v = np.minimum(np.maximum(qd_target, -self.v_max), self.v_max)
-            return self.q.copy(), self.v.copy()
         v_wanted = error / dt
         dv = self._dv
         passes = within.all(axis=0)
