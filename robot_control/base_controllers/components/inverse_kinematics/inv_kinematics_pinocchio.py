@@ -567,18 +567,19 @@ class robotKinematics:
                 # Share of the error the linearised constraint cannot remove (near singular directions).
                 residual = (1.0 - s * gain) * ue
                 feasible = en < tol or residual.dot(residual) <= infeasible2 * en * en
-            merit = 0.5 * z.dot(z) + mu * en
+            half_zz = 0.5 * z.dot(z)
+            merit = half_zz + mu * en
             alpha = 0.0
             if feasible:
                 clamp = min(1.0, max_task_step / en) if en > 0.0 else 1.0
-                dq_range = (clamp * gain * ue).dot(Vr)
+                dq_range = ((clamp * gain if clamp != 1.0 else gain) * ue).dot(Vr)
                 W = postural_lagrangian_hessian(J6, U.dot(gain * Vz[:3]))
                 ZW = Zt.dot(W)
                 y = _solve_floored(ZW.dot(Zt.T), reduced_gradient - ZW.dot(dq_range), floor)
                 dq = dq_range + y.dot(Zt)
                 nu_qp = U.dot(gain * Vr.dot(z - W.dot(dq)))
                 mu = max(mu, math.sqrt(nu_qp.dot(nu_qp)) + st.penalty_margin)
-                merit = 0.5 * z.dot(z) + mu * en
+                merit = half_zz + mu * en
                 scale = self._capped(dq)
                 # Directional derivative of the merit along dq; e . J dq = scale * clamp * descent >= 0.
                 slope = -z.dot(dq) - (mu * scale * clamp * descent / en if en > 0.0 else 0.0)
