@@ -208,10 +208,13 @@ def test_warm_started_ticks_on_a_moving_target(robot: pin.RobotWrapper, ik: robo
 
 
 def test_call_at_the_verified_optimum_answers_as_a_full_solve(
-    robot: pin.RobotWrapper, ik: robotKinematics, monkeypatch: pytest.MonkeyPatch
+    robot: pin.RobotWrapper, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """A warm start at the optimum the last call verified skips the Jacobian, and answers bit for bit as a
-    fresh solver: a still target, one creeping by less than the tolerance, one moving, a new posture."""
+    fresh solver: a still target, one creeping by less than the tolerance, one moving, a new posture
+    (chord steps off: they depend on the solver's history by design)."""
+    settings = IKSettings(chord_radius=0.0)
+    ik = robotKinematics(robot, "tool0", settings)
     target = _pose(robot, LAB_Q0).translation + np.array([0.01, -0.02, 0.015])
     q, ok, _ = ik.endeffectorInverseKinematicsLineSearch(target, "tool0", LAB_Q0, q_postural=LAB_Q0)
     q, ok, _ = ik.endeffectorInverseKinematicsLineSearch(target, "tool0", q, q_postural=LAB_Q0)  # verifies q
@@ -226,7 +229,7 @@ def test_call_at_the_verified_optimum_answers_as_a_full_solve(
              (target + 1e-5, LAB_Q0, False), (target + 2e-5, LAB_Q0, None), (target + 2e-5, LAB_Q0, None)]
     for goal, q_postural, skips in calls:
         before = len(jacobians)
-        fresh = robotKinematics(robot, "tool0")
+        fresh = robotKinematics(robot, "tool0", settings)
         expected = fresh.endeffectorInverseKinematicsLineSearch(goal, "tool0", q, q_postural=q_postural)
         assert len(jacobians) > before
         before = len(jacobians)
@@ -237,6 +240,38 @@ def test_call_at_the_verified_optimum_answers_as_a_full_solve(
         assert got[1:] == expected[1:]
         assert (ik.iterations, ik.error_norm) == (fresh.iterations, fresh.error_norm)
         q = got[0]
+
+
+@pytest.mark.parametrize(("speed", "full_share"), [(0.002, 0.05), (0.02, 0.1), (0.25, 0.6)])
+def test_chord_steps_track_the_postural_optimum(
+    robot: pin.RobotWrapper, ik: robotKinematics, monkeypatch: pytest.MonkeyPatch, speed: float, full_share: float
+) -> None:
+    """Warm-started ticks on a target moving at ``speed`` m/s: chord steps (no SVD) do all but ``full_share``
+    of the ticks, and every answer meets the tolerance and is the postural optimum that a cold full solve
+    finds, within 1e-6 rad (both solvers stop within their tolerances: about 3e-7 rad apart, as without
+    chord steps)."""
+    from base_controllers.components.inverse_kinematics import inv_kinematics_pinocchio as module
+
+    decompositions = []
+    original = module.svd
+    monkeypatch.setattr(module, "svd", lambda *args: decompositions.append(1) or original(*args))
+    start = _pose(robot, LAB_Q0).translation
+    direction = np.array([0.6, -0.64, 0.48])
+    q, ok, _ = ik.endeffectorInverseKinematicsLineSearch(start, "tool0", LAB_Q0, q_postural=LAB_Q0)
+    ticks, worst = 300, 0.0
+    full = robotKinematics(robot, "tool0", IKSettings(chord_radius=0.0))
+    decompositions.clear()
+    for k in range(1, ticks + 1):
+        target = start + speed * 1e-3 * k * direction
+        q, ok, _ = ik.endeffectorInverseKinematicsLineSearch(target, "tool0", q, q_postural=LAB_Q0)
+        assert ok and np.linalg.norm(_pose(robot, q).translation - target) < 1e-7
+        used = len(decompositions)
+        q_full, ok_full, _ = full.endeffectorInverseKinematicsLineSearch(target, "tool0", LAB_Q0, q_postural=LAB_Q0)
+        del decompositions[used:]
+        assert ok_full
+        worst = max(worst, float(np.max(np.abs(q - q_full))))
+    assert worst < 1e-6
+    assert len(decompositions) <= full_share * ticks
 
 
 def test_solution_is_wrapped_near_the_guess(robot: pin.RobotWrapper, ik: robotKinematics) -> None:

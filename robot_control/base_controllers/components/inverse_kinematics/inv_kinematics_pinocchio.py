@@ -58,6 +58,19 @@ the guess ``q0``.
   position: the optimality of a configuration does not depend on the
   target, so the answer is the one a full check would give.
 
+* Chord steps (postural task): a regular SQP iteration keeps its
+  factorisation of the KKT system (SVD of ``J``, Lagrangian Hessian,
+  reduced Hessian) and its multiplier. A later call that starts within
+  ``chord_radius`` of where it was factorised first takes Newton steps with
+  that matrix and residuals exact at each iterate (the Lagrangian gradient
+  ``(q_postural - q) - J(q)^T nu`` and the task error), under the same
+  merit, step-length and tolerance tests as the full iteration. The
+  solution is the same (the residuals are exact; only the convergence is
+  linear instead of quadratic): a target moving slowly, as the admittance's
+  set-point, costs a Jacobian and a few products a tick instead of an SVD
+  and a Hessian. When they do not meet the tolerance quickly, the full
+  solver goes on from the last iterate.
+
 * The result is wrapped per joint by multiples of 2 pi to the value nearest
   the guess inside the joint limits.
 """
@@ -126,6 +139,10 @@ class IKSettings:
     line_search_factor: float = 0.5
     #: Line-search reductions before an iteration gives up.
     max_line_search_steps: int = 30
+    #: Largest distance (Euclidean) of a warm start from the configuration where the last regular
+    #: SQP iteration factorised its KKT system, for a chord step to reuse that factorisation [rad];
+    #: 0 turns chord steps off.
+    chord_radius: float = 1e-3
 
     def __post_init__(self) -> None:
         positive = ("position_tolerance", "orientation_tolerance", "postural_tolerance", "step_tolerance",
@@ -136,6 +153,8 @@ class IKSettings:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f"IKSettings.{name} must be finite and > 0, got {value!r}")
+        if not (math.isfinite(self.chord_radius) and self.chord_radius >= 0.0):
+            raise ValueError(f"IKSettings.chord_radius must be finite and >= 0, got {self.chord_radius!r}")
         if not 0.0 < self.line_search_factor < 1.0:
             raise ValueError(f"IKSettings.line_search_factor must be in (0, 1), got {self.line_search_factor!r}")
         for name in ("max_iterations", "max_line_search_steps"):
@@ -183,6 +202,9 @@ def wrap_to_limits(q: np.ndarray, q_guess: np.ndarray, lower: np.ndarray, upper:
     return np.where(ok, fixed, np.clip(wrapped, lower, upper)), False
 
 
+#: Most chord steps per call, and the error ratio each must reach for the next to be taken.
+CHORD_STEPS = 3
+CHORD_CONTRACTION = 0.1
 #: Upper-triangular masks with 0.5 on the diagonal, by size: ``M + M.T`` of a masked matrix mirrors its upper part.
 _HALF_UPPER_MASKS: dict[int, np.ndarray] = {}
 #: Pinocchio joint models the solvers support (1-DoF revolute).
@@ -270,6 +292,31 @@ class _VerifiedOptimum:
             (q_post == self.q_post).all()
 
 
+class _Factorisation:
+    """The KKT system of a regular postural SQP iteration at ``q`` (rad), kept for chord steps.
+
+    ``J = U diag(1 / gain) Vr`` (3x6 position Jacobian, base frame), ``Zt``
+    the orthonormal basis of its null space (rows), ``W`` the Lagrangian
+    Hessian, ``H = Zt W Zt^T`` the reduced Hessian (floored when solved) and
+    ``nu`` the multiplier estimate (rad^2/m) at the configuration the
+    iteration stepped to, updated by each chord step.
+    """
+
+    __slots__ = ("settings", "frame_id", "q", "U", "gain", "Vr", "Zt", "W", "H", "nu")
+
+    def __init__(self, settings: IKSettings, frame_id: int, q: np.ndarray, U: np.ndarray, gain: np.ndarray,
+                 Vr: np.ndarray, Zt: np.ndarray, W: np.ndarray, H: np.ndarray, nu: np.ndarray) -> None:
+        self.settings, self.frame_id, self.q = settings, frame_id, q
+        self.U, self.gain, self.Vr, self.Zt, self.W, self.H, self.nu = U, gain, Vr, Zt, W, H, nu
+
+    def near(self, settings: IKSettings, frame_id: int, q: np.ndarray) -> bool:
+        """Whether a call with these settings and frame starts within ``chord_radius`` of ``self.q``."""
+        if settings is not self.settings or frame_id != self.frame_id:
+            return False
+        d = q - self.q
+        return d.dot(d) <= settings.chord_radius * settings.chord_radius
+
+
 class robotKinematics:
     """Inverse kinematics of ``robot`` (a chain of revolute joints) for ``ee_frame`` or any frame,
     base frame (Locosim's API).
@@ -298,6 +345,7 @@ class robotKinematics:
         self.iterations = 0
         self.error_norm = 0.0
         self._optimum: _VerifiedOptimum | None = None
+        self._factorisation: _Factorisation | None = None
 
     # ----------------------------------------------------------------- API
 
@@ -353,7 +401,17 @@ class robotKinematics:
                     _LOG.info("IK: at the verified optimum of the last call, error %.3e", en)
                 return q_guess.copy(), True, False
         self._optimum = None
-        q, success, stationary = self._solve_position_postural(p_des, fid, q_guess, q_post, verbose)
+        q_start = q_guess
+        factorisation = self._factorisation
+        if factorisation is not None and factorisation.near(self.settings, fid, q_guess):
+            q_start, done = self._chord_steps(factorisation, p_des, fid, q_guess, q_post)
+            if done:
+                if verbose:
+                    _LOG.info("IK: %d chord step(s), error %.3e", self.iterations, self.error_norm)
+                return self._finish(q_start, q_guess, True, False, wrap, False)
+        chord_steps = self.iterations if q_start is not q_guess else 0
+        q, success, stationary = self._solve_position_postural(p_des, fid, q_start, q_post, verbose)
+        self.iterations += chord_steps
         q_out, success, out_of_workspace = self._finish(q, q_guess, success, stationary, wrap, verbose)
         verified = self._optimum
         if verified is not None and not (success and (q_out == verified.q).all()):
@@ -532,6 +590,7 @@ class robotKinematics:
         en = math.inf
         iteration = 0
         last_err = np.zeros(3)
+        self._factorisation = None
 
         def error_of(q_trial: np.ndarray) -> float:
             pin.forwardKinematics(model, data, q_trial)
@@ -543,6 +602,7 @@ class robotKinematics:
             return 0.5 * dz.dot(dz) + mu * error_of(q_trial)
 
         for iteration in range(1, st.max_iterations + 1):
+            factorisation = None
             J6 = pin.computeFrameJacobian(model, data, q, fid, _LWA)
             position = pin.updateFramePlacement(model, data, fid).translation
             e = p_des - position
@@ -575,10 +635,13 @@ class robotKinematics:
                 dq_range = ((clamp * gain if clamp != 1.0 else gain) * ue).dot(Vr)
                 W = postural_lagrangian_hessian(J6, U.dot(gain * Vz[:3]))
                 ZW = Zt.dot(W)
-                y = _solve_floored(ZW.dot(Zt.T), reduced_gradient - ZW.dot(dq_range), floor)
+                H = ZW.dot(Zt.T)
+                y = _solve_floored(H, reduced_gradient - ZW.dot(dq_range), floor)
                 dq = dq_range + y.dot(Zt)
                 nu_qp = U.dot(gain * Vr.dot(z - W.dot(dq)))
                 mu = max(mu, math.sqrt(nu_qp.dot(nu_qp)) + st.penalty_margin)
+                if lam == 0.0 and clamp == 1.0:
+                    factorisation = _Factorisation(st, fid, q, U, gain, Vr, Zt, W, H, nu_qp)
                 merit = half_zz + mu * en
                 scale = self._capped(dq)
                 # Directional derivative of the merit along dq; e . J dq = scale * clamp * descent >= 0.
@@ -609,6 +672,7 @@ class robotKinematics:
                 _LOG.debug("IK postural iter %d: |e| %.3e |Z^T z| %.3e alpha %.3g mu %.3g", iteration, en,
                            math.sqrt(reduced_gradient.dot(reduced_gradient)), alpha, mu)
             q = q_new
+            self._factorisation = factorisation if alpha == 1.0 else None
             en_new = math.sqrt(last_err.dot(last_err))  # the line search's last evaluation is at q
             if en_new < tol and alpha == 1.0 and dq.dot(dq) < tol_step2:
                 en = en_new
@@ -624,6 +688,63 @@ class robotKinematics:
         self.iterations = iteration
         self.error_norm = en
         return q, en < tol, stationary
+
+    def _chord_steps(self, kkt: _Factorisation, p_des: np.ndarray, fid: int, q: np.ndarray,
+                     q_post: np.ndarray) -> tuple[np.ndarray, bool]:
+        """Newton steps on the KKT conditions of the postural task with a kept factorisation.
+
+        The residuals are exact at each iterate: the Lagrangian gradient
+        ``g = (q_post - q) - J(q)^T nu`` and the task error ``e``; only the
+        KKT matrix ``[W J^T; J 0]`` is the one factorised within
+        ``chord_radius`` of the start (a chord method: the same solution,
+        with linear instead of quadratic convergence). A step is kept, and
+        ``nu`` updated, when it is short (``step_tolerance``) and passes the
+        Armijo test of the SQP's merit function; the steps go on while each
+        divides the error by at least ``1 / CHORD_CONTRACTION``, at most
+        ``CHORD_STEPS`` of them. Returns ``(q, done)``: done when ``q`` meets
+        ``position_tolerance``; otherwise ``q`` is the last kept iterate, for
+        the full solver to go on from (also when the start already meets the
+        target: the full solver verifies the posture there).
+        """
+        st = self.settings
+        model, data = self.model, self.data
+        tol = st.position_tolerance
+        J6 = pin.computeFrameJacobian(model, data, q, fid, _LWA)
+        e = p_des - pin.updateFramePlacement(model, data, fid).translation
+        en = math.sqrt(e.dot(e))
+        if not tol <= en <= st.max_task_step:
+            return q, False
+        U, gain, Vr, Zt, W = kkt.U, kkt.gain, kkt.Vr, kkt.Zt, kkt.W
+        for step in range(1, CHORD_STEPS + 1):
+            J = J6[:3]
+            z = q_post - q
+            g = z - kkt.nu.dot(J)
+            dq_range = (gain * U.T.dot(e)).dot(Vr)
+            y = _solve_floored(kkt.H, Zt.dot(g - W.dot(dq_range)), st.min_reduced_curvature)
+            dq = dq_range + y.dot(Zt)
+            if dq.dot(dq) >= st.step_tolerance * st.step_tolerance:
+                return q, False
+            nu = kkt.nu + U.dot(gain * Vr.dot(g - W.dot(dq)))
+            mu = math.sqrt(nu.dot(nu)) + st.penalty_margin
+            slope = -z.dot(dq) - mu * e.dot(J.dot(dq)) / en
+            if slope >= 0.0:
+                return q, False
+            q_new = q + dq
+            J6 = pin.computeFrameJacobian(model, data, q_new, fid, _LWA)
+            e_new = p_des - pin.updateFramePlacement(model, data, fid).translation
+            en_new = math.sqrt(e_new.dot(e_new))
+            dz = q_post - q_new
+            if 0.5 * dz.dot(dz) + mu * en_new > 0.5 * z.dot(z) + mu * en + st.armijo * slope:
+                return q, False
+            kkt.nu = nu
+            self.iterations = step
+            self.error_norm = en_new
+            if en_new < tol:
+                return q_new, True
+            if en_new > CHORD_CONTRACTION * en:
+                return q_new, False
+            q, e, en = q_new, e_new, en_new
+        return q, False
 
     def _solve_pose(self, p_des: np.ndarray, R_des: np.ndarray, fid: int, q: np.ndarray,
                     verbose: bool) -> tuple[np.ndarray, bool, bool]:
