@@ -49,14 +49,15 @@ SET_POINT_ACCELERATION = 15.0
 def _valid_command(command: tuple[np.ndarray, np.ndarray, np.ndarray], n: int) -> bool:
     """True when every vector of ``command`` has ``n`` finite values.
 
-    The sum of squares is finite exactly when every value is finite, unless
-    it overflows (values above ~1e154): only then is each value looked at.
+    The sum (on Python floats: an overflow gives inf, not a warning) is
+    finite exactly when every value is finite, unless it overflows (values
+    near 1e308): only then is each value looked at.
     """
     q, qd, tau = command
     shape = (n,)
     if q.shape != shape or qd.shape != shape or tau.shape != shape:
         return False
-    if math.isfinite(q.dot(q) + qd.dot(qd) + tau.dot(tau)):
+    if math.isfinite(sum(q.tolist()) + sum(qd.tolist()) + sum(tau.tolist())):
         return True
     return all(bool(np.isfinite(c).all()) for c in command)
 

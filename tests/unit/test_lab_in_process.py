@@ -150,12 +150,13 @@ def test_command_check_tells_finite_from_non_finite_even_past_overflow() -> None
 
     ok = np.zeros(6)
     assert _valid_command((ok, ok, ok), 6)
-    assert _valid_command((ok, ok, np.full(6, 1e200)), 6)  # squares overflow, values finite
+    assert _valid_command((ok, ok, np.full(6, 1.7e308)), 6)  # the sum overflows, the values are finite
+    assert _valid_command((np.full(6, 1e200), ok, np.full(6, -1e200)), 6)
     for bad in (np.inf, -np.inf, np.nan):
         vector = ok.copy()
         vector[3] = bad
         assert not _valid_command((ok, vector, ok), 6)
-        assert not _valid_command((np.full(6, 1e200), ok, vector), 6)
+        assert not _valid_command((np.full(6, 1.7e308), ok, vector), 6)
     assert not _valid_command((ok, np.zeros(5), ok), 6)
     assert not _valid_command((ok, ok, np.zeros((6, 1))), 6)
 
