@@ -273,7 +273,8 @@ def _float_copy(value: object, size: int) -> np.ndarray | None:
 
 @dataclass(frozen=True)
 class _VerifiedOptimum:
-    """A configuration ``q`` (rad) where the postural solver verified both tolerances for posture ``q_post``.
+    """A configuration ``q`` (rad, a list) where the postural solver verified both tolerances for posture
+    ``q_post`` (a list: compared exactly, as Python floats).
 
     ``position`` is the frame's position there (m, base frame), as the
     solver's check computed it, under ``settings``. Optimality for the posture (the null-space
@@ -282,14 +283,14 @@ class _VerifiedOptimum:
 
     settings: IKSettings
     frame_id: int
-    q: np.ndarray
-    q_post: np.ndarray
+    q: list[float]
+    q_post: list[float]
     position: np.ndarray
 
     def holds(self, settings: IKSettings, frame_id: int, q: np.ndarray, q_post: np.ndarray) -> bool:
         """Whether a call with these settings, frame, guess and posture starts exactly at this optimum."""
-        return settings is self.settings and frame_id == self.frame_id and (q == self.q).all() and \
-            (q_post == self.q_post).all()
+        return settings is self.settings and frame_id == self.frame_id and q.tolist() == self.q and \
+            q_post.tolist() == self.q_post
 
 
 class _Factorisation:
@@ -414,7 +415,7 @@ class robotKinematics:
         self.iterations += chord_steps
         q_out, success, out_of_workspace = self._finish(q, q_guess, success, stationary, wrap, verbose)
         verified = self._optimum
-        if verified is not None and not (success and (q_out == verified.q).all()):
+        if verified is not None and not (success and q_out.tolist() == verified.q):
             self._optimum = None  # wrapped or clipped: the verified configuration is not the answer
         return q_out, success, out_of_workspace
 
@@ -613,7 +614,7 @@ class robotKinematics:
             Vz = Vt.dot(z)
             reduced_gradient = Vz[3:]
             if en < tol and reduced_gradient.dot(reduced_gradient) < tol_post2:
-                self._optimum = _VerifiedOptimum(st, fid, q.copy(), q_post.copy(), position.copy())
+                self._optimum = _VerifiedOptimum(st, fid, q.tolist(), q_post.tolist(), position.copy())
                 break
             ue = U.T.dot(e)
             lam = damping(s[2], en, st, levenberg=False)
