@@ -18,9 +18,10 @@ class _Publisher:
 
     def __init__(self, *args: object, **kwargs: object) -> None:
         del args, kwargs
+        self.stamps: list = []
 
     def publish(self, message: object) -> None:
-        del message
+        self.stamps.append(message.header.stamp)
 
     def unregister(self) -> None:
         pass
@@ -63,3 +64,12 @@ def test_a_state_without_a_controller_joint_is_refused_every_time(transport: Ros
             transport._on_state(_state(["a", "b", "x"], [1.0, 2.0, 3.0], []))
     transport._on_state(_state(NAMES, [1.0, 2.0, 3.0], []))
     np.testing.assert_array_equal(transport.wait_for_state(0.1).q, [1.0, 2.0, 3.0])
+
+
+def test_a_command_carries_the_stamp_of_the_latest_state(transport: RosTransport) -> None:
+    """Lockstep pairs the command of step k with its state: the command's stamp is that state's."""
+    transport.send_command(np.zeros(3), np.zeros(3), np.zeros(3))  # before any state: time 0
+    for secs in (3, 4):
+        transport._on_state(_state(NAMES, [0.1, 0.2, 0.3], [1.0, 2.0, 3.0], secs=secs))
+        transport.send_command(np.zeros(3), np.zeros(3), np.zeros(3))
+    assert [stamp.to_sec() for stamp in transport._pub.stamps] == [0.0, 3.5, 4.5]

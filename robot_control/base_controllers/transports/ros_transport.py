@@ -63,6 +63,7 @@ class RosTransport(RobotTransport):
         self._order: np.ndarray | None = None
         self._wrench = np.zeros(6)
         self._wrench_time = -1.0
+        self._stamp = rospy.Time(0)
         self._command = JointState()
         self._command.name = list(self.joint_names)
         self._stopping = False
@@ -106,9 +107,11 @@ class RosTransport(RobotTransport):
         tau = np.array(msg.effort, dtype=float) if len(msg.effort) else np.zeros(len(self.joint_names))
         if order is not None:
             q, qd, tau = q[order], qd[order], tau[order]
-        sample = JointStateSample(time=msg.header.stamp.to_sec(), q=q, qd=qd, tau=tau)
+        stamp = msg.header.stamp
+        sample = JointStateSample(time=stamp.to_sec(), q=q, qd=qd, tau=tau)
         with self._cond:
             self._state = sample
+            self._stamp = stamp
             self._seq += 1
             self._cond.notify()
 
@@ -138,7 +141,7 @@ class RosTransport(RobotTransport):
         if self._stopping:
             return
         msg = self._command
-        msg.header.stamp = rospy.Time.from_sec(self._state.time) if self._state is not None else rospy.Time(0)
+        msg.header.stamp = self._stamp  # the stamp of the latest joint state, as received
         msg.position = q_des.tolist()
         msg.velocity = qd_des.tolist()
         msg.effort = tau_ffwd.tolist()
