@@ -8,6 +8,8 @@ that moves within the limits passes through unchanged.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -28,18 +30,13 @@ class SetPointLimiter:
         self.dt = float(dt)
         self.q: np.ndarray | None = None
         self.v = np.zeros_like(self.v_max)
-        # Per-joint tests of the limited step: rows |v_wanted|, |v_wanted - v|, |qd_target - v|
-        # against v_max, a_max dt, a_max dt (preallocated, no per-tick allocation).
-        self._bounds = np.vstack([self.v_max, self.a_max * self.dt, self.a_max * self.dt])
-        self._rates = np.empty_like(self._bounds)
-        self._within = np.empty(self._bounds.shape, dtype=bool)
-        # Constants of the limited step: a dt, (a dt)^2 and 8 a per joint, and -v_max.
-        self._dv = self.a_max * self.dt
-        self._dv2 = self._dv ** 2
-        self._eight_a = 8.0 * self.a_max
+        # Per-joint constants of a tick, as Python floats: v_max, a dt, (a dt)^2 and 8 a; -v_max as an array.
+        dv = self.a_max * self.dt
         self._v_min = -self.v_max
         self._v_max_list: list[float] = self.v_max.tolist()
-        self._dv_list: list[float] = self._dv.tolist()
+        self._dv_list: list[float] = dv.tolist()
+        self._dv2_list: list[float] = (dv ** 2).tolist()
+        self._eight_a_list: list[float] = (8.0 * self.a_max).tolist()
 
     def reset(self, q: np.ndarray, v: np.ndarray | None = None) -> None:
         """Start from position ``q`` (rad) moving at ``v`` (rad/s, default 0)."""
@@ -59,6 +56,35 @@ class SetPointLimiter:
                 return False
         return True
 
+    def _limited_step(self, q_target: np.ndarray, qd_target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Set-point and speed (rad, rad/s) after one tick toward a request out of reach, joint by joint.
+
+        A joint whose request is reachable moves to it at ``e / dt``. Another
+        aims at the fastest speed from which braking at ``a_max``, one tick at
+        a time, stops within ``|e|`` (``v (v + a dt) / (2 a) <= |e|``), or at
+        ``e / dt`` if slower, within ``v_max``; its speed changes by at most
+        ``a_max dt``. On Python floats: a dozen operations per joint.
+        """
+        dt = self.dt
+        positions, speeds = [], []
+        for target, q, rate, v, v_max, dv, dv2, eight_a in zip(
+                q_target.tolist(), self.q.tolist(), qd_target.tolist(), self.v.tolist(),
+                self._v_max_list, self._dv_list, self._dv2_list, self._eight_a_list):
+            error = target - q
+            wanted = error / dt
+            reach = abs(wanted)
+            if reach <= v_max and abs(wanted - v) <= dv and abs(rate - v) <= dv:
+                speed = wanted
+            else:
+                sign = 1.0 if error > 0.0 else -1.0 if error < 0.0 else 0.0
+                braking = sign * 0.5 * (math.sqrt(dv2 + eight_a * abs(error)) - dv)
+                goal = braking if abs(braking) < reach else wanted
+                goal = min(max(goal, -v_max), v_max)
+                speed = min(max(goal, v - dv), v + dv)
+            positions.append(q + speed * dt)
+            speeds.append(speed)
+        return np.array(positions), np.array(speeds)
+
     def __call__(self, q_target: np.ndarray, qd_target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The limited (q_des, qd_des) of this tick for the requested ones.
 
@@ -76,23 +102,5 @@ class SetPointLimiter:
             self.q = q_target.copy()
             self.v = np.minimum(np.maximum(qd_target, self._v_min), self.v_max)
             return self.q.copy(), self.v.copy()
-        error = q_target - self.q
-        rates = self._rates
-        v_wanted = np.divide(error, dt, out=rates[0])
-        np.subtract(v_wanted, self.v, out=rates[1])
-        np.subtract(qd_target, self.v, out=rates[2])
-        np.abs(rates, out=rates)
-        within = np.less_equal(rates, self._bounds, out=self._within)
-        v_wanted = error / dt
-        dv = self._dv
-        passes = within.all(axis=0)
-        # Fastest speed from which braking at a_max, one tick at a time, stops within |error|:
-        # v (v + a dt) / (2 a) <= |error|. (rates[0] holds |v_wanted|; minimum/maximum clip.)
-        braking = np.sign(error) * 0.5 * (np.sqrt(self._dv2 + self._eight_a * np.abs(error)) - dv)
-        v_goal = np.where(np.abs(braking) < rates[0], braking, v_wanted)
-        v_goal = np.minimum(np.maximum(v_goal, self._v_min), self.v_max)
-        v_new = np.minimum(np.maximum(v_goal, self.v - dv), self.v + dv)
-        v_new = np.where(passes, v_wanted, v_new)
-        self.q = self.q + v_new * dt
-        self.v = v_new
+        self.q, self.v = self._limited_step(q_target, qd_target)
         return self.q.copy(), self.v.copy()
