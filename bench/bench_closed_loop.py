@@ -14,6 +14,7 @@ import json
 import os
 import socket
 import subprocess
+import sys
 import tempfile
 from pathlib import Path
 
@@ -90,13 +91,29 @@ def closed_loop_rows(context: dict, extra: list[str] | None = None, name: str = 
     }]
 
 
-def in_process_rows() -> list[dict]:
-    from lab_exercises.L8_admittance import run_lab
+#: One in-process run of exercise 2.3 in a fresh interpreter (as a student starts it): the bench's own
+#: heap (cvxpy, earlier rows) would slow the interpreter's garbage collection down.
+_IN_PROCESS_RUN = (
+    "import json, sys\n"
+    "from lab_exercises.L8_admittance import run_lab\n"
+    "summary = run_lab({'exercise': '2.3', 'duration': float(sys.argv[1]), 'results_dir': sys.argv[2]})\n"
+    "print(json.dumps({key: summary[key] for key in ('sim_time', 'wall_time', 'cpu_time', 'ticks')}))\n"
+)
 
+
+def _in_process_run(results: Path) -> dict:
+    command = [sys.executable, "-c", _IN_PROCESS_RUN, str(DURATION), str(results)]
+    result = subprocess.run(command, capture_output=True, text=True, timeout=300, check=False)
+    if result.returncode != 0:
+        raise RuntimeError(f"the in-process lab failed (exit {result.returncode}):\n{result.stderr[-3000:]}")
+    return json.loads(result.stdout.strip().splitlines()[-1])
+
+
+def in_process_rows() -> list[dict]:
     rtfs, cpu, ticks = [], [], []
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(IN_PROCESS_REPEATS):
-            summary = run_lab({"exercise": "2.3", "duration": DURATION, "results_dir": f"{tmp}/run{i}"})
+            summary = _in_process_run(Path(tmp) / f"run{i}")
             rtfs.append(summary["sim_time"] / summary["wall_time"])
             cpu.append(summary["cpu_time"] / summary["ticks"] * 1e6)
             ticks.append(summary["wall_time"] / summary["ticks"] * 1e6)
