@@ -95,7 +95,6 @@ class SetPointLimiter:
         if self.q is None:
             self.reset(q_target, qd_target)
             return self.q.copy(), self.v.copy()
-        dt = self.dt
         q_target = np.asarray(q_target, dtype=float)
         qd_target = np.asarray(qd_target, dtype=float)
         if self._passes_through(q_target, qd_target):
