@@ -43,30 +43,20 @@ class SetPointLimiter:
         self.q = np.array(q, dtype=float)
         self.v = np.zeros_like(self.q) if v is None else np.array(v, dtype=float)
 
-    def _passes_through(self, q_target: np.ndarray, qd_target: np.ndarray) -> bool:
-        """Whether every joint reaches the request this tick within the limits:
-        ``|e / dt| <= v_max``, ``|e / dt - v| <= a_max dt`` and ``|qd_target - v| <= a_max dt``
-        with ``e = q_target - q``. Runs on Python floats (the common case of a tracked reference).
-        """
-        dt = self.dt
-        for target, q, rate, v, v_max, dv in zip(q_target.tolist(), self.q.tolist(), qd_target.tolist(),
-                                                   self.v.tolist(), self._v_max_list, self._dv_list):
-            wanted = (target - q) / dt
-            if not (abs(wanted) <= v_max and abs(wanted - v) <= dv and abs(rate - v) <= dv):
-                return False
-        return True
+    def _step(self, q_target: np.ndarray, qd_target: np.ndarray) -> tuple[list[float], list[float], bool]:
+        """Set-points and speeds (rad, rad/s) of one tick, joint by joint, and whether every joint reached.
 
-    def _limited_step(self, q_target: np.ndarray, qd_target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Set-point and speed (rad, rad/s) after one tick toward a request out of reach, joint by joint.
-
-        A joint whose request is reachable moves to it at ``e / dt``. Another
-        aims at the fastest speed from which braking at ``a_max``, one tick at
-        a time, stops within ``|e|`` (``v (v + a dt) / (2 a) <= |e|``), or at
+        A joint reaches its request when ``|e / dt| <= v_max``,
+        ``|e / dt - v| <= a_max dt`` and ``|qd_target - v| <= a_max dt``
+        (``e = q_target - q``): it moves at ``e / dt``. Another aims at the
+        fastest speed from which braking at ``a_max``, one tick at a time,
+        stops within ``|e|`` (``v (v + a dt) / (2 a) <= |e|``), or at
         ``e / dt`` if slower, within ``v_max``; its speed changes by at most
         ``a_max dt``. On Python floats: a dozen operations per joint.
         """
         dt = self.dt
         positions, speeds = [], []
+        reached = True
         for target, q, rate, v, v_max, dv, dv2, eight_a in zip(
                 q_target.tolist(), self.q.tolist(), qd_target.tolist(), self.v.tolist(),
                 self._v_max_list, self._dv_list, self._dv2_list, self._eight_a_list):
@@ -76,6 +66,7 @@ class SetPointLimiter:
             if reach <= v_max and abs(wanted - v) <= dv and abs(rate - v) <= dv:
                 speed = wanted
             else:
+                reached = False
                 sign = 1.0 if error > 0.0 else -1.0 if error < 0.0 else 0.0
                 braking = sign * 0.5 * (math.sqrt(dv2 + eight_a * abs(error)) - dv)
                 goal = braking if abs(braking) < reach else wanted
@@ -83,7 +74,7 @@ class SetPointLimiter:
                 speed = min(max(goal, v - dv), v + dv)
             positions.append(q + speed * dt)
             speeds.append(speed)
-        return np.array(positions), np.array(speeds)
+        return positions, speeds, reached
 
     def __call__(self, q_target: np.ndarray, qd_target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The limited (q_des, qd_des) of this tick for the requested ones.
@@ -97,9 +88,10 @@ class SetPointLimiter:
             return self.q.copy(), self.v.copy()
         q_target = np.asarray(q_target, dtype=float)
         qd_target = np.asarray(qd_target, dtype=float)
-        if self._passes_through(q_target, qd_target):
+        positions, speeds, reached = self._step(q_target, qd_target)
+        if reached:  # passed through exactly, the speed set-point within the limits
             self.q = q_target.copy()
             self.v = np.minimum(np.maximum(qd_target, self._v_min), self.v_max)
-            return self.q.copy(), self.v.copy()
-        self.q, self.v = self._limited_step(q_target, qd_target)
+        else:
+            self.q, self.v = np.array(positions), np.array(speeds)
         return self.q.copy(), self.v.copy()
