@@ -17,9 +17,10 @@ APT_PACKAGES := ros-core python3-rospy python3-rostest python3-roslaunch python3
   rviz chromium tf2-tools libtf2-ros-dev python3-tk python3-pil.imagetk
 
 CATKIN_INPUTS := CMakeLists.txt $(wildcard */package.xml */CMakeLists.txt */setup.py \
-  ros_impedance_controller/msg/*.msg ros_impedance_controller/srv/*.srv)
+  ros_impedance_controller/msg/*.msg ros_impedance_controller/srv/*.srv \
+  controller_manager_msgs/msg/*.msg controller_manager_msgs/srv/*.srv)
 
-.PHONY: setup system venv build run test bench check-py38 clean
+.PHONY: setup system venv build run test bench check-py38 clean FORCE
 
 setup: system $(STAMPS)/venv $(STAMPS)/build
 
@@ -67,7 +68,25 @@ $(STAMPS)/venv: requirements.txt
 	@$(call ros_share,$(VENV))
 	@touch $@
 
-$(STAMPS)/build: $(CATKIN_INPUTS) $(STAMPS)/venv
+# controller_manager_msgs (ur_robot_driver's controller switching): the system's when it has
+# one (ROS Noetic), else this repository's copy of the same definitions (Debian 12 has none).
+# Decided at every setup, with the system's environment only (not this workspace's devel space):
+# a CATKIN_IGNORE keeps catkin off our copy, and its generated code leaves devel/ so that
+# nothing shadows the system package. The stamp changes only when the choice does.
+CM_MSGS_GENERATED := devel/lib/python3/dist-packages/controller_manager_msgs devel/share/controller_manager_msgs \
+  devel/include/controller_manager_msgs devel/share/roseus/ros/controller_manager_msgs \
+  devel/share/common-lisp/ros/controller_manager_msgs devel/share/gennodejs/ros/controller_manager_msgs
+$(STAMPS)/cm_msgs: FORCE
+	@mkdir -p $(STAMPS)
+	@ros=""; [ -f /opt/ros/noetic/setup.bash ] && ros="source /opt/ros/noetic/setup.bash &&"; \
+	if env -u PYTHONPATH -u ROS_PACKAGE_PATH -u CMAKE_PREFIX_PATH -u ROS_DISTRO bash -c \
+	  "cd / && $$ros $(SYS_PYTHON) -c 'from controller_manager_msgs.srv import SwitchController'" >/dev/null 2>&1; then \
+	  touch controller_manager_msgs/CATKIN_IGNORE; rm -rf $(CM_MSGS_GENERATED) build/controller_manager_msgs; \
+	  echo system > $@.new; \
+	else rm -f controller_manager_msgs/CATKIN_IGNORE; echo ours > $@.new; fi; \
+	cmp -s $@.new $@ || { echo "setup: controller_manager_msgs: $$(cat $@.new)"; mv $@.new $@; }; rm -f $@.new
+
+$(STAMPS)/build: $(CATKIN_INPUTS) $(STAMPS)/venv $(STAMPS)/cm_msgs
 	@mkdir -p $(STAMPS)
 	@ros=""; [ -f /opt/ros/noetic/setup.bash ] && ros="source /opt/ros/noetic/setup.bash &&"; \
 	eval "$$ros cmake -S . -B build -DCATKIN_DEVEL_PREFIX=$(ROOT)/devel -DPYTHON_EXECUTABLE=$(SYS_PYTHON) \
