@@ -35,11 +35,19 @@
   <arg name="video_fps" default="10" doc="frames per simulated second"/>
   <arg name="video_size" default="480x360" doc="pixels"/>
   <arg name="results_dir" default=""/>
+  <!-- ur: ur_robot_driver's interface (node /<robot_name>/ur_hardware_interface, controller_manager services,
+       joint_group_pos_controller, wrench in tool0_controller, robot_program_running) instead of /command -->
+  <arg name="driver" default="impedance"/>
+  <arg name="loop_hz" default="500" doc="ur: control loop rate, Hz (e-Series)"/>
+  <arg name="ft_bias" default="[4.0, -3.0, 6.0, 0.2, -0.1, 0.15]" doc="ur: wrist sensor bias, N and N m, sensor axes"/>
+  <arg name="ft_noise" default="[0.2, 0.005]" doc="ur: sensor noise standard deviation, N and N m"/>
+  <arg name="ft_seed" default="0"/>
+  <arg name="protective_stop_force" default="150" doc="ur: tool force of a protective stop, N"/>
 
   <param name="/use_sim_time" value="true"/>
 
   <group ns="$(arg robot_name)">
-    <node name="ros_impedance_controller" pkg="ros_impedance_controller" type="ros_impedance_controller_node.py"
+    <node name="$(eval 'ur_hardware_interface' if arg('driver') == 'ur' else 'ros_impedance_controller')" pkg="ros_impedance_controller" type="ros_impedance_controller_node.py"
           output="screen" required="true">
       <rosparam command="load" file="$(arg gains_file)"/>
       <param name="robot_name" value="$(arg robot_name)"/>
@@ -62,6 +70,12 @@
       <param name="video_fps" value="$(arg video_fps)"/>
       <param name="video_size" type="str" value="$(arg video_size)"/>
       <param name="results_dir" type="str" value="$(arg results_dir)"/>
+      <param if="$(eval arg('driver') == 'ur')" name="driver" value="ur"/>
+      <param if="$(eval arg('driver') == 'ur')" name="loop_hz" value="$(arg loop_hz)"/>
+      <param if="$(eval arg('driver') == 'ur')" name="ft_bias" type="yaml" value="$(arg ft_bias)"/>
+      <param if="$(eval arg('driver') == 'ur')" name="ft_noise" type="yaml" value="$(arg ft_noise)"/>
+      <param if="$(eval arg('driver') == 'ur')" name="ft_seed" value="$(arg ft_seed)"/>
+      <param if="$(eval arg('driver') == 'ur')" name="protective_stop_force" value="$(arg protective_stop_force)"/>
     </node>
   </group>
 

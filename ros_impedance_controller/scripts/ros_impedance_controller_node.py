@@ -56,6 +56,7 @@ from ros_impedance_controller.srv import (
     set_pidsResponse,
 )
 from ros_impedance_controller.throttle import KeyedThrottle
+from ros_impedance_controller.ur_driver_emulation import DriverParameterError, driver_sim_config, pop_driver_options
 from ros_impedance_controller.video_recorder import VideoError, VideoRecorder, pop_video_options
 from ros_impedance_controller.world_description import WorldError
 
@@ -364,8 +365,11 @@ def main() -> int:
     rospy.init_node("ros_impedance_controller", disable_rostime=True)
     try:
         video, params = pop_video_options(rospy.get_param("~", {}))
+        driver, params = pop_driver_options(params)
         config, options = parse_parameters(params, _default_urdf())
-    except (ParameterError, VideoError) as exc:
+        if driver.enabled:
+            config = driver_sim_config(config, driver)
+    except (ParameterError, VideoError, DriverParameterError) as exc:
         rospy.logfatal(str(exc))
         return 2
     try:
@@ -380,6 +384,11 @@ def main() -> int:
             f"dt {config.dt} s x {config.substeps} sub-step(s), lockstep {options.lockstep}, max_rtf {options.max_rtf}, "
             f"command timeout {options.command_timeout} s"
         )
+        if driver.enabled:  # driver:=ur: ur_robot_driver's interface instead of /command
+            from ros_impedance_controller.ur_driver_interface import UrDriverNode
+
+            UrDriverNode(simulator, options, driver, config.payload_mass).spin()
+            return 0
         recorder = VideoRecorder.for_simulation(video, config) if video.enabled else None
         SimulatorNode(simulator, options, recorder.on_step if recorder else None).spin()
     finally:
