@@ -58,7 +58,14 @@
   <arg name="ki" default=""/>
   <arg name="q_0" default=""/>
   <arg name="control_mode" default=""/>
-  <arg name="real_robot" default=""/>
+  <arg name="real_robot" default="" doc="true: a real UR5e through ur_robot_driver at /robot_name (no simulator)"/>
+  <arg name="sim_driver" default="" doc="ur (with real_robot:=true): start the simulator as ur_robot_driver instead of a real arm"/>
+  <arg name="driver_timeout" default=""/>
+  <arg name="zero_ftsensor" default=""/>
+  <arg name="real_robot_max_joint_speed" default=""/>
+  <arg name="real_robot_homing_velocity" default=""/>
+  <arg name="protective_stop_force" default="150" doc="sim_driver:=ur: tool force of a protective stop, N"/>
+  <arg name="ft_bias" default="[4.0, -3.0, 6.0, 0.2, -0.1, 0.15]" doc="sim_driver:=ur: wrist sensor bias, N and N m"/>
   <arg name="buffer_size" default=""/>
 
   <arg name="_control_type" value="$(eval arg('control_type') or ('torque' if str(arg('exercise')) == '3' else 'position'))"/>
@@ -69,11 +76,14 @@
   <arg name="_results_dir" value="$(eval (arg('results_dir') if arg('results_dir').startswith('/') else env('PWD') + '/' + arg('results_dir')) if arg('results_dir') else arg('_default_results'))"/>
 
   <!-- Checked before any node starts: a bad value makes roslaunch exit non-zero with the reason. -->
-  <param name="L8_admittance/checked_config" command="python3 -m lab_exercises.L8_check_config 'exercise=$(arg exercise)' 'control_type=$(arg _control_type)' 'payload_mass=$(arg _payload_mass)' 'duration=$(arg duration)' 'homing_velocity=$(arg homing_velocity)' 'amplitude=$(arg amplitude)' 'frequency=$(arg frequency)' 'ee_reference=$(arg ee_reference)' 'ee_orient_reference=$(arg ee_orient_reference)' 'poly_type=$(arg poly_type)' 'poly_duration=$(arg poly_duration)' 'poly_orientation=$(arg poly_orientation)' 'w_postural=$(arg w_postural)' 'Kx=$(arg Kx)' 'Dx=$(arg Dx)' 'max_displacement=$(arg max_displacement)' 'push_force=$(arg push_force)' 'push_time=$(arg push_time)' 'push_duration=$(arg push_duration)' 'payload_process_noise=$(arg payload_process_noise)' 'payload_measurement_noise=$(arg payload_measurement_noise)' 'payload_settle_time=$(arg payload_settle_time)' 'des_ee_goal=$(arg des_ee_goal)' 'k_a=$(arg k_a)' 'd_attr=$(arg d_attr)' 'k_r=$(arg k_r)' 'd_0=$(arg d_0)' 'planner_damping=$(arg planner_damping)' 'publish_decimation=$(arg publish_decimation)' 'dt=$(arg dt)' 'kp=$(arg kp)' 'kd=$(arg kd)' 'ki=$(arg ki)' 'q_0=$(arg q_0)' 'control_mode=$(arg control_mode)' 'real_robot=$(arg real_robot)' 'buffer_size=$(arg buffer_size)'"/>
+  <param name="L8_admittance/checked_config" command="python3 -m lab_exercises.L8_check_config 'exercise=$(arg exercise)' 'control_type=$(arg _control_type)' 'payload_mass=$(arg _payload_mass)' 'duration=$(arg duration)' 'homing_velocity=$(arg homing_velocity)' 'amplitude=$(arg amplitude)' 'frequency=$(arg frequency)' 'ee_reference=$(arg ee_reference)' 'ee_orient_reference=$(arg ee_orient_reference)' 'poly_type=$(arg poly_type)' 'poly_duration=$(arg poly_duration)' 'poly_orientation=$(arg poly_orientation)' 'w_postural=$(arg w_postural)' 'Kx=$(arg Kx)' 'Dx=$(arg Dx)' 'max_displacement=$(arg max_displacement)' 'push_force=$(arg push_force)' 'push_time=$(arg push_time)' 'push_duration=$(arg push_duration)' 'payload_process_noise=$(arg payload_process_noise)' 'payload_measurement_noise=$(arg payload_measurement_noise)' 'payload_settle_time=$(arg payload_settle_time)' 'des_ee_goal=$(arg des_ee_goal)' 'k_a=$(arg k_a)' 'd_attr=$(arg d_attr)' 'k_r=$(arg k_r)' 'd_0=$(arg d_0)' 'planner_damping=$(arg planner_damping)' 'publish_decimation=$(arg publish_decimation)' 'dt=$(arg dt)' 'kp=$(arg kp)' 'kd=$(arg kd)' 'ki=$(arg ki)' 'q_0=$(arg q_0)' 'control_mode=$(arg control_mode)' 'real_robot=$(arg real_robot)' 'buffer_size=$(arg buffer_size)' 'driver_timeout=$(arg driver_timeout)' 'zero_ftsensor=$(arg zero_ftsensor)' 'real_robot_max_joint_speed=$(arg real_robot_max_joint_speed)' 'real_robot_homing_velocity=$(arg real_robot_homing_velocity)'"/>
 
-  <param name="/use_sim_time" value="true"/>
+  <!-- real_robot: a real arm's driver stamps with the wall clock; the emulated one (sim_driver:=ur) publishes /clock -->
+  <arg name="_real" value="$(eval arg('real_robot') in (True, 1, 'true', 'True'))"/>
+  <arg name="_emulated_driver" value="$(eval arg('_real') and arg('sim_driver') == 'ur')"/>
+  <param name="/use_sim_time" value="$(eval not arg('_real') or arg('_emulated_driver'))"/>
 
-  <include if="$(arg sim)" file="$(dirname)/ros_impedance_controller_ur5.launch">
+  <include if="$(eval arg('sim') and not arg('_real'))" file="$(dirname)/ros_impedance_controller_ur5.launch">
     <arg name="control_type" value="$(arg _control_type)"/>
     <arg name="gui" value="$(arg gui)"/>
     <arg name="world" value="$(arg _world)"/>
@@ -88,6 +98,17 @@
     <arg name="video_fps" value="$(arg video_fps)"/>
     <arg name="video_size" value="$(arg video_size)"/>
     <arg name="results_dir" value="$(arg _results_dir)"/>
+  </include>
+  <include if="$(arg _emulated_driver)" file="$(dirname)/ros_impedance_controller_ur5.launch">
+    <arg name="driver" value="ur"/>
+    <arg name="control_type" value="position"/>
+    <arg name="gui" value="$(arg gui)"/>
+    <arg name="world" value="$(arg _world)"/>
+    <arg name="lockstep" value="$(arg lockstep)"/>
+    <arg name="payload_mass" value="$(arg _payload_mass)"/>
+    <arg name="robot_name" value="$(arg robot_name)"/>
+    <arg name="protective_stop_force" value="$(arg protective_stop_force)"/>
+    <arg name="ft_bias" value="$(arg ft_bias)"/>
   </include>
   <include if="$(eval arg('viewer') != '' and not arg('sim'))" file="$(dirname)/L8_viewer.launch">
     <arg name="viewer" value="$(arg viewer)"/>
@@ -136,6 +157,10 @@
     <param if="$(eval arg('q_0') != '')" name="q_0" value="$(arg q_0)"/>
     <param if="$(eval arg('control_mode') != '')" name="control_mode" value="$(arg control_mode)"/>
     <param if="$(eval arg('real_robot') != '')" name="real_robot" value="$(arg real_robot)"/>
+    <param if="$(eval arg('driver_timeout') != '')" name="driver_timeout" value="$(arg driver_timeout)"/>
+    <param if="$(eval arg('zero_ftsensor') != '')" name="zero_ftsensor" value="$(arg zero_ftsensor)"/>
+    <param if="$(eval arg('real_robot_max_joint_speed') != '')" name="real_robot_max_joint_speed" value="$(arg real_robot_max_joint_speed)"/>
+    <param if="$(eval arg('real_robot_homing_velocity') != '')" name="real_robot_homing_velocity" value="$(arg real_robot_homing_velocity)"/>
     <param if="$(eval arg('buffer_size') != '')" name="buffer_size" value="$(arg buffer_size)"/>
   </node>
 

@@ -1,8 +1,10 @@
 """BaseControllerFixed: Locosim's generic controller for fixed-base manipulators.
 
 The controller's robot I/O goes through a :class:`RobotTransport`: ROS topics
-of ``ros_impedance_controller`` (default) or in-process calls to the PyBullet
-simulator core (``transport="in_process"``: no master, for tests and sweeps).
+of ``ros_impedance_controller`` (default), ur_robot_driver's interface with
+``real_robot`` true (a real UR5e, or the simulator's ``driver:=ur``), or
+in-process calls to the PyBullet simulator core (``transport="in_process"``:
+no master, for tests and sweeps).
 The loop keeps Locosim's shape::
 
     while not controller.is_shutdown():
@@ -102,6 +104,7 @@ class BaseControllerFixed:
         self.transport_kind = transport if isinstance(transport, str) else "custom"
         if self.transport_kind not in ("ros", "in_process", "custom"):
             raise ValueError(f"transport must be 'ros' or 'in_process', got {transport!r}")
+        self.real_robot: bool = bool(self.params.get("real_robot", False)) and self.transport_kind == "ros"
         self.rate = StateRate(self)
         self._launch = None
         self.initVars()
@@ -121,6 +124,11 @@ class BaseControllerFixed:
         """
         control_type = "torque" if use_torque_control else "position"
         if self.transport_kind == "custom":
+            return
+        if self.real_robot:
+            import rospy
+
+            rospy.loginfo("real robot: no simulator is started (ur_robot_driver must be running)")
             return
         if self.transport_kind == "in_process":
             from ros_impedance_controller.simulator_core import PyBulletSimulator, SimConfig
@@ -174,14 +182,37 @@ class BaseControllerFixed:
         self.model = self.robot.model
         self.data = self.robot.data
         self.ee_frame_id = self.model.getFrameId(self.ee_frame)
-        self.limiter = SetPointLimiter(SET_POINT_SPEED_FRACTION * np.asarray(self.model.velocityLimit),
-                                       SET_POINT_ACCELERATION, self.dt)
+        speed_limits = SET_POINT_SPEED_FRACTION * np.asarray(self.model.velocityLimit)
+        if self.transport is None and self.real_robot:
+            self._connect_ur_driver()
+            speed_limits = np.minimum(speed_limits, float(self.params["real_robot_max_joint_speed"]))
+        self.limiter = SetPointLimiter(speed_limits, SET_POINT_ACCELERATION, self.dt)
         if self.transport is None and self.transport_kind == "ros":
             from base_controllers.transports.ros_transport import RosTransport
 
             self.transport = RosTransport(self.joint_names, self.robot_name)
         if self.transport is None:
             raise TransportError("no transport: call startSimulator() first (in process)")
+
+    def _connect_ur_driver(self) -> None:
+        """Real robot: the ur_robot_driver transport; ``self.dt`` becomes the measured control period.
+
+        Raises TransportError when no driver answers within ``driver_timeout`` s.
+        """
+        import rospy
+
+        from base_controllers.transports.ur_driver_transport import UrDriverTransport
+
+        transport = UrDriverTransport(self.joint_names, self.robot_name, self._tool_rotation,
+                                      float(self.params["driver_timeout"]))
+        self.transport = transport
+        self.dt = transport.connect()
+        rospy.loginfo(f"ur driver at /{self.robot_name}: control period measured {self.dt * 1e3:.3f} ms "
+                      f"({1.0 / self.dt:.0f} Hz); set-points at most {self.params['real_robot_max_joint_speed']} rad/s")
+
+    def _tool_rotation(self, q: np.ndarray) -> np.ndarray:
+        """World (= base, world-aligned) rotation of the tool frame at ``q`` (own data: the state is left alone)."""
+        return self.robot.framePlacement(q, self.ee_frame_id, update_kinematics=True).rotation.copy()
 
     def initVars(self) -> None:
         """State, references and logs (Locosim's names: q, qd, tau, q_des, qd_des, tau_ffwd, x_ee, ...)."""
@@ -208,7 +239,12 @@ class BaseControllerFixed:
         self.log = LogBuffer(int(self.params["buffer_size"]))
 
     def startupProcedure(self) -> None:
-        """Wait for the robot, hold where it is; in torque mode set the PD gains through /set_pids."""
+        """Wait for the robot, hold where it is; in torque mode set the PD gains through /set_pids.
+
+        Real robot: the wrist sensor is zeroed first (``zero_ftsensor``), as Locosim's start-up does.
+        """
+        if self.real_robot and self.params["zero_ftsensor"]:
+            self.transport.zero_ftsensor()
         self._receive_jstate(self.transport.wait_for_state(FIRST_STATE_TIMEOUT))
         self.updateKinematicsDynamics()
         self.start_time = self.time
@@ -302,6 +338,8 @@ class BaseControllerFixed:
         ends when the measured error is below ``tolerance`` rad (or after the
         motion time plus 2 s of settling).
         """
+        if self.real_robot:
+            v_des = min(v_des, float(self.params["real_robot_homing_velocity"]))
         q_start = self.q.copy()
         q_home = np.asarray(q_home, dtype=float)
         delta = q_home - q_start

@@ -37,8 +37,16 @@ robot_params["ur5"] = {
     "ee_frame": "tool0",
     # 'point' (set-points) or 'trajectory'.
     "control_mode": "point",
-    # True: behave as the real UR5 (position interface, wrist F/T sensor).
+    # True: drive a real UR5e through ur_robot_driver (position set-points, wrist F/T sensor; no simulator).
     "real_robot": False,
+    # Real robot: how long to wait for the driver at start-up, s (wall).
+    "driver_timeout": 10.0,
+    # Real robot: zero the wrist F/T sensor (ur_hardware_interface/zero_ftsensor) at start-up.
+    "zero_ftsensor": True,
+    # Real robot: joint speed cap of the set-point limiter, rad/s (below the simulator's 80 % of the URDF limits).
+    "real_robot_max_joint_speed": 1.0,
+    # Real robot: joint speed of the homing to q_0 at most, rad/s.
+    "real_robot_homing_velocity": 0.3,
     # 'position' (stiff internal position loop, industrial-arm style) or 'torque'.
     "control_type": "position",
     "gripper_sim": False,
@@ -73,4 +81,7 @@ def robot_constraints():
         "control_mode": Constraint(choices=("point", "trajectory")),
         "control_type": Constraint(choices=("position", "torque")),
         "buffer_size": Constraint(minimum=1.0),
+        "driver_timeout": Constraint(minimum=0.0, strict_minimum=True),
+        "real_robot_max_joint_speed": Constraint(minimum=0.0, strict_minimum=True, maximum=3.15),
+        "real_robot_homing_velocity": Constraint(minimum=0.0, strict_minimum=True, maximum=3.15),
     }

@@ -77,9 +77,21 @@ def load_parameters(lookup: Callable[[str], Any], given: set[str] | None = None)
     lab = apply_overrides(lab_conf.lab_params, lookup, lab_conf.CONSTRAINTS)
     robot = apply_overrides(robot_defaults, lookup, conf.robot_constraints())
     _check_gains(lab)
+    if robot["real_robot"]:
+        _refuse_on_real_robot(lab, robot)
     if lab["exercise"] == PLANNER_EXERCISE and robot["control_type"] != "torque":
         raise ConfigError("parameter 'control_type': exercise 3 (potential fields) needs control_type torque")
     return lab, robot
+
+
+def _refuse_on_real_robot(lab: dict, robot: dict) -> None:
+    """What a UR5e through ur_robot_driver cannot do, refused at start-up (Locosim refuses torque mode too)."""
+    if lab["exercise"] == PLANNER_EXERCISE:
+        raise ConfigError("parameter 'exercise': exercise 3 (potential fields) is refused with real_robot true: it "
+                          "commands joint torques, and ur_robot_driver takes joint positions only")
+    if robot["control_type"] == "torque":
+        raise ConfigError("parameter 'control_type': torque is refused with real_robot true: ur_robot_driver takes "
+                          "joint positions only (joint_group_pos_controller); use control_type position")
 
 
 def _check_gains(lab: dict) -> None:
@@ -264,7 +276,10 @@ class LabAdmittanceController(BaseControllerFixed):
             self.position_poly = PolynomialTrajectory(self.p0, lab["ee_reference"], duration, kind)
             self.orientation_poly = EulerOrientationTrajectory(rot2eul(self.R0), lab["ee_orient_reference"], duration, kind)
         elif self.exercise in ADMITTANCE_EXERCISES:
-            self.force_bias = self._measured_force_raw() if self.params["control_type"] == "position" else np.zeros(3)
+            # The real robot's sensor was zeroed by the driver at start-up (zero_ftsensor); the simulator's is
+            # unbiased, its reading after homing is taken as the bias instead.
+            in_position = self.params["control_type"] == "position" and not self.real_robot
+            self.force_bias = self._measured_force_raw() if in_position else np.zeros(3)
         if self.exercise == PLANNER_EXERCISE:
             self._check_goal()
             zeros = np.zeros(len(self.joint_names))
@@ -358,9 +373,14 @@ class LabAdmittanceController(BaseControllerFixed):
             self._warn("the simulator refused the push")
 
     def _update_payload(self, t: float) -> None:
+        """2.5: the contact force from the joint torques, or on the real robot (efforts are motor currents,
+        not torques) the zeroed wrist sensor's force in world axes; then the filtered payload mass."""
         from base_controllers.components.payload_estimator import estimateContactForce
 
-        self.contact_force = estimateContactForce(self.robot, self.q, self.tau, self.ee_frame, qd=self.qd)
+        if self.real_robot:
+            self.contact_force = self._measured_force_raw()
+        else:
+            self.contact_force = estimateContactForce(self.robot, self.q, self.tau, self.ee_frame, qd=self.qd)
         if t >= self.lab["payload_settle_time"]:
             self.payload_estimate = float(self.payload_filter.update(self.contact_force))
 
@@ -452,6 +472,8 @@ class LabAdmittanceController(BaseControllerFixed):
             "exercise": self.exercise,
             "control_type": self.params["control_type"],
             "transport": self.transport_kind,
+            "real_robot": self.real_robot,
+            "control_period": self.dt,
             "sim_time": sim_time,
             "start_time": self.start_time,
             "exercise_start": self.exercise_start,
@@ -591,7 +613,12 @@ def main() -> int:
     if rospy.get_param("~start_simulator", True):
         world = rospy.get_param("~world", "tavolo_obstacles" if lab["exercise"] == PLANNER_EXERCISE else "tavolo")
         controller.startSimulator(world, use_torque_control=robot["control_type"] == "torque")
-    controller.loadModelAndPublishers()
+    try:
+        controller.loadModelAndPublishers()
+    except TransportError as exc:
+        rospy.logfatal(f"L8_admittance: {exc}")
+        controller.deregister_node()
+        return 1
     try:
         summary = controller.run()
     finally:

@@ -1,0 +1,346 @@
+"""Transport to a UR e-Series arm through ur_robot_driver (ROS 1), as Locosim's ``real_robot`` mode uses it.
+
+Names under the driver's namespace ``/<robot>`` (ur_robot_driver's documented interface):
+
+* in: ``joint_states`` (sensor_msgs/JointState, 500 Hz, effort = motor currents, any joint order),
+  ``wrench`` (geometry_msgs/WrenchStamped, frame ``tool0_controller``),
+  ``ur_hardware_interface/robot_program_running`` (std_msgs/Bool, latched);
+* out: ``joint_group_pos_controller/command`` (std_msgs/Float64MultiArray: one position per joint, rad);
+* services: ``controller_manager/list_controllers``, ``load_controller``, ``switch_controller``
+  (controller_manager_msgs), ``ur_hardware_interface/zero_ftsensor`` (std_srvs/Trigger).
+
+``connect()`` waits a bounded time for all of these and refuses to go on
+without them; it loads and starts ``joint_group_pos_controller`` and stops
+the controllers that claim the same joints (the trajectory controllers),
+and measures the control period from the joint-state stamps. Commands are
+positions only (velocities and torques are not sent: the driver takes
+none). The wrench is rotated into world axes with the tool orientation of
+the same joint state. When ``robot_program_running`` turns false (protective
+or emergency stop, program stopped on the pendant) streaming stops at once
+and for good: every later ``wait_for_state`` raises ``RobotProgramStopped``.
+
+Joint states are queued (not only the newest kept): a controller that falls
+behind for a moment (a loaded machine) still answers every state in order and
+catches up, instead of skipping control periods.
+"""
+from __future__ import annotations
+
+import collections
+import threading
+import time
+import warnings
+from collections.abc import Callable
+
+import numpy as np
+import rospy
+from geometry_msgs.msg import Point, Vector3, Wrench, WrenchStamped
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Bool, Float64MultiArray
+
+from base_controllers.transports.robot_transport import JointStateSample, RobotTransport, TransportError
+
+#: The position controller Locosim adds to the driver's controllers file, and its type.
+POSITION_CONTROLLER = "joint_group_pos_controller"
+POSITION_CONTROLLER_TYPE = "position_controllers/JointGroupPositionController"
+#: controller_manager_msgs/SwitchController strictness.
+STRICT = 2
+#: Joint states kept while the controller is behind (2 s at 500 Hz).
+STATE_QUEUE = 1000
+#: Joint states whose stamps give the control period.
+PERIOD_SAMPLES = 25
+#: Longest wait for the wrench of a joint state, s (wall).
+WRENCH_WAIT = 0.002
+
+
+class RobotProgramStopped(TransportError):
+    """The robot program stopped (robot_program_running false): no command is sent any more."""
+
+
+def _direct_publisher(topic: str, message_class: type) -> rospy.Publisher:
+    """A publisher writing from the calling thread (nothing queued or dropped), Nagle off."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return rospy.Publisher(topic, message_class, queue_size=None, tcp_nodelay=True)
+
+
+class UrDriverTransport(RobotTransport):
+    """The controller's robot I/O over ur_robot_driver.
+
+    Args:
+        joint_names: the controller's joint order (also the order of the position group controller's joints).
+        robot_name: the driver's namespace.
+        tool_rotation: world rotation (3x3) of tool0 at a joint configuration (the controller's model).
+        driver_timeout: how long ``connect`` waits for the driver, s (wall).
+    """
+
+    def __init__(self, joint_names: list[str], robot_name: str,
+                 tool_rotation: Callable[[np.ndarray], np.ndarray], driver_timeout: float = 10.0) -> None:
+        self.joint_names = list(joint_names)
+        self.robot_name = robot_name
+        self.period: float | None = None
+        self._ns = f"/{robot_name}"
+        self._tool_rotation = tool_rotation
+        self._driver_timeout = driver_timeout
+        self._cond = threading.Condition()
+        self._states: collections.deque[tuple[JointStateSample, float]] = collections.deque(maxlen=STATE_QUEUE)
+        self._latest: JointStateSample | None = None
+        self._wrenches: collections.deque[tuple[float, np.ndarray]] = collections.deque(maxlen=64)
+        self._order: np.ndarray | None = None
+        self._names: list[str] | None = None
+        self._program_running: bool | None = None
+        self._stop_logged = False
+        self._streaming = False
+        self._stopping = False
+        self._released = False
+        self._command = Float64MultiArray()
+        self._pub = _direct_publisher(f"{self._ns}/{POSITION_CONTROLLER}/command", Float64MultiArray)
+        self._sub_program = rospy.Subscriber(f"{self._ns}/ur_hardware_interface/robot_program_running", Bool,
+                                             self._on_program_running, queue_size=10)
+        self._sub_wrench = rospy.Subscriber(f"{self._ns}/wrench", WrenchStamped, self._on_wrench,
+                                            queue_size=STATE_QUEUE, tcp_nodelay=True)
+        self._sub_state = rospy.Subscriber(f"{self._ns}/joint_states", JointState, self._on_state,
+                                           queue_size=STATE_QUEUE, tcp_nodelay=True)
+        rospy.on_shutdown(self._on_ros_shutdown)
+
+    # ------------------------------------------------------------------ callbacks
+    def _on_ros_shutdown(self) -> None:
+        with self._cond:
+            self._stopping = True
+            self._cond.notify_all()
+
+    def _on_program_running(self, msg: Bool) -> None:
+        with self._cond:
+            was = self._program_running
+            self._program_running = bool(msg.data)
+            if was and not msg.data:
+                self._streaming = False
+            self._cond.notify_all()
+
+    def _on_wrench(self, msg: WrenchStamped) -> None:
+        f, t = msg.wrench.force, msg.wrench.torque
+        with self._cond:
+            self._wrenches.append((msg.header.stamp.to_sec(), np.array([f.x, f.y, f.z, t.x, t.y, t.z])))
+            self._cond.notify_all()
+
+    def _on_state(self, msg: JointState) -> None:
+        if self._names != msg.name:
+            try:
+                self._order = np.array([list(msg.name).index(n) for n in self.joint_names])
+            except ValueError:
+                rospy.logerr_throttle(5.0, f"{self._ns}/joint_states lacks a joint of {self.joint_names}: "
+                                           f"got {list(msg.name)}")
+                return
+            self._names = msg.name
+        order = self._order
+        effort = np.array(msg.effort, dtype=float)[order] if len(msg.effort) else np.zeros(len(order))
+        sample = JointStateSample(time=msg.header.stamp.to_sec(), q=np.array(msg.position, dtype=float)[order],
+                                  qd=np.array(msg.velocity, dtype=float)[order], tau=effort)
+        with self._cond:
+            self._states.append((sample, time.monotonic()))
+            self._latest = sample
+            self._cond.notify_all()
+
+    # ------------------------------------------------------------------ start-up
+    def _call(self, name: str, service_class: type, *args: object):
+        """Call a driver service; TransportError naming it when it fails."""
+        try:
+            return rospy.ServiceProxy(name, service_class)(*args)
+        except (rospy.ServiceException, rospy.ROSException) as exc:
+            raise TransportError(f"{name} failed: {exc}") from exc
+
+    def _services(self) -> dict[str, str]:
+        cm = f"{self._ns}/controller_manager"
+        return {"list": f"{cm}/list_controllers", "load": f"{cm}/load_controller",
+                "switch": f"{cm}/switch_controller", "zero": f"{self._ns}/ur_hardware_interface/zero_ftsensor"}
+
+    def connect(self) -> float:
+        """Wait for the driver, start the position group controller; the measured control period, s.
+
+        Raises:
+            TransportError: no driver within ``driver_timeout`` (the message lists what is missing),
+                the robot program is not running, or the controller switch failed.
+        """
+        import rosgraph
+        import rosservice
+
+        deadline = time.monotonic() + self._driver_timeout
+        services = self._services()
+        missing: list[str] = []
+        while time.monotonic() < deadline and not self.is_shutdown():
+            try:
+                available = set(rosservice.get_service_list())
+            except (rosservice.ROSServiceIOException, rosgraph.MasterException):
+                available = set()
+            with self._cond:
+                missing = [s for s in services.values() if s not in available]
+                if self._latest is None:
+                    missing.append(f"{self._ns}/joint_states")
+                if self._program_running is None:
+                    missing.append(f"{self._ns}/ur_hardware_interface/robot_program_running")
+            if not missing:
+                break
+            time.sleep(0.1)
+        if missing:
+            raise TransportError(
+                f"no ur driver found at {self._ns} within {self._driver_timeout:g} s: missing {', '.join(missing)}. "
+                "Start ur_robot_driver (roslaunch ur_robot_driver ur5e_bringup.launch robot_ip:=... with "
+                "joint_group_pos_controller in its controllers file) and the External Control program on the pendant"
+            )
+        if not self._program_running:
+            raise RobotProgramStopped(
+                f"{self._ns}/ur_hardware_interface/robot_program_running is false: start the External Control "
+                "program on the pendant (play) and clear any protective stop, then start again"
+            )
+        self._start_position_controller(services)
+        self.period = self._measure_period()
+        return self.period
+
+    def _start_position_controller(self, services: dict[str, str]) -> None:
+        from controller_manager_msgs.srv import ListControllers, LoadController, SwitchController
+
+        controllers = self._call(services["list"], ListControllers).controller
+        known = {c.name: c for c in controllers}
+        if POSITION_CONTROLLER not in known:
+            if not self._call(services["load"], LoadController, POSITION_CONTROLLER).ok:
+                raise TransportError(
+                    f"{services['load']} could not load {POSITION_CONTROLLER} ({POSITION_CONTROLLER_TYPE}): "
+                    "add it to the driver's controllers file"
+                )
+        elif known[POSITION_CONTROLLER].state == "running":
+            return
+        joints = set(self.joint_names)
+        stop = [c.name for c in controllers if c.name != POSITION_CONTROLLER and c.state == "running"
+                and any(joints & set(r.resources) for r in c.claimed_resources)]
+        if not self._call(services["switch"], SwitchController, [POSITION_CONTROLLER], stop, STRICT, False, 0.0).ok:
+            raise TransportError(f"{services['switch']} refused to start {POSITION_CONTROLLER} and stop {stop}")
+        rospy.loginfo(f"ur driver: started {POSITION_CONTROLLER}, stopped {stop}")
+
+    def _measure_period(self) -> float:
+        """Median interval of ``PERIOD_SAMPLES`` joint-state stamps, s."""
+        with self._cond:
+            self._states.clear()
+            if not self._cond.wait_for(lambda: len(self._states) > PERIOD_SAMPLES or self.is_shutdown(),
+                                       self._driver_timeout):
+                raise TransportError(f"{self._ns}/joint_states stopped during start-up")
+            stamps = np.array([s.time for s, _ in self._states])
+        period = round(float(np.median(np.diff(stamps))), 9)
+        if not period > 0.0:
+            raise TransportError(f"{self._ns}/joint_states stamps do not advance: cannot measure the control period")
+        return period
+
+    def zero_ftsensor(self) -> None:
+        """``ur_hardware_interface/zero_ftsensor``: the wrist sensor reads zero from now on."""
+        from std_srvs.srv import Trigger
+
+        name = self._services()["zero"]
+        response = self._call(name, Trigger)
+        if not response.success:
+            raise TransportError(f"{name} refused: {response.message} (e-Series: the robot must be in remote control)")
+
+    # ------------------------------------------------------------------ RobotTransport
+    def _check_program(self) -> None:
+        if self._program_running is False:
+            if not self._stop_logged:
+                self._stop_logged = True
+                rospy.logerr("ur driver: robot_program_running turned false (protective or emergency stop, or the "
+                             "program was stopped): streaming stopped; it does not resume by itself")
+            raise RobotProgramStopped(
+                "robot program stopped (robot_program_running false: protective or emergency stop): "
+                "streaming stopped, not resumed"
+            )
+
+    def wait_for_state(self, timeout: float) -> JointStateSample:
+        with self._cond:
+            self._check_program()
+            if not self._streaming and len(self._states) > 1:
+                # Not streaming yet: the newest state only (nothing of the start-up's backlog).
+                newest = self._states[-1]
+                self._states.clear()
+                self._states.append(newest)
+            ready = self._cond.wait_for(
+                lambda: self._states or self._program_running is False or self.is_shutdown(), timeout)
+            self._check_program()
+            if not ready:
+                raise TransportError(f"no joint state on {self._ns}/joint_states for {timeout:.1f} s: "
+                                     "is the driver still running?")
+            if not self._states:
+                raise TransportError("shut down while waiting for a joint state")
+            sample, _ = self._states.popleft()
+            sample.wrench = self._world_wrench(sample)
+            return sample
+
+    def _world_wrench(self, sample: JointStateSample) -> np.ndarray:
+        """The wrench of the sample's stamp (waited for briefly), rotated into world axes; lock held."""
+        def matching() -> np.ndarray | None:
+            for stamp, wrench in reversed(self._wrenches):
+                if abs(stamp - sample.time) < 1e-6:
+                    return wrench
+            return None
+
+        wrench = matching()
+        if wrench is None and self._wrenches:
+            self._cond.wait_for(lambda: matching() is not None or self.is_shutdown(), WRENCH_WAIT)
+            wrench = matching()
+            if wrench is None:
+                wrench = self._wrenches[-1][1]
+        if wrench is None:
+            return np.zeros(6)
+        R = self._tool_rotation(sample.q)
+        return np.concatenate([R @ wrench[:3], R @ wrench[3:]])
+
+    def latest_state(self) -> JointStateSample | None:
+        return self._latest
+
+    def send_command(self, q_des: np.ndarray, qd_des: np.ndarray, tau_ffwd: np.ndarray) -> None:
+        """Publish the positions (rad) on the position group controller; velocities and torques are not sent."""
+        with self._cond:
+            if self._stopping or self._program_running is False:
+                return
+            self._streaming = True
+        self._command.data = q_des.tolist()
+        self._pub.publish(self._command)
+
+    def set_pids(self, kp: np.ndarray, kd: np.ndarray, ki: np.ndarray) -> bool:
+        rospy.logerr("ur driver: joint gains cannot be set on the real robot (position interface only)")
+        return False
+
+    def apply_body_wrench(self, body_name: str, force: np.ndarray, torque: np.ndarray, duration: float,
+                          start_time: float = 0.0, reference_frame: str = "world") -> bool:
+        """The emulated driver's push (``/pybullet/apply_body_wrench``); on a real arm: push by hand."""
+        from ros_impedance_controller.srv import ApplyBodyWrench, ApplyBodyWrenchRequest
+
+        name = "/pybullet/apply_body_wrench"
+        try:
+            rospy.wait_for_service(name, timeout=0.5)
+        except rospy.ROSException:
+            rospy.logwarn(f"real robot: no simulated push; push the tool by hand now, gently ({force.tolist()} N "
+                          "for the exercise), the emergency stop at hand")
+            return False
+        request = ApplyBodyWrenchRequest(
+            body_name=body_name, reference_frame=reference_frame, reference_point=Point(0.0, 0.0, 0.0),
+            wrench=Wrench(force=Vector3(*map(float, force)), torque=Vector3(*map(float, torque))),
+            start_time=rospy.Time.from_sec(start_time), duration=rospy.Duration.from_sec(duration),
+        )
+        try:
+            return bool(rospy.ServiceProxy(name, ApplyBodyWrench)(request).success)
+        except rospy.ServiceException as exc:
+            rospy.logerr(f"{name} failed: {exc}")
+            return False
+
+    @property
+    def program_stopped(self) -> bool:
+        """True once robot_program_running turned false."""
+        return self._program_running is False
+
+    def is_shutdown(self) -> bool:
+        return self._stopping or rospy.is_shutdown()
+
+    def shutdown(self) -> None:
+        with self._cond:
+            self._stopping = True
+            self._cond.notify_all()
+        if self._released:
+            return
+        self._released = True
+        for handle in (self._sub_state, self._sub_wrench, self._sub_program, self._pub):
+            handle.unregister()
