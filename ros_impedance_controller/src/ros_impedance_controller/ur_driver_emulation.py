@@ -15,6 +15,7 @@ that are plain logic, unit-tested without a master:
 """
 from __future__ import annotations
 
+import collections
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -265,26 +266,28 @@ class WristSensor:
     ``read`` takes the simulator's wrench (force N, torque N m, world axes,
     about the tool0 origin: what the environment applies on the tool) and
     the world rotation of tool0; the constant ``bias`` is in the sensor's
-    axes, as a real sensor's drift is. ``zero`` makes the current raw
-    reading the offset (``zero_ftsensor``).
+    axes, as a real sensor's drift is. ``zero`` makes the mean raw reading
+    of the last ``window`` readings the offset (``zero_ftsensor``, at rest).
     """
 
-    def __init__(self, bias: Sequence[float], noise: Sequence[float], seed: int) -> None:
+    def __init__(self, bias: Sequence[float], noise: Sequence[float], seed: int, window: int = 50) -> None:
         self._bias = np.asarray(bias, dtype=float)
         self._sigma = np.array([noise[0]] * 3 + [noise[1]] * 3, dtype=float)
         self._rng = np.random.default_rng(seed)
         self._offset = np.zeros(6)
         self._raw = self._bias.copy()
+        self._recent: collections.deque[np.ndarray] = collections.deque(maxlen=window)
 
     def read(self, wrench_world: np.ndarray, R_world_tool: np.ndarray) -> np.ndarray:
         """The published wrench (6,), tool0_controller axes."""
         local = np.concatenate([R_world_tool.T @ wrench_world[:3], R_world_tool.T @ wrench_world[3:]])
         self._raw = local + self._bias + self._sigma * self._rng.standard_normal(6)
+        self._recent.append(self._raw)
         return self._raw - self._offset
 
     def zero(self) -> None:
-        """``zero_ftsensor``: from now on the current raw reading reads zero."""
-        self._offset = self._raw.copy()
+        """``zero_ftsensor``: from now on the recent mean raw reading reads zero."""
+        self._offset = np.mean(self._recent, axis=0) if self._recent else self._raw.copy()
 
     @property
     def offset(self) -> np.ndarray:

@@ -33,7 +33,7 @@ each step waits for the next command while a publisher is connected;
 otherwise (no command yet, no publisher, protective stop, ``lockstep:=false``)
 the loop runs at real time, one control period per period of wall time,
 catching up after short delays. Statistics for the tests go to the
-parameters ``~ur_stats/*`` (every 0.5 s and at the end).
+parameter ``/pybullet/ur_driver_stats`` (every 0.5 s and at the end).
 """
 from __future__ import annotations
 
@@ -76,8 +76,9 @@ from ros_impedance_controller.ur_driver_emulation import (
 CATCH_UP_LIMIT = 0.25
 #: How often a lockstep wait re-checks that the command's publisher is still connected, s.
 CONNECTION_POLL = 0.05
-#: Period of the statistics parameters, s (wall).
+#: Period of the statistics parameters, s (wall), and their name.
 STATS_PERIOD = 0.5
+STATS_PARAM = "/pybullet/ur_driver_stats"
 
 
 def _publisher(topic: str, message_class: type, latch: bool = False) -> rospy.Publisher:
@@ -252,7 +253,7 @@ class UrDriverNode:
         with self._lock:
             stats = dict(self._stats)
         try:
-            rospy.set_param("~ur_stats", stats)
+            rospy.set_param(STATS_PARAM, stats)
         except (ConnectionError, OSError):
             pass
 
