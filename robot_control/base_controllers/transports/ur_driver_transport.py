@@ -44,8 +44,9 @@ POSITION_CONTROLLER = "joint_group_pos_controller"
 POSITION_CONTROLLER_TYPE = "position_controllers/JointGroupPositionController"
 #: controller_manager_msgs/SwitchController strictness.
 STRICT = 2
-#: Joint states kept while the controller is behind (2 s at 500 Hz).
+#: Joint states kept while the controller is behind (2 s at 500 Hz), and the backlog that is reported.
 STATE_QUEUE = 1000
+BACKLOG_WARNING = 25
 #: Joint states whose stamps give the control period.
 PERIOD_SAMPLES = 25
 #: Longest wait for the wrench of a joint state, s (wall).
@@ -265,6 +266,9 @@ class UrDriverTransport(RobotTransport):
                                      "is the driver still running?")
             if not self._states:
                 raise TransportError("shut down while waiting for a joint state")
+            if len(self._states) > BACKLOG_WARNING:
+                rospy.logwarn_throttle(5.0, f"ur driver: the controller is {len(self._states)} joint states behind "
+                                            "(the machine is too busy): catching up, set-points come in a burst")
             sample, _ = self._states.popleft()
             sample.wrench = self._world_wrench(sample)
             return sample

@@ -181,12 +181,9 @@ class UrDriverNode:
 
     def _lockstep_active(self) -> bool:
         """Lockstep applies while a controller streams on the command topic and the program runs; lock held."""
-        if not (self._options.lockstep and self._streaming and self._program_running):
-            return False
-        if self._command_sub is None or self._command_sub.get_num_connections() == 0:
+        if self._streaming and (self._command_sub is None or self._command_sub.get_num_connections() == 0):
             self._streaming = False
-            return False
-        return True
+        return self._options.lockstep and self._streaming and self._program_running
 
     def _target(self) -> tuple[np.ndarray, np.ndarray]:
         """(q_des, qd_des) of this step: the position group controller's command, else hold; lock held."""
