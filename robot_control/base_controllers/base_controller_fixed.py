@@ -243,8 +243,12 @@ class BaseControllerFixed:
 
         Real robot: the wrist sensor is zeroed first (``zero_ftsensor``), as Locosim's start-up does.
         """
-        if self.real_robot and self.params["zero_ftsensor"]:
-            self.transport.zero_ftsensor()
+        if self.real_robot:
+            if self.params["zero_ftsensor"]:
+                self.transport.zero_ftsensor()
+            # Start the stream by holding where the arm is; the next state is the first control tick's.
+            first = self.transport.wait_for_state(FIRST_STATE_TIMEOUT)
+            self.transport.send_command(first.q, np.zeros_like(first.q), np.zeros_like(first.q))
         self._receive_jstate(self.transport.wait_for_state(FIRST_STATE_TIMEOUT))
         self.updateKinematicsDynamics()
         self.start_time = self.time

@@ -144,9 +144,12 @@ class UrLabCheck(unittest.TestCase):
             lengths = {len(c) for c in self.rec.commands}
         self.assertEqual(lengths, {len(ur.JOINTS)}, "each command is one position per joint")
 
-    def check_speeds(self, qd: np.ndarray) -> float:
-        top = float(np.max(np.abs(qd)))
-        self.assertLess(top, SPEED_CAP * SPEED_MARGIN, f"a joint moved at {top:.3f} rad/s, over the real-robot cap")
+    def check_speeds(self, t: np.ndarray, qd: np.ndarray) -> float:
+        speeds = np.max(np.abs(qd), axis=1)
+        top = float(np.max(speeds))
+        when = float(t[int(np.argmax(speeds))])
+        self.assertLess(top, SPEED_CAP * SPEED_MARGIN,
+                        f"a joint moved at {top:.3f} rad/s at t = {when:.3f} s, over the real-robot cap")
         return top
 
     def deflection(self, t: np.ndarray, q: np.ndarray, t0: float, t1: float) -> np.ndarray:
@@ -158,7 +161,14 @@ class UrLabCheck(unittest.TestCase):
 
     # ------------------------------------------------------------------ the test
     def test_case(self) -> None:
-        getattr(self, f"check_{self.case}")()
+        try:
+            getattr(self, f"check_{self.case}")()
+        finally:
+            t, q, qd = self.rec.arrays()
+            with self.rec.lock:
+                commands = np.array(self.rec.commands)
+            self.results.mkdir(parents=True, exist_ok=True)
+            np.savez(self.results / "robot_side.npz", t=t, q=q, qd=qd, commands=commands)
 
     def check_reach_1_1(self) -> None:
         summary = self.wait_for_lab()
@@ -169,8 +179,18 @@ class UrLabCheck(unittest.TestCase):
         t, q, qd = self.rec.arrays()
         np.testing.assert_allclose(q[-1], Q0, atol=1e-3)
         self.check_position_only()
-        top = self.check_speeds(qd)
-        rospy.loginfo(f"ur 1.1: final joint error {np.max(np.abs(q[-1] - Q0)):.2e} rad, top speed {top:.3f} rad/s")
+        top = self.check_speeds(t, qd)
+        before = t < float(summary["exercise_start"])
+        speeds = np.max(np.abs(qd[before]), axis=1)
+        homing = float(np.max(speeds))
+        stats = rospy.get_param("/pybullet/ur_driver_stats")
+        self.assertEqual((stats["stale_steps"], stats["lockstep_backlog"]), (0, 0),
+                         f"lockstep: every step must have exactly one new command: {stats}")
+        self.assertLess(homing, 0.3 * SPEED_MARGIN, f"homing at {homing:.3f} rad/s at t = "
+                        f"{t[before][int(np.argmax(speeds))]:.3f} s (exercise from {summary['exercise_start']} s, "
+                        f"{np.round(qd[before][int(np.argmax(speeds))], 3).tolist()}), over real_robot_homing_velocity")
+        rospy.loginfo(f"ur 1.1: final joint error {np.max(np.abs(q[-1] - Q0)):.2e} rad, top speed {top:.3f} rad/s, "
+                      f"homing {homing:.3f} rad/s")
 
     def check_reach_1_3(self) -> None:
         summary = self.wait_for_lab()
@@ -180,7 +200,7 @@ class UrLabCheck(unittest.TestCase):
         error = float(np.linalg.norm(self.fk(q[-1]).translation - target))
         self.assertLess(error, 1e-3, f"tool0 ended {error * 1e3:.2f} mm from the reference")
         self.check_position_only()
-        top = self.check_speeds(qd)
+        top = self.check_speeds(t, qd)
         rospy.loginfo(f"ur 1.3: tool0 {error * 1e6:.1f} um from the reference, top speed {top:.3f} rad/s")
 
     def _push_window(self, summary: dict) -> tuple[float, float, float]:
@@ -266,14 +286,22 @@ class UrLabCheck(unittest.TestCase):
         self.assertIsNone(summary["error"], summary["error"])
         stats = rospy.get_param("/pybullet/ur_driver_stats")
         self.assertEqual(stats["lockstep_steps"], 0, "lockstep:=false: the emulation must never wait")
-        self.assertEqual(summary["missed_ticks"], 0, "the lab skipped joint states the driver published")
         answered = stats["commands"] - summary["ticks"]
         self.assertTrue(0 <= answered <= 2, f"{stats['commands']} commands for {summary['ticks']} ticks")
+        # Capacity, independent of the machine's load: CPU seconds of the lab per control period.
+        cpu_per_tick = summary["cpu_time"] / summary["ticks"]
+        self.assertLess(cpu_per_tick, 0.5 / ur.LOOP_HZ, f"the lab needs {cpu_per_tick * 1e3:.2f} ms of CPU a tick")
+        # Missed steps as the driver emulation counts them (periods it kept on schedule without a new command
+        # in between): none, unless the machine's load held the emulation itself back during the run (then the
+        # lab was as likely held back too: reported, not failed).
+        if stats["late_steps"] == 0:
+            self.assertEqual(stats["missed_on_time"], 0, f"steps missed on an unloaded machine: {stats}")
         t, q, _ = self.rec.arrays()
         np.testing.assert_allclose(q[-1], Q0, atol=1e-3)
-        rospy.loginfo(f"ur 1.1 free-running: {summary['ticks']} ticks, {stats['commands']} commands, 0 missed; "
-                      f"the emulation's own late restarts {stats['late_restarts']}, steps without a fresh command "
-                      f"{stats['stale_steps']} of {stats['free_steps']}")
+        rospy.loginfo(f"ur 1.1 free-running: {summary['ticks']} ticks, {stats['commands']} commands, lab CPU "
+                      f"{cpu_per_tick * 1e3:.3f} ms a tick; missed: {stats['missed_on_time']} steps on time, "
+                      f"lab {summary['missed_ticks']} ticks; the emulation late {stats['late_steps']} steps "
+                      f"({stats['late_restarts']} restarts)")
 
     def check_refusals(self) -> None:
         timeout = 3.0

@@ -19,9 +19,11 @@ the same joint state. When ``robot_program_running`` turns false (protective
 or emergency stop, program stopped on the pendant) streaming stops at once
 and for good: every later ``wait_for_state`` raises ``RobotProgramStopped``.
 
-Joint states are queued (not only the newest kept): a controller that falls
-behind for a moment (a loaded machine) still answers every state in order and
-catches up, instead of skipping control periods.
+Joint states are queued: a controller a few periods behind (a busy machine)
+answers each state in order and catches up (at most ``CATCH_UP_STATES``, so the
+set-points of a catch-up span at most that many periods); further behind, it
+skips to the newest state (a real arm must never get a burst of stale
+set-points) and the skipped periods count as missed ticks.
 """
 from __future__ import annotations
 
@@ -44,9 +46,10 @@ POSITION_CONTROLLER = "joint_group_pos_controller"
 POSITION_CONTROLLER_TYPE = "position_controllers/JointGroupPositionController"
 #: controller_manager_msgs/SwitchController strictness.
 STRICT = 2
-#: Joint states kept while the controller is behind (2 s at 500 Hz), and the backlog that is reported.
+#: Joint states received and not yet used, at most (2 s at 500 Hz).
 STATE_QUEUE = 1000
-BACKLOG_WARNING = 25
+#: Largest backlog answered state by state (20 ms at 500 Hz); beyond it the controller skips to the newest.
+CATCH_UP_STATES = 10
 #: Joint states whose stamps give the control period.
 PERIOD_SAMPLES = 25
 #: Longest wait for the wrench of a joint state, s (wall).
@@ -253,11 +256,7 @@ class UrDriverTransport(RobotTransport):
     def wait_for_state(self, timeout: float) -> JointStateSample:
         with self._cond:
             self._check_program()
-            if not self._streaming and len(self._states) > 1:
-                # Not streaming yet: the newest state only (nothing of the start-up's backlog).
-                newest = self._states[-1]
-                self._states.clear()
-                self._states.append(newest)
+            self._drop_backlog()
             ready = self._cond.wait_for(
                 lambda: self._states or self._program_running is False or self.is_shutdown(), timeout)
             self._check_program()
@@ -266,12 +265,22 @@ class UrDriverTransport(RobotTransport):
                                      "is the driver still running?")
             if not self._states:
                 raise TransportError("shut down while waiting for a joint state")
-            if len(self._states) > BACKLOG_WARNING:
-                rospy.logwarn_throttle(5.0, f"ur driver: the controller is {len(self._states)} joint states behind "
-                                            "(the machine is too busy): catching up, set-points come in a burst")
+            self._drop_backlog()
             sample, _ = self._states.popleft()
             sample.wrench = self._world_wrench(sample)
             return sample
+
+    def _drop_backlog(self) -> None:
+        """Keep only the newest state when not streaming yet or more than ``CATCH_UP_STATES`` behind; lock held."""
+        backlog = len(self._states)
+        if backlog <= 1 or (self._streaming and backlog <= CATCH_UP_STATES):
+            return
+        if self._streaming:
+            rospy.logwarn_throttle(5.0, f"ur driver: the controller fell {backlog} joint states behind (the machine "
+                                        "is too busy): skipping to the newest one")
+        newest = self._states[-1]
+        self._states.clear()
+        self._states.append(newest)
 
     def _world_wrench(self, sample: JointStateSample) -> np.ndarray:
         """The wrench of the sample's stamp (waited for briefly), rotated into world axes; lock held."""
@@ -300,7 +309,10 @@ class UrDriverTransport(RobotTransport):
         with self._cond:
             if self._stopping or self._program_running is False:
                 return
-            self._streaming = True
+            if not self._streaming:
+                # The stream starts: the states received before it are answered by nobody.
+                self._states.clear()
+                self._streaming = True
         self._command.data = q_des.tolist()
         self._pub.publish(self._command)
 

@@ -32,11 +32,15 @@ Pace: lockstep (default) once a controller streams on the command topic:
 each step waits for the next command while a publisher is connected;
 otherwise (no command yet, no publisher, protective stop, ``lockstep:=false``)
 the loop runs at real time, one control period per period of wall time,
-catching up after short delays. Statistics for the tests go to the
+catching up after short delays. Free-running, steps are *missed* when more than one
+step the emulation took on schedule passed between two commands of a stream
+(``missed_on_time``; the steps it took late, catching up after the machine
+held it, are ``late_steps`` and do not count). Statistics for the tests go to the
 parameter ``/pybullet/ur_driver_stats`` (every 0.5 s and at the end).
 """
 from __future__ import annotations
 
+import collections
 import threading
 import time
 import warnings
@@ -114,14 +118,19 @@ class UrDriverNode:
         self._hold = q.copy()
         self._command = q.copy()
         self._previous_target = q.copy()
-        self._pending = False
+        #: Commands received and not yet stepped: lockstep steps them one by one, in order; free-running the
+        #: newest is taken (as ros_control does, the others are never executed).
+        self._queue: collections.deque[np.ndarray] = collections.deque()
         self._streaming = False
         self._program_running = True
         self._stop_reason = ""
         self._stats = {"steps": 0, "lockstep_steps": 0, "free_steps": 0, "late_restarts": 0, "commands": 0,
                        "commands_refused": 0, "commands_after_stop": 0, "stale_steps": 0, "zeroed": 0,
+                       "late_steps": 0, "missed_on_time": 0, "lockstep_backlog": 0, "streaming_free_steps": 0,
                        "stopped": False, "stop_time": -1.0, "stop_reason": ""}
         self._fresh_command = False
+        #: Free-running steps kept on schedule since the last command (a gap of more than one: missed steps).
+        self._steps_since_command = 0
         robot = options.robot_name
         self._robot = robot
         self._command_sub: rospy.Subscriber | None = None
@@ -155,21 +164,35 @@ class UrDriverNode:
         timer = rospy.Timer(rospy.Duration(STATS_PERIOD), lambda _event: self._write_stats())
         period = self._driver.period
         due = time.monotonic()
+        on_time = True
         try:
             while not rospy.is_shutdown():
                 with self._lock:
                     if self._lockstep_active():
-                        if not self._pending:
+                        if not self._queue:
                             self._lock.wait(CONNECTION_POLL)
                             continue
+                        if len(self._queue) > 1:
+                            self._stats["lockstep_backlog"] += 1
+                        self._command = self._queue.popleft()
                         self._step()
                         self._stats["lockstep_steps"] += 1
                         due = time.monotonic()
                         continue
+                    if self._streaming:
+                        self._stats["streaming_free_steps"] += 1
+                    if self._queue:
+                        self._command = self._queue[-1]
+                        self._queue.clear()
                     self._step()
                     self._stats["free_steps"] += 1
+                    if on_time:
+                        self._steps_since_command += 1
                 due += period
                 delay = due - time.monotonic()
+                on_time = delay > -period
+                if not on_time:
+                    self._stats["late_steps"] += 1
                 if delay > 0.0:
                     time.sleep(delay)
                 elif delay < -CATCH_UP_LIMIT:
@@ -199,8 +222,7 @@ class UrDriverNode:
         """One control period with the target in force, then its publication; lock held."""
         if self._streaming and not self._fresh_command:
             self._stats["stale_steps"] += 1
-        self._fresh_command = False
-        self._pending = False
+        self._fresh_command = bool(self._queue)
         q_des, qd_des = self._target()
         state = self._sim.step(q_des, qd_des, np.zeros(len(self._joints)))
         self._stats["steps"] += 1
@@ -271,10 +293,12 @@ class UrDriverNode:
                 rospy.logerr_throttle(5.0, f"joint_group_pos_controller: command of {len(data)} values {data} not "
                                            f"executed: needs {len(self._joints)} finite positions")
                 return
-            self._command = np.array(data, dtype=float)
+            self._queue.append(np.array(data, dtype=float))
+            if self._streaming and self._steps_since_command > 1:
+                self._stats["missed_on_time"] += self._steps_since_command - 1
+            self._steps_since_command = 0
             self._streaming = True
             self._fresh_command = True
-            self._pending = True
             self._lock.notify_all()
 
     # ------------------------------------------------------------------ controller manager
@@ -318,6 +342,7 @@ class UrDriverNode:
             q = self._sim.get_state().q.copy()
             if POSITION_CONTROLLER in started:
                 self._command = q  # the controller starts by holding the current position
+                self._queue.clear()
             if was_running and not self._manager.running(POSITION_CONTROLLER):
                 self._hold = q
                 self._streaming = False
