@@ -370,7 +370,7 @@ class LabAdmittanceController(BaseControllerFixed):
         if ok:
             self._info(f"applied {force.tolist()} N on tool0 for {self.lab['push_duration']} s")
         else:
-            self._warn("the simulator refused the push")
+            self._warn("no simulated push: the simulator refused it (on the real robot: push by hand)")
 
     def _update_payload(self, t: float) -> None:
         """2.5: the contact force from the joint torques, or on the real robot (efforts are motor currents,

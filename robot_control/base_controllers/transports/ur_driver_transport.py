@@ -52,6 +52,8 @@ STATE_QUEUE = 1000
 CATCH_UP_STATES = 10
 #: Joint states whose stamps give the control period.
 PERIOD_SAMPLES = 25
+#: The simulator's push service (Gazebo's apply_body_wrench), there with the emulated driver only.
+PUSH_SERVICE = "/pybullet/apply_body_wrench"
 #: Longest wait for the wrench of a joint state, s (wall).
 WRENCH_WAIT = 0.002
 
@@ -96,6 +98,8 @@ class UrDriverTransport(RobotTransport):
         self._streaming = False
         self._stopping = False
         self._released = False
+        #: The emulated driver's push service exists (``sim_driver:=ur``); a real driver has none.
+        self._push_service = False
         self._command = Float64MultiArray()
         self._pub = _direct_publisher(f"{self._ns}/{POSITION_CONTROLLER}/command", Float64MultiArray)
         self._sub_program = rospy.Subscriber(f"{self._ns}/ur_hardware_interface/robot_program_running", Bool,
@@ -182,6 +186,7 @@ class UrDriverTransport(RobotTransport):
                 if self._program_running is None:
                     missing.append(f"{self._ns}/ur_hardware_interface/robot_program_running")
             if not missing:
+                self._push_service = PUSH_SERVICE in available
                 break
             time.sleep(0.1)
         if missing:
@@ -325,10 +330,8 @@ class UrDriverTransport(RobotTransport):
         """The emulated driver's push (``/pybullet/apply_body_wrench``); on a real arm: push by hand."""
         from ros_impedance_controller.srv import ApplyBodyWrench, ApplyBodyWrenchRequest
 
-        name = "/pybullet/apply_body_wrench"
-        try:
-            rospy.wait_for_service(name, timeout=0.5)
-        except rospy.ROSException:
+        name = PUSH_SERVICE
+        if not self._push_service:
             rospy.logwarn(f"real robot: no simulated push; push the tool by hand now, gently ({force.tolist()} N "
                           "for the exercise), the emergency stop at hand")
             return False
