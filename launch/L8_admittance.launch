@@ -21,6 +21,7 @@
   <arg name="rviz" default="false"/>
   <arg name="viewer" default="" doc="web: live 3D view in the browser (meshcat, 127.0.0.1)"/>
   <arg name="viewer_port" default="7000" doc="web viewer port on 127.0.0.1, 0 = a free one"/>
+  <arg name="plot" default="" doc="console fields, plot_topics' arguments separated by spaces (default: the exercise's)"/>
   <arg name="video" default="false" doc="animated GIF of the run in the results folder"/>
   <arg name="video_fps" default="10" doc="GIF frames per simulated second"/>
   <arg name="video_size" default="480x360" doc="GIF size, pixels"/>
@@ -84,6 +85,8 @@
     <arg name="robot_name" value="$(arg robot_name)"/>
     <arg name="viewer" value="$(arg viewer)"/>
     <arg name="viewer_port" value="$(arg viewer_port)"/>
+    <arg name="plot" value="$(arg plot)"/>
+    <arg name="exercise" value="$(arg exercise)"/>
     <arg name="video" value="$(arg video)"/>
     <arg name="video_fps" value="$(arg video_fps)"/>
     <arg name="video_size" value="$(arg video_size)"/>
@@ -94,6 +97,8 @@
     <arg name="viewer_port" value="$(arg viewer_port)"/>
     <arg name="world" value="$(arg _world)"/>
     <arg name="robot_name" value="$(arg robot_name)"/>
+    <arg name="plot" value="$(arg plot)"/>
+    <arg name="exercise" value="$(arg exercise)"/>
   </include>
 
   <node name="L8_admittance" pkg="robot_control" type="L8_admittance.py" output="screen" required="$(arg required)"

@@ -8,10 +8,14 @@
   <arg name="world" default="tavolo" doc="world drawn: name or .yaml file, as the simulator's"/>
   <arg name="robot_name" default="ur5"/>
   <arg name="node_name" default="web_viewer"/>
+  <arg name="plot" default="" doc="console fields (plot_topics' arguments, space-separated); empty: the exercise's preset"/>
+  <arg name="exercise" default=""/>
   <node name="$(arg node_name)" pkg="robot_control" type="web_viewer_node.py" output="screen" required="false">
     <param name="mode" type="str" value="$(arg viewer)"/>
     <param name="viewer_port" type="str" value="$(arg viewer_port)"/>
     <param name="world" type="str" value="$(arg world)"/>
     <param name="robot_name" value="$(arg robot_name)"/>
+    <param name="plot" type="str" value="$(arg plot)"/>
+    <param name="exercise" type="str" value="$(arg exercise)"/>
   </node>
 </launch>

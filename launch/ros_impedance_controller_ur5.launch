@@ -30,6 +30,8 @@
   <!-- web: live 3D view in the browser (meshcat, 127.0.0.1 only, launch/L8_viewer.launch) -->
   <arg name="viewer" default=""/>
   <arg name="viewer_port" default="7000" doc="0 = a free port (printed at start)"/>
+  <arg name="plot" default="" doc="the viewer's console fields (L8_viewer.launch)"/>
+  <arg name="exercise" default="" doc="the exercise whose console preset is plotted"/>
   <!-- video: animated GIF of the run into results_dir/video.gif (PyBullet's CPU renderer) -->
   <arg name="video" default="false"/>
   <arg name="video_fps" default="10" doc="frames per simulated second"/>
@@ -70,5 +72,7 @@
     <arg name="viewer_port" value="$(arg viewer_port)"/>
     <arg name="world" value="$(arg world)"/>
     <arg name="robot_name" value="$(arg robot_name)"/>
+    <arg name="plot" value="$(arg plot)"/>
+    <arg name="exercise" value="$(arg exercise)"/>
   </include>
 </launch>

@@ -1,5 +1,8 @@
 #!/usr/bin/env python3
-"""``/web_viewer``: a live 3D view of the lab in the browser (meshcat), on 127.0.0.1 only.
+"""``/web_viewer``: a live 3D view of the lab in the browser (meshcat) and the lab console, on 127.0.0.1 only.
+
+The console page (``/console/``) shows the 3D view beside strip charts of
+topic fields and the lab's controls (``base_controllers.utils.console``).
 
 Subscribes ``/<robot>/joint_states`` (queue_size 1; raw bytes, read in
 batches of half a frame, only the newest state is deserialised when a frame
@@ -16,10 +19,14 @@ Private parameters:
 * ``~viewer_port`` (7000): web port on 127.0.0.1, 0 = a free one;
 * ``~mode`` ("web"): the launch's ``viewer`` argument, only "web" is known;
 * ``~world`` ("tavolo"): world name or .yaml file (as the simulator's), "none" = nothing;
-* ``~robot_name`` ("ur5"); ``~viewer_rate`` (40 Hz); ``~trail_length`` (2000 points).
+* ``~robot_name`` ("ur5"); ``~viewer_rate`` (40 Hz); ``~trail_length`` (2000 points);
+* ``~plot`` (""): the console's fields, plot_topics' arguments separated by spaces;
+  empty = the preset of ``~exercise`` (``console.DEFAULT_PLOTS``).
 
-Sets ``~url``, ``~zmq_url`` and ``~mesh_count`` once the scene is up, logs
-``web viewer: http://127.0.0.1:PORT/static/``; at the end it logs the frame
+Sets ``~url``, ``~zmq_url``, ``~console_url`` (the console page) and
+``~mesh_count`` once the scene is up, logs ``web viewer:
+http://127.0.0.1:PORT/static/`` and ``lab console:
+http://127.0.0.1:PORT/console/``; at the end it logs the frame
 rate it achieved. Exit code 2 on a refused parameter, 1 when the server
 cannot start (port in use): the lab does not depend on this node.
 """
@@ -38,6 +45,7 @@ from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
 from base_controllers.params import base_offset
+from base_controllers.utils.console import default_plot
 from base_controllers.utils.meshcat_server import (
     DEFAULT_PORT,
     MeshcatServer,
@@ -125,6 +133,7 @@ def _read_parameters() -> dict:
         "trail": trail,
         "world": str(rospy.get_param("~world", "tavolo")).strip(),
         "robot": str(rospy.get_param("~robot_name", "ur5")),
+        "plot": default_plot(str(rospy.get_param("~exercise", "")), str(rospy.get_param("~plot", ""))),
     }
 
 
@@ -284,11 +293,14 @@ def main() -> int:
         rospy.logfatal(f"web viewer not started: {exc}")
         return 2
     try:
-        server: MeshcatServer = start_server(params["port"])
+        server: MeshcatServer = start_server(params["port"], console=True)
     except ViewerServerError as exc:
         rospy.logfatal(f"web viewer not started: {exc} (set viewer_port:=0 for a free port); the lab runs without it")
         return 1
+    console = None
     try:
+        from base_controllers.utils.console_ros import Console
+
         robot = getRobotModel(params["robot"])
         viewer = WebViewer(server.zmq_url, robot, base_offset(params["robot"]), world,
                            trail=Trail(max_points=params["trail"]))
@@ -299,7 +311,10 @@ def main() -> int:
         rospy.set_param("~url", server.web_url)
         rospy.set_param("~zmq_url", server.zmq_url)
         rospy.set_param("~mesh_count", viewer.mesh_count)
+        console = Console(server.console_url, params["robot"], params["plot"])
+        rospy.set_param("~console_url", server.console_page)
         rospy.loginfo(f"web viewer: {server.web_url}")
+        rospy.loginfo(f"lab console: {server.console_page}")
         started, cpu_started = time.monotonic(), time.process_time() + _cpu_seconds(server.process.pid)
         node.spin()
         fps = node.rate.median()
@@ -315,6 +330,8 @@ def main() -> int:
         rospy.logerr(f"web viewer stopped: {exc}")
         return 1
     finally:
+        if console is not None:
+            console.close()
         server.close()
     return 0
 

@@ -9,7 +9,10 @@ files shipped in the meshcat package, websocket, scene tree) with both of
 its sockets bound to the loopback address:
 
 * the web server (HTTP + websocket) on ``127.0.0.1:<port>`` (0 = a free port);
-* the ZeroMQ command socket on ``tcp://127.0.0.1:<free port>``.
+* the ZeroMQ command socket on ``tcp://127.0.0.1:<free port>``;
+* with ``--console``, the lab console's page and its API under ``/console/``
+  (``console_server``) and the ZeroMQ link to the viewer node on another
+  ``tcp://127.0.0.1:<free port>`` (printed as ``console_url=...``).
 
 Run it with ``python -m base_controllers.utils.meshcat_server --port 7000``
 (``--watch-stdin``: stop when standard input closes, i.e. when the parent
@@ -67,6 +70,13 @@ class MeshcatServer:
     zmq_url: str
     web_url: str
     bound: list[tuple[str, int]] = field(default_factory=list)
+    #: ZeroMQ address of the console's link to the viewer node ("" without the console).
+    console_url: str = ""
+
+    @property
+    def console_page(self) -> str:
+        """Address of the console page ("" without the console)."""
+        return f"http://{LOOPBACK}:{self.port}/console/" if self.console_url else ""
 
     @property
     def port(self) -> int:
@@ -99,8 +109,10 @@ def _parse_ready_lines(lines: dict[str, str]) -> tuple[str, str, list[tuple[str,
     return lines["zmq_url"], lines["web_url"], bound
 
 
-def start_server(port: Any = DEFAULT_PORT, timeout: float = START_TIMEOUT) -> MeshcatServer:
+def start_server(port: Any = DEFAULT_PORT, timeout: float = START_TIMEOUT, console: bool = False) -> MeshcatServer:
     """Start the loopback meshcat server on web port ``port`` (0 = a free one) and wait until it is ready.
+
+    ``console``: also serve the lab console (``/console/``, ``console_server``).
 
     Raises ViewerServerError with the reason (bad port, port in use, the
     child died or did not answer in ``timeout`` s of wall time), and when a
@@ -111,7 +123,8 @@ def start_server(port: Any = DEFAULT_PORT, timeout: float = START_TIMEOUT) -> Me
     package_root = str(Path(__file__).resolve().parents[2])
     env["PYTHONPATH"] = package_root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
     process = subprocess.Popen(
-        [sys.executable, "-u", "-m", "base_controllers.utils.meshcat_server", "--port", str(web_port), "--watch-stdin"],
+        [sys.executable, "-u", "-m", "base_controllers.utils.meshcat_server", "--port", str(web_port), "--watch-stdin",
+         *(["--console"] if console else [])],
         stdin=subprocess.PIPE,
         stdout=subprocess.PIPE,
         stderr=subprocess.DEVNULL,
@@ -136,7 +149,8 @@ def start_server(port: Any = DEFAULT_PORT, timeout: float = START_TIMEOUT) -> Me
         if sep:
             lines[key] = value
     zmq_url, web_url, bound = _parse_ready_lines(lines)
-    server = MeshcatServer(process=process, zmq_url=zmq_url, web_url=web_url, bound=bound)
+    server = MeshcatServer(process=process, zmq_url=zmq_url, web_url=web_url, bound=bound,
+                           console_url=lines.get("console_url", ""))
     exposed = [f"{host}:{p}" for host, p in bound if host != LOOPBACK]
     if exposed:
         server.close()
@@ -170,14 +184,25 @@ def _loopback_bridge_class() -> type:
     class LoopbackBridge(zmqserver.ZMQWebSocketBridge):
         """The meshcat bridge, loopback only; ``web_url`` carries the port really bound."""
 
-        def __init__(self, port: int) -> None:
+        def __init__(self, port: int, console: bool = False) -> None:
+            self.console = None
+            if console:
+                from .console_server import ConsoleHub
+
+                self.console = ConsoleHub(LOOPBACK)
             super().__init__(zmq_url=f"tcp://{LOOPBACK}:*", host=LOOPBACK, port=port)
             self.fileserver_port = self.app.bound[0][1]
             self.web_url = f"http://{LOOPBACK}:{self.fileserver_port}/static/"
 
         def make_app(self) -> tornado.web.Application:
+            console = []
+            if self.console is not None:
+                from .console_server import console_routes
+
+                console = console_routes(self.console)
             return LoopbackApplication(
                 [
+                    *console,
                     (r"/static/(.*)", zmqserver.StaticFileHandlerNoCache,
                      {"path": zmqserver.VIEWER_ROOT, "default_filename": zmqserver.VIEWER_HTML}),
                     (r"/", zmqserver.WebSocketHandler, {"bridge": self}),
@@ -192,7 +217,11 @@ def _loopback_bridge_class() -> type:
             """Every (host, port) the bridge listens on: web sockets first, then ZeroMQ."""
             address = self.zmq_url[len("tcp://"):] if self.zmq_url.startswith("tcp://") else self.zmq_url
             host, _, port = address.rpartition(":")
-            return [*self.app.bound, (host, int(port))]
+            extra = []
+            if self.console is not None:
+                console_host, _, console_port = self.console.url[len("tcp://"):].rpartition(":")
+                extra.append((console_host, int(console_port)))
+            return [*self.app.bound, (host, int(port)), *extra]
 
     return LoopbackBridge
 
@@ -212,10 +241,11 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description="meshcat server bound to 127.0.0.1 only")
     parser.add_argument("--port", default=str(DEFAULT_PORT), help="web port, 0 = a free one")
     parser.add_argument("--watch-stdin", action="store_true", help="stop when standard input closes (parent gone)")
+    parser.add_argument("--console", action="store_true", help="also serve the lab console under /console/")
     args = parser.parse_args(argv)
     try:
         port = check_port(args.port)
-        bridge = _loopback_bridge_class()(port)
+        bridge = _loopback_bridge_class()(port, console=args.console)
     except ViewerServerError as exc:
         print(f"error={exc}", flush=True)
         return EXIT_PORT_UNAVAILABLE
@@ -225,6 +255,8 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_PORT_UNAVAILABLE
     print(f"zmq_url={bridge.zmq_url}", flush=True)
     print(f"web_url={bridge.web_url}", flush=True)
+    if bridge.console is not None:
+        print(f"console_url={bridge.console.url}", flush=True)
     print("bound=" + ",".join(f"{h}:{p}" for h, p in bridge.bound_addresses()), flush=True)
     if args.watch_stdin:
         _stop_when_parent_exits(bridge.ioloop)
