@@ -5,7 +5,8 @@ Routes added to the loopback meshcat server (``meshcat_server``, ``--console``):
 * ``GET /console/``: the page (``console_page/``), ``/console/lib/plotly.min.js``
   from the plotly Python package (served locally: the page works offline);
 * ``/console/ws``: websocket, server to page: the plotted fields and their
-  decimated samples, as the viewer node sends them;
+  decimated samples, as the viewer node sends them (a page that connects
+  first gets the last ``HISTORY_SECONDS`` of them);
 * ``POST /console/api/plot`` (``{"fields": "..."}``) and ``POST
   /console/api/control`` (``{"action": "push", "force": [0, 0, 20], "duration": 1}``,
   ``payload``, ``pause``, ``resume``, ``home``): answered ``{"ok", "message"}``.
@@ -21,6 +22,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+from collections import deque
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -38,6 +40,8 @@ PAGE_DIR = Path(__file__).resolve().parent / "console_page"
 REQUEST_TIMEOUT = 10.0
 #: Largest request body accepted, bytes.
 MAX_BODY = 16_384
+#: Samples a page gets when it connects: the last this many s of ROS time.
+HISTORY_SECONDS = 60.0
 
 
 def plotly_dir() -> Path:
@@ -64,8 +68,9 @@ class ConsoleHub:
         self._pages: set[tornado.websocket.WebSocketHandler] = set()
         self._pending: dict[int, asyncio.Future] = {}
         self._next_id = 0
-        #: The last ``fields`` broadcast: a page that connects gets it first.
+        #: The last ``fields`` broadcast and the data since (newest time, text): what a page gets first.
         self._fields: str | None = None
+        self._history: deque[tuple[float, str]] = deque()
 
     def _on_node(self, frames: list[bytes]) -> None:
         message = json.loads(frames[-1])
@@ -80,8 +85,22 @@ class ConsoleHub:
         text = json.dumps(payload)
         if payload.get("type") == "fields":
             self._fields = text
+            self._history.clear()
+        elif payload.get("type") == "data":
+            self._remember(payload, text)
         for page in list(self._pages):
             self._send(page, text)
+
+    def _remember(self, payload: dict[str, Any], text: str) -> None:
+        times = [t for series in payload.get("series", {}).values() for t in series[0]]
+        if not times:
+            return
+        newest = max(times)
+        if self._history and newest < self._history[-1][0]:
+            self._history.clear()
+        self._history.append((newest, text))
+        while self._history[0][0] < newest - HISTORY_SECONDS:
+            self._history.popleft()
 
     @staticmethod
     def _send(page: tornado.websocket.WebSocketHandler, text: str) -> None:
@@ -94,6 +113,8 @@ class ConsoleHub:
         self._pages.add(page)
         if self._fields is not None:
             self._send(page, self._fields)
+            for _, text in self._history:
+                self._send(page, text)
 
     def remove_page(self, page: tornado.websocket.WebSocketHandler) -> None:
         self._pages.discard(page)

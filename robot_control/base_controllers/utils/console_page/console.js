@@ -48,7 +48,7 @@ function setFields(message) {
 function layout(range) {
   return {
     margin: {l: 55, r: 10, t: 10, b: 35},
-    xaxis: {title: {text: "ROS time (s)"}, range: range},
+    xaxis: {title: {text: "ROS time (s)"}, range: range, zeroline: false},
     legend: {orientation: "h", y: 1.02, yanchor: "bottom", x: 0},
     showlegend: true,
     uirevision: "keep",
