@@ -9,6 +9,11 @@ run without it; ``ratio`` is the median of these pairs' ratios, ``ours`` and
 * ``viewer_overhead_browser``: the same with headless Chromium showing the
   page (software WebGL on the same machine: the worst case, a student's
   browser usually renders on its own GPU).
+* ``console_overhead``: the same with the lab console open in headless
+  Chromium (``/console/``: the 3D view and ``CONSOLE_FIELDS``, 6 fields of
+  two 1 kHz topics and one 100 Hz topic, decimated to about 60 samples a
+  second each) vs a run without the viewer. ``python bench/bench_viewer.py
+  console`` measures this row alone.
 * ``viewer_fps``: frames the viewer drew per wall second while the robot ran
   (the node's own count, windows in which states came faster than frames).
 * ``video_overhead``: steps per wall second with ``video:=true`` vs without.
@@ -39,6 +44,10 @@ FPS_LINE = re.compile(r"web viewer: \d+ frames \(\d+ redrawn.*?\), (\d+) frames 
 CPU_LINE = re.compile(r"web viewer: .*CPU (\d+) % of a core")
 VIDEO_LINE = re.compile(r"video: .* \((\d+) frames.*?([\d.]+) ms of CPU per frame.*?(\d+) dropped")
 URL_LINE = re.compile(r"web viewer: (http://127\.0\.0\.1:\d+/static/)")
+CONSOLE_LINE = re.compile(r"lab console: (http://127\.0\.0\.1:\d+/console/)")
+#: What the console plots in ``console_overhead``: 6 fields, 3 charts.
+CONSOLE_FIELDS = ("/ur5/contact_force/wrench/force/x:y:z /ur5/joint_states/position[0]:position[1] "
+                  "/ur5/wrench/wrench/force/z")
 
 
 def _free_port() -> int:
@@ -135,6 +144,38 @@ def _run_with_browser(results: Path) -> tuple[dict, str]:
             while process.poll() is None and not (results / "summary.json").exists():
                 time.sleep(0.2)
     return _finish(process, results, reader)
+
+
+def _run_with_console(results: Path) -> tuple[dict, str]:
+    """A lab run with the viewer and headless Chromium on the console page, plotting ``CONSOLE_FIELDS``."""
+    from base_controllers.utils.headless_browser import HeadlessBrowser
+
+    process = _launch(results, ["viewer:=web", "viewer_port:=0", f"plot:={CONSOLE_FIELDS}"])
+    reader = OutputReader(process)
+    match = reader.wait_for(CONSOLE_LINE, TIMEOUT)
+    if match:
+        with HeadlessBrowser(1280, 720) as browser:
+            browser.goto(match.group(1))
+            while process.poll() is None and not (results / "summary.json").exists():
+                time.sleep(0.2)
+    return _finish(process, results, reader)
+
+
+def run_console(repeats: int = REPEATS_OTHERS) -> dict:
+    """The ``console_overhead`` row: ``repeats`` back-to-back pairs (without the viewer, with the console)."""
+    rates: list[float] = []
+    base: list[float] = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(repeats):
+            baseline, _ = _retried(_run, Path(tmp) / f"base_console{i}", [])
+            summary, _ = _retried(_run_with_console, Path(tmp) / f"console{i}")
+            base.append(_steps_per_second(baseline))
+            rates.append(_steps_per_second(summary))
+    return {"name": "console_overhead", "ours": _median(rates), "baseline": _median(base),
+            "ratio": _pair_ratio(rates, base), "p99_us": None, "n": len(rates),
+            "note": "exercise 2.3, lockstep, max_rtf 0, headless Chromium on /console/ (3D view + 6 plotted fields) "
+                    "vs no viewer; ratio = median of back-to-back pairs; steps/s "
+                    f"{', '.join(f'{r:,.0f}' for r in rates)} vs {', '.join(f'{r:,.0f}' for r in base)} without"}
 
 
 def _steps_per_second(summary: dict) -> float:
@@ -238,6 +279,7 @@ def run(context: dict | None = None) -> list[dict]:
     return [
         overhead("viewer_overhead", "viewer", "exercise 2.3, lockstep, max_rtf 0, viewer node + server, no browser"),
         overhead("viewer_overhead_browser", "browser", "as viewer_overhead with headless Chromium (SwiftShader) open"),
+        run_console(),
         {"name": "viewer_fps", "ours": _median(fps) if fps else None, "baseline": 30.0,
          "ratio": _median(fps) / 30.0 if fps else None, "p99_us": None, "n": len(fps),
          "note": "frames per wall second while the robot ran (goal >= 30); viewer_rate 40 Hz"},
@@ -252,4 +294,6 @@ def run(context: dict | None = None) -> list[dict]:
 
 
 if __name__ == "__main__":
-    print(json.dumps(run(), indent=2))
+    import sys
+
+    print(json.dumps([run_console()] if sys.argv[1:] == ["console"] else run(), indent=2))

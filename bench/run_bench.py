@@ -33,6 +33,7 @@ GOALS = {
     "closed_loop_rtf": "ratio >= 0.7, 0 missed, >= 1.0 when transport_bound > 1,400/s",
     "in_process_rtf": ">= 10",
     "viewer_overhead": "within 10 %",
+    "console_overhead": "within 10 %",
 }
 
 

@@ -1,7 +1,9 @@
 #!/usr/bin/env python3
-"""Make the README's pictures: ``docs/viewer.png`` (the web viewer during exercise 3) and ``docs/L8_2_3.gif``.
+"""Make the README's pictures: ``docs/viewer.png`` (the web viewer during exercise 3), ``docs/console_2_3.png``
+(the lab console during the push of exercise 2.3) and ``docs/L8_2_3.gif``.
 
-    source setup.bash && python docs/make_viewer_media.py
+    source setup.bash && python docs/make_viewer_media.py            # all three
+    source setup.bash && python docs/make_viewer_media.py console    # only the named ones (viewer, console, gif)
 
 Each picture comes from a real run of the lab launch (own master on a free
 port, headless): the screenshot by headless Chromium on the live page once
@@ -25,6 +27,7 @@ from base_controllers.utils.web_viewer import scene_ready_expression
 from make_pictures import DOCS, LAB_LAUNCH, ROOT, own_master_env
 
 SCREENSHOT = DOCS / "viewer.png"
+CONSOLE = DOCS / "console_2_3.png"
 ANIMATION = DOCS / "L8_2_3.gif"
 MAX_PNG_BYTES = 200_000
 MAX_GIF_BYTES = 1_500_000
@@ -79,13 +82,46 @@ def make_screenshot(tmp: Path) -> Path:
     finally:
         process.terminate()
         process.wait(timeout=60)
+    return _save_png(raw, SCREENSHOT)
+
+
+def _save_png(raw: Path, target: Path) -> Path:
+    """``raw`` as an optimised RGB PNG at ``target`` (quantised to 256 colours when too large)."""
     with Image.open(raw) as image:
-        image.convert("RGB").save(SCREENSHOT, optimize=True)
-        if SCREENSHOT.stat().st_size > MAX_PNG_BYTES:
-            image.convert("RGB").quantize(colors=256, method=Image.Quantize.MEDIANCUT).save(SCREENSHOT, optimize=True)
-    if SCREENSHOT.stat().st_size > MAX_PNG_BYTES:
-        raise MediaError(f"{SCREENSHOT.name} is {SCREENSHOT.stat().st_size} bytes, more than {MAX_PNG_BYTES}")
-    return SCREENSHOT
+        image.convert("RGB").save(target, optimize=True)
+        if target.stat().st_size > MAX_PNG_BYTES:
+            image.convert("RGB").quantize(colors=256, method=Image.Quantize.MEDIANCUT).save(target, optimize=True)
+    if target.stat().st_size > MAX_PNG_BYTES:
+        raise MediaError(f"{target.name} is {target.stat().st_size} bytes, more than {MAX_PNG_BYTES}")
+    return target
+
+
+def _in_scene_frame(expression: str) -> str:
+    """A meshcat page expression (on ``viewer``) evaluated in the console's 3D view (its iframe)."""
+    return f"(function (viewer) {{ return {expression}; }})(frames[0] && frames[0].viewer)"
+
+
+def make_console_screenshot(tmp: Path) -> Path:
+    """``docs/console_2_3.png``: the lab console during exercise 2.3's 30 N push (2 s into it, 1 s to go)."""
+    results = tmp / "console23"
+    process, env = _launch(results, ["exercise:=2.3", "duration:=10", "viewer:=web", "viewer_port:=0"])
+    force = "/ur5/contact_force/wrench/force/z"
+    pushed_for = ("(() => { const s = window.l8console && l8console.state.series.get(" + repr(force) + ");"
+                  " if (!s) return 0; const on = s.t.filter((t, k) => s.v[k] > 29);"
+                  " return on.length && s.t[s.t.length - 1] - on[0] >= 2.0; })()")
+    try:
+        url, meshes = _viewer_url(process, env, results / "launch.log")
+        with HeadlessBrowser(1280, 720) as browser:
+            browser.goto(url.replace("/static/", "/console/"))
+            browser.wait_for(_in_scene_frame(scene_ready_expression(meshes)), TIMEOUT)
+            browser.wait_for(pushed_for, TIMEOUT)
+            browser.evaluate("document.getElementById('pause-chart').click()")
+            browser.evaluate("new Promise(r => requestAnimationFrame(() => requestAnimationFrame(() => r(true))))")
+            raw = browser.screenshot(tmp / "console_raw.png")
+    finally:
+        process.terminate()
+        process.wait(timeout=60)
+    return _save_png(raw, CONSOLE)
 
 
 def make_animation(tmp: Path) -> Path:
@@ -102,13 +138,21 @@ def make_animation(tmp: Path) -> Path:
     return ANIMATION
 
 
-def main() -> int:
+MAKERS = {"viewer": make_screenshot, "console": make_console_screenshot, "gif": make_animation}
+
+
+def main(names: list[str]) -> int:
+    unknown = sorted(set(names) - set(MAKERS))
+    if unknown:
+        print(f"make_viewer_media: unknown picture(s) {unknown}; choose among {sorted(MAKERS)}", file=sys.stderr)
+        return 2
     with tempfile.TemporaryDirectory(prefix="l8_media_") as folder:
         tmp = Path(folder)
-        for made in (make_screenshot(tmp), make_animation(tmp)):
+        for name in names or list(MAKERS):
+            made = MAKERS[name](tmp)
             print(f"{made.relative_to(ROOT)}: {made.stat().st_size:,} bytes")
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(main(sys.argv[1:]))

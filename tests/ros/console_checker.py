@@ -9,7 +9,9 @@ model from ``/ur5/joint_states``, must rise by F/K within 5 % (and follow the
 admittance's first-order response). A field that does not exist gets, on the
 page, the message plot_topics gives; requests from another origin (a forged
 Origin or Host header, and a page served from another port in the browser)
-are refused and push nothing.
+are refused and push nothing. The other controls: pause and resume stop
+and restart the simulated clock, "Arm to q0" and the payload are accepted,
+a bad mass and a missing simulator are refused with their reason.
 """
 from __future__ import annotations
 
@@ -33,7 +35,9 @@ import rostest
 from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
 
-from base_controllers.params import base_offset
+from base_controllers.params import base_offset, robot_params
+from base_controllers.utils.console import ControlRequest
+from base_controllers.utils.console_ros import SimulatorControls
 from base_controllers.utils.headless_browser import HeadlessBrowser
 from base_controllers.utils.robot_model import getRobotModel
 from lab_exercises.L8_conf import lab_params
@@ -211,6 +215,37 @@ class ConsoleLabTest(unittest.TestCase):
         shown = self.browser.wait_for("(() => { const t = document.getElementById('plot-error').textContent;"
                                       " return t.includes('/ur5/joint_states/position') ? t : ''; })()", 30.0)
         self.assertIn("is an array (float64[]), not a number", shown)
+
+    def _click(self, button: str, **values: object) -> str:
+        """Set inputs, click a control, and return the status line once the answer is in."""
+        sets = "".join(f"document.getElementById({json.dumps(k.replace('_', '-'))}).value = {json.dumps(v)};"
+                       for k, v in values.items())
+        self.browser.evaluate(f"(() => {{ {sets} document.getElementById('control-status').textContent = '';"
+                              f" document.getElementById({json.dumps(button)}).click(); return true; }})()")
+        return self.browser.wait_for("(() => { const t = document.getElementById('control-status').textContent;"
+                                     " return t.endsWith('...') ? '' : t; })()", 30.0)
+
+    def test_4_controls_pause_resume_home_payload_and_refusals(self) -> None:
+        self.assertIn("physics paused", self._click("pause-physics"))
+        time.sleep(0.5)
+        paused_at = self.recorder.now()
+        time.sleep(1.0)
+        self.assertAlmostEqual(self.recorder.now(), paused_at, delta=0.002, msg="the clock ran while paused")
+        self.assertEqual(self._click("resume-physics"), "physics running")
+        self.recorder.wait_until(paused_at + 0.5, WAIT)
+        self.assertIn("arm put at q0", self._click("home"))
+        refused = self._click("payload", mass="-1")
+        self.assertIn("refused: payload mass must be in [0, 20] kg, got -1", refused)
+        self.assertEqual(self.browser.evaluate("document.getElementById('control-status').className"), "refused")
+        self.assertEqual(self._click("payload", mass="0.5"), "payload mass 0.5 kg")
+        self.assertEqual(self._click("payload", mass="0"), "payload mass 0.0 kg")
+        ok, message = SimulatorControls("ur5", services="/no_simulator").run(ControlRequest("pause"))
+        self.assertFalse(ok)
+        self.assertIn("no simulator offers /no_simulator/pause_physics", message)
+        q0 = robot_params["ur5"]["q_0"]
+        with self.recorder._lock:
+            q_now = self.recorder.states[-1][1]
+        np.testing.assert_allclose(q_now, q0, atol=0.02)
 
     def test_3_requests_from_another_origin_are_refused(self) -> None:
         address = urlparse(self.url)

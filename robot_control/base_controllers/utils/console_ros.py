@@ -94,13 +94,14 @@ class TopicTap:
         self.error: str | None = None
         self._subscriber = rospy.Subscriber(topic, rospy.AnyMsg, self._on_raw, queue_size=1, tcp_nodelay=True)
 
-    def _on_raw(self, raw: rospy.AnyMsg) -> None:
+    def _on_raw(self, raw: Any) -> None:
         if self.error is None:
-            self._sample(raw._buff)
+            # rospy shares one subscription per topic and node: where the viewer itself subscribes
+            # the topic typed (/vis), the message comes deserialised.
+            self._sample(raw if isinstance(raw, self._class) else self._class().deserialize(raw._buff))
         time.sleep(self._hold)
 
-    def _sample(self, data: bytes) -> None:
-        message = self._class().deserialize(data)
+    def _sample(self, message: Any) -> None:
         received = self._clock.now if self._clock is not None else None
         if received is None and not has_header(self._class):
             return
@@ -205,11 +206,12 @@ class PlotFeed:
 
 
 class SimulatorControls:
-    """The page's controls as calls of the simulator's services (``/pybullet/*``)."""
+    """The page's controls as calls of the simulator's services (``<services>/*``, Gazebo's names)."""
 
-    def __init__(self, robot_name: str) -> None:
+    def __init__(self, robot_name: str, services: str = "/pybullet") -> None:
         self._robot = robot_name
         self._params = robot_params[robot_name]
+        self._prefix = services.rstrip("/")
 
     def run(self, request: ControlRequest) -> tuple[bool, str]:
         """Carry out ``request``; (accepted, message for the page)."""
@@ -220,8 +222,8 @@ class SimulatorControls:
         except rospy.ServiceException as exc:
             return False, f"refused: the simulator's service failed ({exc})"
 
-    @staticmethod
-    def _service(name: str, service_class: type) -> rospy.ServiceProxy:
+    def _service(self, short_name: str, service_class: type) -> rospy.ServiceProxy:
+        name = f"{self._prefix}/{short_name}"
         try:
             rospy.wait_for_service(name, timeout=SERVICE_WAIT)
         except rospy.ROSException:
@@ -237,14 +239,14 @@ class SimulatorControls:
         wrench.wrench.force = Vector3(*request.force)
         wrench.start_time = rospy.Time(0)
         wrench.duration = rospy.Duration.from_sec(request.duration)
-        answer = self._service("/pybullet/apply_body_wrench", ApplyBodyWrench)(wrench)
+        answer = self._service("apply_body_wrench", ApplyBodyWrench)(wrench)
         what = f"push ({', '.join(f'{f:g}' for f in request.force)}) N on {PUSH_BODY}, world axes, {request.duration:g} s"
         if not answer.success:
             return False, f"refused: {what}: {answer.status_message}"
         return True, f"{what}: {answer.status_message}"
 
     def _payload(self, request: ControlRequest) -> tuple[bool, str]:
-        service = self._service("/pybullet/set_payload_mass", Trigger)
+        service = self._service("set_payload_mass", Trigger)
         name = f"/{self._robot}/ros_impedance_controller/payload_mass"
         previous = rospy.get_param(name, 0.0)
         rospy.set_param(name, float(request.mass))
@@ -255,17 +257,17 @@ class SimulatorControls:
         return True, answer.message
 
     def _pause(self, _request: ControlRequest) -> tuple[bool, str]:
-        self._service("/pybullet/pause_physics", Empty)()
+        self._service("pause_physics", Empty)()
         return True, "physics paused (the lab waits: lockstep)"
 
     def _resume(self, _request: ControlRequest) -> tuple[bool, str]:
-        self._service("/pybullet/unpause_physics", Empty)()
+        self._service("unpause_physics", Empty)()
         return True, "physics running"
 
     def _home(self, _request: ControlRequest) -> tuple[bool, str]:
         names = list(self._params["joint_names"])
         q0 = [float(q) for q in self._params["q_0"]]
-        answer = self._service("/pybullet/set_model_configuration", SetModelConfiguration)(names, q0)
+        answer = self._service("set_model_configuration", SetModelConfiguration)(names, q0)
         if not answer.success:
             return False, f"refused: arm to q0: {answer.status_message}"
         return True, f"arm put at q0 = [{', '.join(f'{q:g}' for q in q0)}] rad: {answer.status_message}"
