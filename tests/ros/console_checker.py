@@ -225,7 +225,7 @@ class ConsoleLabTest(unittest.TestCase):
         return self.browser.wait_for("(() => { const t = document.getElementById('control-status').textContent;"
                                      " return t.endsWith('...') ? '' : t; })()", 30.0)
 
-    def test_4_controls_pause_resume_home_payload_and_refusals(self) -> None:
+    def test_3_controls_pause_resume_home_payload_and_refusals(self) -> None:
         self.assertIn("physics paused", self._click("pause-physics"))
         time.sleep(0.5)
         paused_at = self.recorder.now()
@@ -247,7 +247,7 @@ class ConsoleLabTest(unittest.TestCase):
             q_now = self.recorder.states[-1][1]
         np.testing.assert_allclose(q_now, q0, atol=0.02)
 
-    def test_3_requests_from_another_origin_are_refused(self) -> None:
+    def test_4_requests_from_another_origin_are_refused(self) -> None:
         address = urlparse(self.url)
         own = f"{address.hostname}:{address.port}"
         api = f"http://{own}/console/api/control"

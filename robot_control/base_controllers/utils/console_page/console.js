@@ -4,7 +4,7 @@
 "use strict";
 
 const KEEP_SECONDS = 120;       // samples kept per field beyond the window, s of ROS time
-const REDRAW_MS = 100;          // chart refresh period, ms of wall time
+const REDRAW_MS = 200;          // chart refresh period, ms of wall time (plotly redraws whole charts)
 
 const state = {
   groups: [],                   // one list of field specs per chart
@@ -14,6 +14,8 @@ const state = {
   dirty: false,
   received: 0,                  // samples received (all fields)
   latest: null,                 // newest ROS time received, s
+  draws: 0,                     // chart refreshes so far, and the wall ms they took
+  drawMs: 0,
 };
 
 const $ = (id) => document.getElementById(id);
@@ -77,6 +79,7 @@ function addData(message) {
 function redraw() {
   if (state.paused || !state.dirty || state.latest === null) return;
   state.dirty = false;
+  const started = performance.now();
   const hi = state.latest, lo = hi - windowSeconds();
   const shown = {};
   state.groups.forEach((group, index) => {
@@ -90,6 +93,8 @@ function redraw() {
     Plotly.react($(`chart-${index}`), traces, layout([lo, hi]));
   });
   state.shown = shown;
+  state.draws++;
+  state.drawMs += performance.now() - started;
 }
 
 function csvText() {
