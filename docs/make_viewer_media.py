@@ -102,9 +102,14 @@ def _in_scene_frame(expression: str) -> str:
 
 
 def make_console_screenshot(tmp: Path) -> Path:
-    """``docs/console_2_3.png``: the lab console during exercise 2.3's 30 N push (2 s into it, 1 s to go)."""
+    """``docs/console_2_3.png``: the lab console during exercise 2.3's 30 N push (2 s into it, 1 s to go).
+
+    At the wall clock's pace (``max_rtf:=1``) and with the push 10 s after the homing, so that the
+    page (software WebGL) is up before the push and shows it while it lasts.
+    """
     results = tmp / "console23"
-    process, env = _launch(results, ["exercise:=2.3", "duration:=10", "viewer:=web", "viewer_port:=0"])
+    process, env = _launch(results, ["exercise:=2.3", "duration:=15", "push_time:=10", "max_rtf:=1",
+                                     "viewer:=web", "viewer_port:=0"])
     force = "/ur5/contact_force/wrench/force/z"
     pushed_for = ("(() => { const s = window.l8console && l8console.state.series.get(" + repr(force) + ");"
                   " if (!s) return 0; const on = s.t.filter((t, k) => s.v[k] > 29);"

@@ -4,6 +4,7 @@
 "use strict";
 
 const KEEP_SECONDS = 120;       // samples kept per field beyond the window, s of ROS time
+const MIN_CHART_HEIGHT = 170;  // px
 const REDRAW_MS = 200;          // chart refresh period, ms of wall time (plotly redraws whole charts)
 
 const state = {
@@ -35,10 +36,12 @@ function setFields(message) {
   const charts = $("charts");
   for (const div of Array.from(charts.children)) Plotly.purge(div);
   charts.replaceChildren();
+  const height = Math.max(MIN_CHART_HEIGHT, Math.floor(charts.clientHeight / Math.max(1, state.groups.length)) - 4);
   state.groups.forEach((group, index) => {
     const div = document.createElement("div");
     div.className = "chart";
     div.id = `chart-${index}`;
+    div.style.height = `${height}px`;
     charts.appendChild(div);
     Plotly.newPlot(div, group.map((spec) => ({x: [], y: [], name: spec, mode: "lines", type: "scatter"})),
       layout([0, windowSeconds()]), {displaylogo: false, responsive: true});
