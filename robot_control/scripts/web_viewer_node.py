@@ -4,9 +4,9 @@
 The console page (``/console/``) shows the 3D view beside strip charts of
 topic fields and the lab's controls (``base_controllers.utils.console``).
 
-Subscribes ``/<robot>/joint_states`` (queue_size 1; raw bytes, read in
-batches of half a frame, only the newest state is deserialised when a frame
-is drawn) and ``/vis`` (visualization_msgs/MarkerArray: targets, goal, contact
+Subscribes ``/<robot>/joint_states`` (raw bytes, read in batches of half a
+frame, ``console.BurstPacer``; only the newest state is deserialised when a
+frame is drawn) and ``/vis`` (visualization_msgs/MarkerArray: targets, goal, contact
 force, closest points, repulsive forces). A loop at ``~viewer_rate`` Hz of
 wall time draws the newest state, never a backlog: the control loop never
 waits for the view; frames in which no joint moved are skipped, and the
@@ -45,7 +45,7 @@ from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
 from base_controllers.params import base_offset
-from base_controllers.utils.console import default_plot
+from base_controllers.utils.console import BurstPacer, default_plot
 from base_controllers.utils.meshcat_server import (
     DEFAULT_PORT,
     MeshcatServer,
@@ -67,6 +67,8 @@ STILL = 1e-5
 NICENESS = 10
 #: Frames per wall second by default: above the 30 asked for, and each frame costs the browser a render.
 DEFAULT_RATE = 40.0
+#: Joint states rospy may hand over in one batch (seconds of them at 1 kHz: none is dropped).
+STATE_QUEUE = 10_000
 
 
 class ParameterError(ValueError):
@@ -192,7 +194,7 @@ class ViewerNode:
         self._viewer = viewer
         self._joint_names = joint_names
         self._period = 1.0 / rate
-        self._batch = 0.5 / rate
+        self._pacer = BurstPacer(0.5 / rate)
         self._order: np.ndarray | None = None
         self._drawn: np.ndarray | None = None
         #: Frames actually sent (the others showed a robot that had not moved).
@@ -202,20 +204,22 @@ class ViewerNode:
         self._marker_problems: set[str] = set()
         self._rate = FrameRate()
         self._topic = f"/{robot_name}/joint_states"
-        rospy.Subscriber(self._topic, rospy.AnyMsg, self._on_state, queue_size=1, tcp_nodelay=True)
+        # A large queue: the console's plots may share this subscription and read every message's stamp.
+        rospy.Subscriber(self._topic, rospy.AnyMsg, self._on_state, queue_size=STATE_QUEUE, tcp_nodelay=True)
         rospy.Subscriber("/vis", MarkerArray, self._markers.put, queue_size=10)
 
     def _on_state(self, message: rospy.AnyMsg) -> None:
-        """Keep the raw bytes of the newest state, then hold the receiving thread for half a frame.
+        """Keep the raw bytes of the newest state; after a burst, hold the receiving thread for half a frame.
 
         While it sleeps the states pile up in the socket (a few kB); rospy then
-        reads them in one go and keeps only the newest (queue_size 1). The
-        node wakes up about twice per frame instead of once per control step
-        (1 to 2 kHz), which would take CPU time from the control loop.
+        reads them in one go and calls this back to back for each, which only
+        replaces the newest. The node wakes up about twice per frame instead
+        of once per control step (1 to 2 kHz), which would take CPU time from
+        the control loop.
         """
         self._states.put(message._buff)
         self._rate.state_received()
-        time.sleep(self._batch)
+        self._pacer.pace()
 
     def _positions(self, raw: bytes) -> np.ndarray | None:
         """The positions of a serialised JointState in model order (None if malformed or a joint is missing)."""

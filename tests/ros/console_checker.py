@@ -176,7 +176,9 @@ class ConsoleLabTest(unittest.TestCase):
         plotted = self._series(FORCE_SPEC)
         before = plotted[(plotted[:, 0] > onset - 1.0) & (plotted[:, 0] < onset)]
         self.assertGreater(len(before), 10, "too few plotted samples before the push")
-        self.assertLess(np.max(np.abs(before[:, 1])), 0.5, "plotted force before the push")
+        self.assertLess(np.max(np.abs(before[:, 1])), 0.5,
+                        f"plotted force before the push at {onset:.4f} s: {before[np.abs(before[:, 1]) >= 0.5][:5]}; "
+                        f"sensor around it: {force[(force[:, 0] > onset - 0.02) & (force[:, 0] < onset + 0.005)]}")
         reached = plotted[(plotted[:, 0] >= onset) & (np.abs(plotted[:, 1] - PUSH) < 0.05 * PUSH)]
         self.assertTrue(len(reached), "the plotted force never reached 20 N")
         latency = reached[0, 0] - onset
@@ -201,7 +203,30 @@ class ConsoleLabTest(unittest.TestCase):
         np.testing.assert_allclose(z[during_push] - z0, theory, atol=0.05 * PUSH / stiffness)
         self.browser.screenshot(Path(rospy.get_param("~screenshot")))
 
-    def test_2_bad_field_shows_plot_topics_error(self) -> None:
+    def test_2a_pause_freezes_the_charts_and_csv_exports_what_they_show(self) -> None:
+        self.browser.evaluate("document.getElementById('pause-chart').click(); true")
+        time.sleep(0.5)
+        draws = self.browser.evaluate("l8console.state.draws")
+        shown_before = self.browser.evaluate("JSON.stringify(l8console.shown())")
+        time.sleep(1.5)
+        self.assertEqual(self.browser.evaluate("l8console.state.draws"), draws, "the charts redrew while paused")
+        self.assertEqual(self.browser.evaluate("JSON.stringify(l8console.shown())"), shown_before)
+        csv_lines = self.browser.evaluate("l8console.csv()").strip().splitlines()
+        self.assertEqual(self.browser.evaluate("document.getElementById('pause-chart').textContent"), "Resume chart")
+        self.browser.evaluate("document.getElementById('pause-chart').click(); true")
+        self.browser.wait_for(f"l8console.state.draws > {draws}", 30.0)
+        header = csv_lines[0].split(",")
+        self.assertEqual(header, ["time", FORCE_SPEC, "/ur5/ee_pose/position/z", "/ur5/ee_pose_des/position/z"])
+        shown = json.loads(shown_before)
+        rows = [line.split(",") for line in csv_lines[1:]]
+        times = [float(row[0]) for row in rows]
+        self.assertEqual(times, sorted(times))
+        force = [(float(row[0]), float(row[1])) for row in rows if row[1]]
+        self.assertEqual(force, list(zip(shown[FORCE_SPEC]["t"], shown[FORCE_SPEC]["v"])))
+        window = float(self.browser.evaluate("document.getElementById('window').value"))
+        self.assertLessEqual(times[-1] - times[0], window + 1e-9, "the CSV holds more than the window shows")
+
+    def test_2b_bad_field_shows_plot_topics_error(self) -> None:
         expected = _plot_topics_error(BAD_FIELD)
         self.browser.evaluate(f"(() => {{ document.getElementById('fields').value = {json.dumps(BAD_FIELD)};"
                               " document.getElementById('plot').click(); return true; })()")

@@ -19,6 +19,7 @@ import zmq
 
 from base_controllers.utils.console import (
     DEFAULT_PLOTS,
+    BurstPacer,
     MAX_PUSH_FORCE,
     ControlError,
     ControlRequest,
@@ -58,6 +59,25 @@ def test_decimation_keeps_60_samples_per_second_of_a_1khz_topic_and_restarts_whe
     assert decimator.keep(0.5), "a time before the last kept one restarts the decimation"
     with pytest.raises(ValueError):
         Decimator(0.0)
+
+
+def test_burst_pacer_sleeps_once_per_burst_of_back_to_back_messages() -> None:
+    now = [0.0]
+    sleeps: list[float] = []
+
+    def sleep(seconds: float) -> None:
+        sleeps.append(seconds)
+        now[0] += seconds
+
+    pacer = BurstPacer(0.008, burst_gap=1e-4, sleep=sleep, clock=lambda: now[0])
+    pacer.pace()
+    for _ in range(8):
+        now[0] += 2e-5
+        pacer.pace()
+    assert sleeps == [0.008], "the burst that piled up during the hold goes through without a sleep"
+    now[0] += 1e-3
+    pacer.pace()
+    assert sleeps == [0.008, 0.008], "the next lone message holds the thread again"
 
 
 def test_sample_buffer_hands_each_sample_out_once_with_nan_as_null() -> None:

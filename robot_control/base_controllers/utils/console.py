@@ -22,8 +22,9 @@ from __future__ import annotations
 import math
 import shlex
 import threading
+import time
 from dataclasses import dataclass
-from typing import Any, Mapping, Sequence
+from typing import Any, Callable, Mapping, Sequence
 from urllib.parse import urlsplit
 
 from .topic_plot import SpecSyntaxError
@@ -99,6 +100,32 @@ class Decimator:
             self._last = t
             return True
         return False
+
+
+class BurstPacer:
+    """Holds a subscriber's receiving thread for ``hold`` s after each message that does not follow another at once.
+
+    rospy reads every message pending on a connection in one go and calls the
+    callback for each, back to back (within ``burst_gap`` s). Holding the
+    thread after the first message of a quiet spell lets the next ones pile up
+    in the socket (a few kB), so the thread wakes about once per ``hold``
+    whatever the topic's rate; with a large ``queue_size`` no message is lost,
+    and a decimation on the messages' own stamps does not depend on the load.
+    """
+
+    def __init__(self, hold: float, burst_gap: float = 1.5e-4,
+                 sleep: Callable[[float], None] = time.sleep, clock: Callable[[], float] = time.monotonic) -> None:
+        self.hold = hold
+        self._gap = burst_gap
+        self._sleep = sleep
+        self._clock = clock
+        self._returned = -math.inf
+
+    def pace(self) -> None:
+        """Call at the end of each callback."""
+        if self._clock() - self._returned > self._gap:
+            self._sleep(self.hold)
+        self._returned = self._clock()
 
 
 class SampleBuffer:

@@ -5,12 +5,14 @@ server (``console_server.ConsoleHub``, ZeroMQ PAIR on 127.0.0.1) and:
 
 * resolves the fields to plot with ``topic_plot`` (plot_topics' syntax,
   checks and error messages) against the published topics, and subscribes
-  their topics raw (``rospy.AnyMsg``, queue_size 1): the receiving thread
-  is held for half a sample period after each message, so rospy reads the
-  socket in batches and hands over only the newest message. A 1 kHz topic
-  thus wakes the node about 120 times a second, and about
-  ``POINTS_PER_SECOND`` samples per field per second of ROS time are kept
-  (``console.Decimator``); the control loop never waits for any of it;
+  their topics raw (``rospy.AnyMsg``): the receiving thread is held for half
+  a sample period after each burst of messages (``console.BurstPacer``), so
+  rospy reads the socket in batches; a 1 kHz topic wakes the node about 120
+  times a second. Every message's stamp is read from its bytes (no
+  deserialisation); one sample per field per 1/``POINTS_PER_SECOND`` s of
+  ROS time is kept (``console.Decimator``) and only those are deserialised:
+  the samples do not depend on the machine's load, and the control loop
+  never waits for any of it;
 * sends those samples to the pages every ``FLUSH_PERIOD`` s of wall time;
 * carries out the page's controls through the simulator's services
   (``SimulatorControls``), answering each with the simulator's own words or
@@ -39,7 +41,7 @@ from std_srvs.srv import Empty, Trigger
 from base_controllers.params import robot_params
 from ros_impedance_controller.srv import ApplyBodyWrench, ApplyBodyWrenchRequest, SetModelConfiguration
 
-from .console import POINTS_PER_SECOND, ControlRequest, SampleBuffer, split_plot_text
+from .console import POINTS_PER_SECOND, BurstPacer, ControlRequest, SampleBuffer, split_plot_text
 from .topic_plot import (
     ExtractionError,
     Field,
@@ -47,7 +49,6 @@ from .topic_plot import (
     UnknownTopicError,
     extract,
     has_header,
-    message_time,
     parse_arguments,
     resolve_groups,
 )
@@ -60,20 +61,25 @@ PRESET_WAIT = 60.0
 SERVICE_WAIT = 2.0
 #: Body the push acts on.
 PUSH_BODY = "tool0"
+#: Messages a subscription may hold between two reads (several seconds of a 1 kHz topic): none is dropped.
+QUEUE_SIZE = 10_000
+#: A std_msgs/Header at the start of a serialised message: seq, then the stamp (secs, nsecs).
+_STAMP = struct.Struct("<4xII")
 
 
 class SimClock:
     """The newest ``/clock`` time, s (None before the first), from a batched raw subscription."""
 
     def __init__(self, hold: float) -> None:
-        self._hold = hold
+        self._pacer = BurstPacer(hold)
         self.now: float | None = None
-        self._subscriber = rospy.Subscriber("/clock", rospy.AnyMsg, self._on_clock, queue_size=1, tcp_nodelay=True)
+        self._subscriber = rospy.Subscriber("/clock", rospy.AnyMsg, self._on_clock, queue_size=QUEUE_SIZE,
+                                            tcp_nodelay=True)
 
     def _on_clock(self, raw: rospy.AnyMsg) -> None:
         secs, nsecs = struct.unpack_from("<II", raw._buff)
         self.now = secs + 1e-9 * nsecs
-        time.sleep(self._hold)
+        self._pacer.pace()
 
     def close(self) -> None:
         self._subscriber.unregister()
@@ -88,26 +94,38 @@ class TopicTap:
         self._class = message_class
         self._fields = list(fields)
         self._clock = clock
-        self._hold = 0.5 / rate
+        self._stamped = has_header(message_class)
+        self._pacer = BurstPacer(0.5 / rate)
         self.buffer = SampleBuffer([f.spec for f in self._fields], rate)
         #: The first extraction problem (an index past the end of an array), then the tap stops.
         self.error: str | None = None
-        self._subscriber = rospy.Subscriber(topic, rospy.AnyMsg, self._on_raw, queue_size=1, tcp_nodelay=True)
+        self._subscriber = rospy.Subscriber(topic, rospy.AnyMsg, self._on_raw, queue_size=QUEUE_SIZE,
+                                            tcp_nodelay=True)
 
     def _on_raw(self, raw: Any) -> None:
         if self.error is None:
-            # rospy shares one subscription per topic and node: where the viewer itself subscribes
-            # the topic typed (/vis), the message comes deserialised.
-            self._sample(raw if isinstance(raw, self._class) else self._class().deserialize(raw._buff))
-        time.sleep(self._hold)
+            self._sample(raw)
+        self._pacer.pace()
 
-    def _sample(self, message: Any) -> None:
-        received = self._clock.now if self._clock is not None else None
-        if received is None and not has_header(self._class):
+    def _time(self, raw: Any) -> float | None:
+        """ROS time of a message, s: its stamp (read from the bytes), else the newest /clock (None before one)."""
+        if self._stamped:
+            if isinstance(raw, self._class):
+                stamp = raw.header.stamp.to_sec()
+            else:
+                secs, nsecs = _STAMP.unpack_from(raw._buff)
+                stamp = secs + 1e-9 * nsecs
+            if stamp > 0.0:
+                return stamp
+        return self._clock.now if self._clock is not None else None
+
+    def _sample(self, raw: Any) -> None:
+        t = self._time(raw)
+        if t is None or not self.buffer.wants(t):
             return
-        t = message_time(message, received if received is not None else 0.0)
-        if not self.buffer.wants(t):
-            return
+        # rospy shares one subscription per topic and node: where the viewer itself subscribes
+        # the topic typed (/vis), the message comes deserialised.
+        message = raw if isinstance(raw, self._class) else self._class().deserialize(raw._buff)
         try:
             values = [extract(message, target) for target in self._fields]
         except ExtractionError as exc:
