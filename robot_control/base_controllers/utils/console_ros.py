@@ -28,7 +28,7 @@ import queue
 import struct
 import threading
 import time
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import rosgraph
 import rosgraph.names
@@ -88,8 +88,9 @@ class SimClock:
 class TopicTap:
     """The decimated samples of the plotted fields of one topic."""
 
-    def __init__(self, topic: str, message_class: type, fields: Sequence[Field], clock: SimClock | None,
+    def __init__(self, topic: str, message_class: type, fields: Sequence[Field], clock: Callable[[], float | None],
                  rate: float = POINTS_PER_SECOND) -> None:
+        """``clock``: the newest /clock time (s, None before one), for messages without a stamp."""
         self.topic = topic
         self._class = message_class
         self._fields = list(fields)
@@ -99,10 +100,13 @@ class TopicTap:
         self.buffer = SampleBuffer([f.spec for f in self._fields], rate)
         #: The first extraction problem (an index past the end of an array), then the tap stops.
         self.error: str | None = None
+        self._closed = False
         self._subscriber = rospy.Subscriber(topic, rospy.AnyMsg, self._on_raw, queue_size=QUEUE_SIZE,
                                             tcp_nodelay=True)
 
     def _on_raw(self, raw: Any) -> None:
+        if self._closed:
+            return
         if self.error is None:
             self._sample(raw)
         self._pacer.pace()
@@ -117,7 +121,7 @@ class TopicTap:
                 stamp = secs + 1e-9 * nsecs
             if stamp > 0.0:
                 return stamp
-        return self._clock.now if self._clock is not None else None
+        return self._clock()
 
     def _sample(self, raw: Any) -> None:
         t = self._time(raw)
@@ -134,6 +138,7 @@ class TopicTap:
         self.buffer.add(t, values)
 
     def close(self) -> None:
+        self._closed = True
         self._subscriber.unregister()
 
 
@@ -165,6 +170,13 @@ class PlotFeed:
 
         return resolve_groups(groups, published, class_of, roslib.message.get_message_class), classes
 
+    def _clock_now(self) -> float | None:
+        """The newest /clock time (s): subscribed at the first message that needs it (no stamp)."""
+        with self._lock:
+            if self._clock is None:
+                self._clock = SimClock(0.5 / POINTS_PER_SECOND)
+            return self._clock.now
+
     @staticmethod
     def _message_class(topic: str, type_name: str) -> type:
         message_class = roslib.message.get_message_class(type_name)
@@ -181,10 +193,9 @@ class PlotFeed:
                 if target.spec not in (f.spec for f in fields):
                     fields.append(target)
         self.clear()
-        clock = SimClock(0.5 / POINTS_PER_SECOND) if any(not has_header(c) for c in classes.values()) else None
-        taps = [TopicTap(topic, classes[topic], fields, clock) for topic, fields in by_topic.items()]
+        taps = [TopicTap(topic, classes[topic], fields, self._clock_now) for topic, fields in by_topic.items()]
         with self._lock:
-            self._clock, self._taps = clock, taps
+            self._taps = taps
             self.groups = [[f.spec for f in group] for group in groups]
             self.text, self.error = text, None
 
