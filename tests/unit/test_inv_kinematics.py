@@ -250,7 +250,7 @@ def test_chord_steps_track_the_postural_optimum(
     of the ticks, and every answer meets the tolerance and is the postural optimum that a cold full solve
     finds, within 1e-6 rad (both solvers stop within their tolerances: about 3e-7 rad apart, as without
     chord steps)."""
-    from base_controllers.components.inverse_kinematics import inv_kinematics_pinocchio as module
+    from base_controllers.components.inverse_kinematics import postural_sqp as module
 
     decompositions = []
     original = module.svd
