@@ -111,7 +111,7 @@ class PoseTask(Task):
         return r[:3].dot(r[:3]) < st.position_tolerance ** 2 and r[3:].dot(r[3:]) < st.orientation_tolerance ** 2
 
 
-@dataclass(frozen=True)
+@dataclass
 class GaussNewtonResult:
     """End of :func:`solve_gauss_newton`: configuration (rad), residual there, and how the loop ended."""
 

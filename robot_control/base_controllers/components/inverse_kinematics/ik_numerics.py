@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from functools import lru_cache
 
 import numpy as np
 import pinocchio as pin
@@ -76,9 +77,17 @@ def postural_lagrangian_hessian(J6: np.ndarray, nu: np.ndarray) -> np.ndarray:
     ``G = (skew(nu) A)^T Jlin``: its upper triangle, mirrored.
     """
     G = pin.skew(nu).dot(J6[3:]).T.dot(J6[:3])
-    H = np.triu(G) + np.triu(G, 1).T
+    G *= _half_upper(G.shape[0])
+    H = G + G.T
     H.flat[:: H.shape[0] + 1] += 1.0
     return H
+
+
+@lru_cache(maxsize=None)
+def _half_upper(n: int) -> np.ndarray:
+    """The n x n mask with ones above the diagonal and 0.5 on it: ``M + M.T`` of a masked ``M`` mirrors its upper
+    triangle (``np.triu`` builds its mask anew each call, several times slower)."""
+    return np.triu(np.ones((n, n))) - 0.5 * np.eye(n)
 
 
 def solve_floored(M: np.ndarray, rhs: np.ndarray, floor: float) -> np.ndarray:

@@ -75,7 +75,7 @@ class KKTFactorisation:
     nu: np.ndarray
 
 
-@dataclass(frozen=True)
+@dataclass
 class PosturalResult(GaussNewtonResult):
     """:class:`GaussNewtonResult` of the SQP, plus what a warm start can reuse.
 

@@ -58,8 +58,9 @@ class WarmStart:
 
     def __init__(self) -> None:
         self._frame_id = -1
-        #: (configuration returned and verified optimal (rad), its posture (rad), its frame position (m)).
-        self._optimum: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        #: (configuration returned and verified optimal (rad), its posture (rad), both as lists of Python floats,
+        #: compared exactly; its frame position (m)).
+        self._optimum: tuple[list[float], list[float], np.ndarray] | None = None
         self._factorisation: KKTFactorisation | None = None
 
     def clear(self) -> None:
@@ -74,7 +75,9 @@ class WarmStart:
             self.clear()
             self._frame_id = frame_id
         optimum, self._optimum = self._optimum, None
-        if optimum is not None and np.array_equal(q_guess, optimum[0]) and np.array_equal(q_postural, optimum[1]):
+        # Exact equality (the guess is the answer fed back), on Python floats: numpy's comparison of six
+        # numbers costs 2-3 us, as much as the rest of this shortcut.
+        if optimum is not None and q_guess.tolist() == optimum[0] and q_postural.tolist() == optimum[1]:
             error = p_des - optimum[2]
             if error.dot(error) < settings.position_tolerance ** 2:
                 self._optimum = optimum
@@ -91,17 +94,17 @@ class WarmStart:
                     q_start, chord_steps = chord.q, chord.iterations
         result = solve_postural(model, data, frame_id, p_des, q_start, q_postural, settings, verbose)
         self._remember(result, q_postural)
-        return GaussNewtonResult(result.q, result.residual, result.met, result.stationary,
-                                 result.iterations + chord_steps)
+        result.iterations += chord_steps
+        return result
 
     def returned(self, q: np.ndarray, success: bool) -> None:
         """The configuration the solver answered (after wrapping): the optimum holds only if it is that one."""
-        if self._optimum is not None and not (success and np.array_equal(q, self._optimum[0])):
+        if self._optimum is not None and not (success and q.tolist() == self._optimum[0]):
             self._optimum = None
 
     def _remember(self, result: PosturalResult, q_postural: np.ndarray) -> None:
         if result.verified_position is not None:
-            self._optimum = (result.q, q_postural, result.verified_position)
+            self._optimum = (result.q.tolist(), q_postural.tolist(), result.verified_position)
         self._factorisation = result.factorisation
 
 
