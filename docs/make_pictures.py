@@ -211,7 +211,6 @@ PARAMETERS: dict[str, tuple[str, str]] = {
     "poly_type": ("", "cubic or quintic polynomial from FK(q_0) to the reference (1.5)"),
     "poly_duration": ("s", "duration of that polynomial (1.5)"),
     "poly_orientation": ("", "1.5 also interpolates the orientation (6D IK); off: position only"),
-    "w_postural": ("", "weight of the postural task (towards q_0) in the 3D IK"),
     "Kx": ("N/m", "admittance stiffness (3x3; a scalar means that times identity) (2.3, 2.4)"),
     "Dx": ("N s/m", "admittance damping (3x3; a scalar means that times identity) (2.3, 2.4)"),
     "max_displacement": ("m", "bound on the norm of the admittance shift"),

@@ -35,7 +35,6 @@
   <arg name="poly_type" default=""/>
   <arg name="poly_duration" default=""/>
   <arg name="poly_orientation" default=""/>
-  <arg name="w_postural" default=""/>
   <arg name="Kx" default=""/>
   <arg name="Dx" default=""/>
   <arg name="max_displacement" default=""/>
@@ -69,7 +68,7 @@
   <arg name="_results_dir" value="$(eval (arg('results_dir') if arg('results_dir').startswith('/') else env('PWD') + '/' + arg('results_dir')) if arg('results_dir') else arg('_default_results'))"/>
 
   <!-- Checked before any node starts: a bad value makes roslaunch exit non-zero with the reason. -->
-  <param name="L8_admittance/checked_config" command="python3 -m lab_exercises.L8_check_config 'exercise=$(arg exercise)' 'control_type=$(arg _control_type)' 'payload_mass=$(arg _payload_mass)' 'duration=$(arg duration)' 'homing_velocity=$(arg homing_velocity)' 'amplitude=$(arg amplitude)' 'frequency=$(arg frequency)' 'ee_reference=$(arg ee_reference)' 'ee_orient_reference=$(arg ee_orient_reference)' 'poly_type=$(arg poly_type)' 'poly_duration=$(arg poly_duration)' 'poly_orientation=$(arg poly_orientation)' 'w_postural=$(arg w_postural)' 'Kx=$(arg Kx)' 'Dx=$(arg Dx)' 'max_displacement=$(arg max_displacement)' 'push_force=$(arg push_force)' 'push_time=$(arg push_time)' 'push_duration=$(arg push_duration)' 'payload_process_noise=$(arg payload_process_noise)' 'payload_measurement_noise=$(arg payload_measurement_noise)' 'payload_settle_time=$(arg payload_settle_time)' 'des_ee_goal=$(arg des_ee_goal)' 'k_a=$(arg k_a)' 'd_attr=$(arg d_attr)' 'k_r=$(arg k_r)' 'd_0=$(arg d_0)' 'planner_damping=$(arg planner_damping)' 'publish_decimation=$(arg publish_decimation)' 'dt=$(arg dt)' 'kp=$(arg kp)' 'kd=$(arg kd)' 'ki=$(arg ki)' 'q_0=$(arg q_0)' 'control_mode=$(arg control_mode)' 'real_robot=$(arg real_robot)' 'buffer_size=$(arg buffer_size)'"/>
+  <param name="L8_admittance/checked_config" command="python3 -m lab_exercises.L8_check_config 'exercise=$(arg exercise)' 'control_type=$(arg _control_type)' 'payload_mass=$(arg _payload_mass)' 'duration=$(arg duration)' 'homing_velocity=$(arg homing_velocity)' 'amplitude=$(arg amplitude)' 'frequency=$(arg frequency)' 'ee_reference=$(arg ee_reference)' 'ee_orient_reference=$(arg ee_orient_reference)' 'poly_type=$(arg poly_type)' 'poly_duration=$(arg poly_duration)' 'poly_orientation=$(arg poly_orientation)' 'Kx=$(arg Kx)' 'Dx=$(arg Dx)' 'max_displacement=$(arg max_displacement)' 'push_force=$(arg push_force)' 'push_time=$(arg push_time)' 'push_duration=$(arg push_duration)' 'payload_process_noise=$(arg payload_process_noise)' 'payload_measurement_noise=$(arg payload_measurement_noise)' 'payload_settle_time=$(arg payload_settle_time)' 'des_ee_goal=$(arg des_ee_goal)' 'k_a=$(arg k_a)' 'd_attr=$(arg d_attr)' 'k_r=$(arg k_r)' 'd_0=$(arg d_0)' 'planner_damping=$(arg planner_damping)' 'publish_decimation=$(arg publish_decimation)' 'dt=$(arg dt)' 'kp=$(arg kp)' 'kd=$(arg kd)' 'ki=$(arg ki)' 'q_0=$(arg q_0)' 'control_mode=$(arg control_mode)' 'real_robot=$(arg real_robot)' 'buffer_size=$(arg buffer_size)'"/>
 
   <param name="/use_sim_time" value="true"/>
 
@@ -112,7 +111,6 @@
     <param if="$(eval arg('poly_type') != '')" name="poly_type" value="$(arg poly_type)"/>
     <param if="$(eval arg('poly_duration') != '')" name="poly_duration" value="$(arg poly_duration)"/>
     <param if="$(eval arg('poly_orientation') != '')" name="poly_orientation" value="$(arg poly_orientation)"/>
-    <param if="$(eval arg('w_postural') != '')" name="w_postural" value="$(arg w_postural)"/>
     <param if="$(eval arg('Kx') != '')" name="Kx" value="$(arg Kx)"/>
     <param if="$(eval arg('Dx') != '')" name="Dx" value="$(arg Dx)"/>
     <param if="$(eval arg('max_displacement') != '')" name="max_displacement" value="$(arg max_displacement)"/>

@@ -153,8 +153,7 @@ class LabAdmittanceController(BaseControllerFixed):
         if self.exercise in ADMITTANCE_EXERCISES:
             from base_controllers.components.admittance_controller import AdmittanceControl
 
-            admittance_conf = {"dt": self.dt, "max_displacement": self.lab["max_displacement"],
-                               "w_postural": self.lab["w_postural"]}
+            admittance_conf = {"dt": self.dt, "max_displacement": self.lab["max_displacement"]}
             self.admit = AdmittanceControl(self.ikin, self.lab["Kx"], self.lab["Dx"], admittance_conf)
             self.admit.setPosturalTask(self.q0)
         if self.exercise == "2.5":
@@ -201,7 +200,7 @@ class LabAdmittanceController(BaseControllerFixed):
     def _ik_position(self, p_des: np.ndarray, q_guess: np.ndarray, q_postural: np.ndarray) -> np.ndarray:
         q, success, out = self.ikin.endeffectorInverseKinematicsLineSearch(
             p_des, self.ee_frame, q_guess, verbose=False, use_error_as_termination_criteria=False,
-            postural_task=True, w_postural=self.lab["w_postural"], q_postural=q_postural,
+            postural_task=True, q_postural=q_postural,
         )
         self._note_ik(success, out)
         return q

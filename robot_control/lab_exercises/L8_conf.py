@@ -41,8 +41,6 @@ lab_params: dict = {
     # The lab's orientation is 2 rad of roll away from FK(q_0): along that path the wrist needs
     # about a minute at the joint speed limits, hence off by default.
     "poly_orientation": False,
-    # Weight of the postural task (q_postural = q_0) in the 3D IK.
-    "w_postural": 1e-3,
     # --- 2.x admittance: stiffness N/m and damping N s/m (scalar = times identity).
     "Kx": 1000.0 * np.eye(3),
     "Dx": 300.0 * np.eye(3),
@@ -82,7 +80,6 @@ CONSTRAINTS: dict[str, Constraint] = {
     "frequency": Constraint(minimum=0.0, maximum=5.0),
     "poly_type": Constraint(choices=("cubic", "quintic")),
     "poly_duration": Constraint(minimum=0.0, strict_minimum=True),
-    "w_postural": Constraint(minimum=0.0),
     "max_displacement": Constraint(minimum=0.0, strict_minimum=True),
     "push_time": Constraint(minimum=0.0),
     "push_duration": Constraint(minimum=0.0),

@@ -113,6 +113,24 @@ def test_postural_task_pulls_the_solution_toward_the_posture(robot: pin.RobotWra
             assert np.linalg.norm(q_post - q_posture) < np.linalg.norm(q_free - q_posture)
 
 
+def test_w_postural_is_accepted_and_changes_nothing(robot: pin.RobotWrapper, ik: robotKinematics) -> None:
+    """Locosim's signature keeps ``w_postural``; the postural task has strict priority, so any weight gives the
+    same exact solution (the lab has no ``w_postural`` parameter), and a negative or NaN weight is refused."""
+    from lab_exercises import L8_conf
+
+    assert "w_postural" not in L8_conf.lab_params
+    expected = ik.endeffectorInverseKinematicsLineSearch(LAB_TARGET, "tool0", LAB_Q0, q_postural=LAB_Q0)
+    for weight in (0.0, 1e-3, 0.1, 10.0):
+        fresh = robotKinematics(robot, "tool0")
+        q, ok, out = fresh.endeffectorInverseKinematicsLineSearch(LAB_TARGET, "tool0", LAB_Q0, w_postural=weight,
+                                                                  q_postural=LAB_Q0)
+        np.testing.assert_array_equal(q, expected[0])
+        assert (ok, out) == expected[1:]
+    for weight in (-1e-3, math.nan):
+        with pytest.raises(ValueError, match="w_postural"):
+            ik.endeffectorInverseKinematicsLineSearch(LAB_TARGET, "tool0", LAB_Q0, w_postural=weight)
+
+
 def test_lab_6d_target_is_reached(robot: pin.RobotWrapper, ik: robotKinematics) -> None:
     """Exercise 1.4: p = [-0.3, 0.5, -0.5], R = eul2rot([-1.9, -0.5, -0.1]) is reachable from q0."""
     R_des = eul2Rot(LAB_RPY)

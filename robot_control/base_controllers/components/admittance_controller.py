@@ -62,8 +62,9 @@ class AdmittanceControl:
     scalars or 3x3 matrices (K symmetric positive definite, D symmetric
     positive semi-definite); ``conf`` is a dict or a module with ``dt`` (s)
     and optionally ``max_displacement`` (m, default 0.1), ``w_postural``
-    (default 1e-3), ``q_0`` (default posture) and ``ee_frame`` (default the
-    IK's end-effector frame).
+    (default 1e-3, passed on for Locosim's signature: the IK's postural task
+    has strict priority and ignores it), ``q_0`` (default posture) and
+    ``ee_frame`` (default the IK's end-effector frame).
     """
 
     #: Ignored non-finite force samples between two warnings (1 s at 1 kHz).
