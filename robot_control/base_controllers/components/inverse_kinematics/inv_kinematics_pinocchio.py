@@ -29,8 +29,13 @@ the configuration closest to it (``out_of_workspace``). Far cold starts of the
 6D task can end in a local minimum, as with any Newton method: warm-start it.
 A warm-started call on a slowly moving target stops as soon as a full step of
 at most ``step_tolerance`` lands within the tolerances (the next step would be
-second order): typically one or two iterations. The result is wrapped per
-joint by multiples of 2 pi to the value nearest the guess inside the joint limits.
+second order): typically one or two iterations. Postural calls go through a
+:class:`.WarmStart`, the only state kept between calls: a call starting at the
+optimum the last one verified only compares the target with its position,
+and one starting near the last regular SQP iteration takes chord steps with
+its KKT factorisation (same answers; in the lab's exercise 2.3 they halve the
+IK's cost). The result is wrapped per joint by multiples of 2 pi to the value
+nearest the guess inside the joint limits.
 """
 from __future__ import annotations
 
