@@ -127,12 +127,12 @@ def solve_gauss_newton(task: Task, q: np.ndarray, settings: IKSettings, verbose:
     st = settings
     stationary = met = False
     iteration = 0
-    r = np.zeros(0)
-    last: list[np.ndarray] = []  # the residual at the line search's last trial
+    r = trial = np.zeros(0)  # the residual at q, and at the line search's last trial
 
     def error_of(q_trial: np.ndarray) -> float:
-        last[:] = [task.residual(q_trial)]
-        return math.sqrt(last[0].dot(last[0]))
+        nonlocal trial
+        trial = task.residual(q_trial)
+        return math.sqrt(trial.dot(trial))
 
     for iteration in range(1, st.max_iterations + 1):
         J, r = task.linearise(q)
@@ -156,7 +156,7 @@ def solve_gauss_newton(task: Task, q: np.ndarray, settings: IKSettings, verbose:
             _LOG.debug("IK %s iter %d: |r| %.3e alpha %.3g |dq| %.3e", type(task).__name__, iteration, en, alpha,
                        math.sqrt(dq.dot(dq)))
         q = q + alpha * dq
-        r = last[0]  # the line search's last evaluation is at q
+        r = trial  # the line search's last evaluation is at q
         if task.met(r):
             if alpha == 1.0 and dq.dot(dq) < st.step_tolerance ** 2:
                 met = True
