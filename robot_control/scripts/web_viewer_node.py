@@ -1,9 +1,12 @@
 #!/usr/bin/env python3
-"""``/web_viewer``: a live 3D view of the lab in the browser (meshcat), on 127.0.0.1 only.
+"""``/web_viewer``: a live 3D view of the lab in the browser (meshcat) and the lab console, on 127.0.0.1 only.
 
-Subscribes ``/<robot>/joint_states`` (queue_size 1; raw bytes, read in
-batches of half a frame, only the newest state is deserialised when a frame
-is drawn) and ``/vis`` (visualization_msgs/MarkerArray: targets, goal, contact
+The console page (``/console/``) shows the 3D view beside strip charts of
+topic fields and the lab's controls (``base_controllers.utils.console``).
+
+Subscribes ``/<robot>/joint_states`` (raw bytes, read in batches of half a
+frame, ``console.BurstPacer``; only the newest state is deserialised when a
+frame is drawn) and ``/vis`` (visualization_msgs/MarkerArray: targets, goal, contact
 force, closest points, repulsive forces). A loop at ``~viewer_rate`` Hz of
 wall time draws the newest state, never a backlog: the control loop never
 waits for the view; frames in which no joint moved are skipped, and the
@@ -16,10 +19,14 @@ Private parameters:
 * ``~viewer_port`` (7000): web port on 127.0.0.1, 0 = a free one;
 * ``~mode`` ("web"): the launch's ``viewer`` argument, only "web" is known;
 * ``~world`` ("tavolo"): world name or .yaml file (as the simulator's), "none" = nothing;
-* ``~robot_name`` ("ur5"); ``~viewer_rate`` (40 Hz); ``~trail_length`` (2000 points).
+* ``~robot_name`` ("ur5"); ``~viewer_rate`` (40 Hz); ``~trail_length`` (2000 points);
+* ``~plot`` (""): the console's fields, plot_topics' arguments separated by spaces;
+  empty = the preset of ``~exercise`` (``console.DEFAULT_PLOTS``).
 
-Sets ``~url``, ``~zmq_url`` and ``~mesh_count`` once the scene is up, logs
-``web viewer: http://127.0.0.1:PORT/static/``; at the end it logs the frame
+Sets ``~url``, ``~zmq_url``, ``~console_url`` (the console page) and
+``~mesh_count`` once the scene is up, logs ``web viewer:
+http://127.0.0.1:PORT/static/`` and ``lab console:
+http://127.0.0.1:PORT/console/``; at the end it logs the frame
 rate it achieved. Exit code 2 on a refused parameter, 1 when the server
 cannot start (port in use): the lab does not depend on this node.
 """
@@ -38,6 +45,7 @@ from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
 from base_controllers.params import base_offset
+from base_controllers.utils.console import BurstPacer, default_plot
 from base_controllers.utils.meshcat_server import (
     DEFAULT_PORT,
     MeshcatServer,
@@ -59,6 +67,8 @@ STILL = 1e-5
 NICENESS = 10
 #: Frames per wall second by default: above the 30 asked for, and each frame costs the browser a render.
 DEFAULT_RATE = 40.0
+#: Joint states rospy may hand over in one batch (seconds of them at 1 kHz: none is dropped).
+STATE_QUEUE = 10_000
 
 
 class ParameterError(ValueError):
@@ -125,6 +135,7 @@ def _read_parameters() -> dict:
         "trail": trail,
         "world": str(rospy.get_param("~world", "tavolo")).strip(),
         "robot": str(rospy.get_param("~robot_name", "ur5")),
+        "plot": default_plot(str(rospy.get_param("~exercise", "")), str(rospy.get_param("~plot", ""))),
     }
 
 
@@ -183,7 +194,7 @@ class ViewerNode:
         self._viewer = viewer
         self._joint_names = joint_names
         self._period = 1.0 / rate
-        self._batch = 0.5 / rate
+        self._pacer = BurstPacer(0.5 / rate)
         self._order: np.ndarray | None = None
         self._drawn: np.ndarray | None = None
         #: Frames actually sent (the others showed a robot that had not moved).
@@ -193,20 +204,22 @@ class ViewerNode:
         self._marker_problems: set[str] = set()
         self._rate = FrameRate()
         self._topic = f"/{robot_name}/joint_states"
-        rospy.Subscriber(self._topic, rospy.AnyMsg, self._on_state, queue_size=1, tcp_nodelay=True)
+        # A large queue: the console's plots may share this subscription and read every message's stamp.
+        rospy.Subscriber(self._topic, rospy.AnyMsg, self._on_state, queue_size=STATE_QUEUE, tcp_nodelay=True)
         rospy.Subscriber("/vis", MarkerArray, self._markers.put, queue_size=10)
 
     def _on_state(self, message: rospy.AnyMsg) -> None:
-        """Keep the raw bytes of the newest state, then hold the receiving thread for half a frame.
+        """Keep the raw bytes of the newest state; after a burst, hold the receiving thread for half a frame.
 
         While it sleeps the states pile up in the socket (a few kB); rospy then
-        reads them in one go and keeps only the newest (queue_size 1). The
-        node wakes up about twice per frame instead of once per control step
-        (1 to 2 kHz), which would take CPU time from the control loop.
+        reads them in one go and calls this back to back for each, which only
+        replaces the newest. The node wakes up about twice per frame instead
+        of once per control step (1 to 2 kHz), which would take CPU time from
+        the control loop.
         """
         self._states.put(message._buff)
         self._rate.state_received()
-        time.sleep(self._batch)
+        self._pacer.pace()
 
     def _positions(self, raw: bytes) -> np.ndarray | None:
         """The positions of a serialised JointState in model order (None if malformed or a joint is missing)."""
@@ -284,11 +297,14 @@ def main() -> int:
         rospy.logfatal(f"web viewer not started: {exc}")
         return 2
     try:
-        server: MeshcatServer = start_server(params["port"])
+        server: MeshcatServer = start_server(params["port"], console=True)
     except ViewerServerError as exc:
         rospy.logfatal(f"web viewer not started: {exc} (set viewer_port:=0 for a free port); the lab runs without it")
         return 1
+    console = None
     try:
+        from base_controllers.utils.console_ros import Console
+
         robot = getRobotModel(params["robot"])
         viewer = WebViewer(server.zmq_url, robot, base_offset(params["robot"]), world,
                            trail=Trail(max_points=params["trail"]))
@@ -299,7 +315,10 @@ def main() -> int:
         rospy.set_param("~url", server.web_url)
         rospy.set_param("~zmq_url", server.zmq_url)
         rospy.set_param("~mesh_count", viewer.mesh_count)
+        console = Console(server.console_url, params["robot"], params["plot"])
+        rospy.set_param("~console_url", server.console_page)
         rospy.loginfo(f"web viewer: {server.web_url}")
+        rospy.loginfo(f"lab console: {server.console_page}")
         started, cpu_started = time.monotonic(), time.process_time() + _cpu_seconds(server.process.pid)
         node.spin()
         fps = node.rate.median()
@@ -315,6 +334,8 @@ def main() -> int:
         rospy.logerr(f"web viewer stopped: {exc}")
         return 1
     finally:
+        if console is not None:
+            console.close()
         server.close()
     return 0
 
