@@ -30,7 +30,7 @@ import base_controllers.params as conf
 from base_controllers.transports.robot_transport import JointStateSample, RobotTransport, TransportError
 from base_controllers.utils.log_buffer import LogBuffer
 from base_controllers.utils.robot_model import getRobotModel, urdf_path
-from base_controllers.utils.set_point_limiter import SetPointLimiter
+from base_controllers.utils.set_point_limiter import SetPointLimiter, feasible_acceleration
 
 logger = logging.getLogger(__name__)
 
@@ -42,8 +42,12 @@ FIRST_STATE_TIMEOUT = 30.0
 TICK_TIMEOUT = 5.0
 #: Joint set-points move at most this fraction of the URDF velocity limit (a real UR5 refuses faster ones).
 SET_POINT_SPEED_FRACTION = 0.8
-#: Joint set-point acceleration limit, rad/s^2.
+#: Joint set-point acceleration limit, rad/s^2, where the arm's dynamics allow it (``feasible_acceleration``).
 SET_POINT_ACCELERATION = 15.0
+#: Share of the URDF effort limits a set-point's acceleration may ask for (the rest: model errors, pushes).
+SET_POINT_EFFORT_SHARE = 0.6
+#: Lowest fraction of SET_POINT_ACCELERATION the limiter keeps where gravity takes that share.
+SET_POINT_ACCELERATION_FLOOR = 0.05
 
 
 def _valid_command(command: tuple[np.ndarray, np.ndarray, np.ndarray], n: int) -> bool:
@@ -176,6 +180,8 @@ class BaseControllerFixed:
         self.ee_frame_id = self.model.getFrameId(self.ee_frame)
         self.limiter = SetPointLimiter(SET_POINT_SPEED_FRACTION * np.asarray(self.model.velocityLimit),
                                        SET_POINT_ACCELERATION, self.dt)
+        self._nominal_acceleration = np.full(self.model.nv, SET_POINT_ACCELERATION)
+        self._effort_limits = np.asarray(self.model.effortLimit, dtype=float)
         if self.transport is None and self.transport_kind == "ros":
             from base_controllers.transports.ros_transport import RosTransport
 
@@ -261,11 +267,24 @@ class BaseControllerFixed:
             else:
                 command = self._last_valid_command
         else:
+            self.limiter.set_acceleration(self.feasible_set_point_acceleration())
             q_limited, qd_limited = self.limiter(command[0], command[1])
             command = (q_limited, qd_limited, command[2])
         self._last_valid_command = command
         self.q_des, self.qd_des, self.tau_ffwd = command
         self.transport.send_command(*command)
+
+    def feasible_set_point_acceleration(self) -> np.ndarray:
+        """Joint acceleration bounds of the set-points at the measured state, rad/s^2.
+
+        SET_POINT_ACCELERATION scaled down until every joint's drive needs at
+        most SET_POINT_EFFORT_SHARE of its effort limit against M(q) (mass
+        matrix), g(q) and the velocity torques C(q, qd) qd (``self.h``).
+        """
+        mass = pin.crba(self.model, self.data, self.q)
+        mass = np.triu(mass) + np.triu(mass, 1).T
+        return feasible_acceleration(mass, self.h, self._effort_limits, self._nominal_acceleration,
+                                     SET_POINT_EFFORT_SHARE, SET_POINT_ACCELERATION_FLOOR)
 
     def _warn_bad_command(self, command: tuple[np.ndarray, ...]) -> None:
         message = f"refusing a non-finite or malformed command: {[c.tolist() for c in command]}"

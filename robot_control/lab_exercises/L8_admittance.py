@@ -249,26 +249,29 @@ class LabAdmittanceController(BaseControllerFixed):
         if self.exercise == "1.3":
             self.q_target = self._ik_position(lab["ee_reference"], self.q0, self.q0)
             self.p_nominal = lab["ee_reference"].copy()
-        elif self.exercise == "1.4":
-            self.R_target = eul2Rot(lab["ee_orient_reference"])
-            self.q_target = self._ik_frame(lab["ee_reference"], self.R_target, self.q0)
-            self.p_nominal = lab["ee_reference"].copy()
-        elif self.exercise == "1.5":
-            from base_controllers.components.polynomial_trajectory import (
-                EulerOrientationTrajectory,
-                PolynomialTrajectory,
-            )
-
-            self.R_target = eul2Rot(lab["ee_orient_reference"])
-            duration, kind = lab["poly_duration"], lab["poly_type"]
-            self.position_poly = PolynomialTrajectory(self.p0, lab["ee_reference"], duration, kind)
-            self.orientation_poly = EulerOrientationTrajectory(rot2eul(self.R0), lab["ee_orient_reference"], duration, kind)
+        elif self.exercise in ("1.4", "1.5"):
+            self._prepare_polynomials()
         elif self.exercise in ADMITTANCE_EXERCISES:
             self.force_bias = self._measured_force_raw() if self.params["control_type"] == "position" else np.zeros(3)
         if self.exercise == PLANNER_EXERCISE:
             self._check_goal()
             zeros = np.zeros(len(self.joint_names))
             self.setPdGains(zeros, zeros, zeros)
+
+    def _prepare_polynomials(self) -> None:
+        """1.4 and 1.5: polynomials from FK(q_0) to the Cartesian reference (position, Euler angles).
+
+        1.4 goes to its pose along them (6D IK at every tick) rather than by a
+        jump of the joint set-points to IK(p_d, R_d): the straight joint-space
+        path from q_0 to that solution takes the tool through the table.
+        """
+        from base_controllers.components.polynomial_trajectory import EulerOrientationTrajectory, PolynomialTrajectory
+
+        lab = self.lab
+        self.R_target = eul2Rot(lab["ee_orient_reference"])
+        duration, kind = lab["poly_duration"], lab["poly_type"]
+        self.position_poly = PolynomialTrajectory(self.p0, lab["ee_reference"], duration, kind)
+        self.orientation_poly = EulerOrientationTrajectory(rot2eul(self.R0), lab["ee_orient_reference"], duration, kind)
 
     def _check_goal(self) -> None:
         """Exercise 3: the goal's distance to the obstacles (m); a warning when it lies in one (unreachable)."""
@@ -293,12 +296,12 @@ class LabAdmittanceController(BaseControllerFixed):
         if ex == "1.2":
             q, qd = self._sinusoid(t)
             return q, qd, self.g
-        if ex in ("1.3", "1.4"):
+        if ex == "1.3":
             return self.q_target, zeros, self.g
-        if ex == "1.5":
+        if ex in ("1.4", "1.5"):
             p, _, _ = self.position_poly.evaluate(t)
             self.p_nominal = p
-            if lab["poly_orientation"]:
+            if ex == "1.4" or lab["poly_orientation"]:
                 self.R_target = self.orientation_poly.evaluate(t)[0]
                 q = self._ik_frame(p, self.R_target, self.q_des)
             else:

@@ -5,12 +5,34 @@ any jump of the reference into a motion with joint speed at most ``v_max``
 and acceleration at most ``a_max``, stopping on the target without overshoot
 (the speed toward a target e away is at most about sqrt(2 a_max |e|)). A reference
 that moves within the limits passes through unchanged.
+
+``a_max`` can change every tick (``set_acceleration``): ``feasible_acceleration``
+gives the bound the arm's drives can follow at the present state, from the
+mass matrix, the gravity and velocity torques and the effort limits.
 """
 from __future__ import annotations
 
 import math
 
 import numpy as np
+
+
+def feasible_acceleration(mass: np.ndarray, bias: np.ndarray, effort: np.ndarray, a_nominal: np.ndarray,
+                          share: float, floor: float) -> np.ndarray:
+    """Joint acceleration bounds (rad/s^2) the drives can give at the present state.
+
+    ``s a_nominal``, with the largest ``s`` in [floor, 1] such that any joint
+    accelerations within the bounds need at most ``share`` of the effort
+    limits: ``sum_i |M_ji| s a_i + |b_j| <= share tau_max_j`` for every joint j,
+    with ``M`` the mass matrix (kg m^2) and ``b`` the gravity and velocity
+    torques (N m) at the state. One ``s`` for all joints keeps a multi-joint
+    motion coordinated. ``floor`` keeps the arm moving where gravity alone
+    takes the share (the drive then lags, it does not stop).
+    """
+    demand = np.abs(mass) @ a_nominal
+    spare = share * effort - np.abs(bias)
+    scale = float(np.min(spare / demand))
+    return a_nominal * min(max(scale, floor), 1.0)
 
 
 class SetPointLimiter:
@@ -30,10 +52,18 @@ class SetPointLimiter:
         self.dt = float(dt)
         self.q: np.ndarray | None = None
         self.v = np.zeros_like(self.v_max)
-        # Per-joint constants of a tick, as Python floats: v_max, a dt, (a dt)^2 and 8 a; -v_max as an array.
-        dv = self.a_max * self.dt
         self._v_min = -self.v_max
         self._v_max_list: list[float] = self.v_max.tolist()
+        self.set_acceleration(self.a_max)
+
+    def set_acceleration(self, a_max: np.ndarray) -> None:
+        """Acceleration limits (rad/s^2, > 0, one per joint or one for all) from this tick on."""
+        a_max = np.broadcast_to(np.asarray(a_max, dtype=float), self.v_max.shape)
+        if not np.all(a_max > 0.0):
+            raise ValueError(f"acceleration limits must be > 0, got {a_max}")
+        self.a_max = a_max.copy()
+        # Per-joint constants of a tick, as Python floats: a dt, (a dt)^2 and 8 a.
+        dv = self.a_max * self.dt
         self._dv_list: list[float] = dv.tolist()
         self._dv2_list: list[float] = (dv ** 2).tolist()
         self._eight_a_list: list[float] = (8.0 * self.a_max).tolist()

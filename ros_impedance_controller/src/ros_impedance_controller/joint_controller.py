@@ -1,10 +1,15 @@
-"""The per-joint PID + feed-forward law of Locosim's ``ros_impedance_controller`` (no rospy).
+"""The simulated joint drives (no rospy): Locosim's torque law and the position-mode servo.
 
+Torque mode (``JointPIDController``, Locosim's ``ros_impedance_controller``):
 tau = kp (q_des - q) + kd (qd_des - qd) + ki * integral(q_des - q) + tau_ffwd,
-saturated at the joints' effort limits. Units: rad, rad/s, N m, s.
+saturated at the joints' effort limits. Position mode
+(``CascadePositionServo``): a position loop whose velocity command respects
+the joint speed limits and the braking the drive can do, ahead of an
+effort-limited velocity loop. Units: rad, rad/s, N m, s.
 """
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -133,3 +138,57 @@ class JointPIDController:
         np.clip(self._integral, -self._integral_bound, self._integral_bound, out=self._integral)
         tau = [t + ki * i for t, ki, i in zip(tau, self._ki_list, self._integral.tolist())]
         return [-lim if t < -lim else lim if t > lim else t for t, lim in zip(tau, self._limits_list)]
+
+
+class CascadePositionServo:
+    """Position-mode drive of an industrial arm: position error -> velocity command -> velocity loop.
+
+    The velocity command of joint j is
+
+        v_j = clip(qd_des_j + sign(e_j) min(k |e_j|, sqrt(2 a_j |e_j|)), -v_max_j, v_max_j),
+
+    with ``e = q_des - q`` (rad), ``k`` the position gain (1/s), ``v_max``
+    the joint speed limits (rad/s) and ``a_j`` the deceleration (rad/s^2)
+    the joint can brake with (``braking``). The square-root branch is the
+    speed from which braking at ``a_j`` stops on the set-point: a drive that
+    lags behind an unreachable set-point catches up and stops without
+    overshoot, and no integrator winds up. The velocity loop (the simulator's
+    velocity motor, clipped at the effort limits) follows ``v``.
+    """
+
+    def __init__(self, position_gain: float, speed_limits: Sequence[float]) -> None:
+        if not (np.isfinite(position_gain) and position_gain > 0.0):
+            raise ValueError(f"position gain must be positive (1/s), got {position_gain!r}")
+        limits = np.asarray(speed_limits, dtype=float).reshape(-1)
+        if np.any(~np.isfinite(limits)) or np.any(limits <= 0.0):
+            raise ValueError(f"speed limits must be positive and finite (rad/s), got {limits.tolist()}")
+        self._gain = float(position_gain)
+        self._limits = limits.tolist()
+
+    @property
+    def position_gain(self) -> float:
+        """Gain k from position error to velocity command, 1/s."""
+        return self._gain
+
+    def linear_range(self, braking: Sequence[float]) -> list[float]:
+        """Largest |e_j| (rad) for which the command is the linear k e_j, for decelerations ``braking``."""
+        return [2.0 * a / (self._gain * self._gain) for a in braking]
+
+    def velocity_command(
+        self, q: Sequence[float], q_des: Sequence[float], qd_des: Sequence[float], braking: Sequence[float] | None
+    ) -> list[float]:
+        """Velocity command (rad/s) per joint; ``braking`` None means every error is in the linear range."""
+        k = self._gain
+        command: list[float] = []
+        if braking is None:
+            for m, d, vd, lim in zip(q, q_des, qd_des, self._limits):
+                v = vd + k * (d - m)
+                command.append(-lim if v < -lim else lim if v > lim else v)
+            return command
+        for m, d, vd, lim, a in zip(q, q_des, qd_des, self._limits, braking):
+            e = d - m
+            size = abs(e)
+            correction = min(k * size, math.sqrt(2.0 * a * size))
+            v = vd + (correction if e >= 0.0 else -correction)
+            command.append(-lim if v < -lim else lim if v > lim else v)
+        return command

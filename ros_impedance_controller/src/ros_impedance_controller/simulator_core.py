@@ -17,8 +17,14 @@ Physics choices (see the project's FACTS notes):
   with target 0 whose force is the friction torque);
 * in torque mode the PID is recomputed on each of the ``substeps`` physics
   sub-steps (a drive closes its loop faster than the command arrives);
-* in position mode a PyBullet position servo, limited to the URDF efforts,
-  tracks q_des / qd_des and tau_ffwd is ignored;
+* in position mode a cascade servo tracks q_des / qd_des and tau_ffwd is
+  ignored: the position error gives a velocity command within the joint
+  speed limits and within the speed the drive can brake from
+  (``CascadePositionServo``), which PyBullet's velocity motor, limited to
+  the URDF efforts, follows;
+* in both modes PyBullet clamps the joint speeds (``maxJointVelocity``, one
+  value per body: the lowest URDF velocity limit), as a real drive cannot
+  turn faster;
 * the wrist force/torque sensor is PyBullet's reaction at
   ``config.sensor_joint``, turned into the wrench that the environment
   applies on the tool (``ft_sensor``).
@@ -35,7 +41,7 @@ import pybullet as pb
 
 from .body_wrench import BodyWrench, WrenchSchedule
 from .ft_sensor import environment_wrench
-from .joint_controller import JointPIDController
+from .joint_controller import CascadePositionServo, JointPIDController
 from .sim_config import ControlType, SimConfig
 from .sim_state import SimState
 from .urdf_resources import resolve_package_uris
@@ -48,6 +54,13 @@ __all__ = ["ControlType", "PyBulletSimulator", "SimConfig", "SimState", "Simulat
 _ACTUATED_TYPES = (pb.JOINT_REVOLUTE, pb.JOINT_PRISMATIC)
 #: Velocity (rad/s) below which the position-mode Coulomb friction is scaled down linearly.
 _FRICTION_SMOOTHING_VELOCITY = 1e-3
+#: Share of a joint's own braking capacity (effort limit less gravity, over its inertia) that the
+#: position servo plans with: the rest is left for the coupling with the other joints.
+_BRAKING_SHARE = 0.5
+#: Smallest deceleration (rad/s^2) the position servo plans with (a joint its drive cannot hold).
+_MIN_BRAKING = 1.0
+#: Joint speed limit (rad/s) where the URDF gives none (PyBullet's default maxJointVelocity).
+_NO_SPEED_LIMIT = 100.0
 #: Prefix of Gazebo-style scoped link names ("ur5::tool0").
 _SCOPE_SEPARATOR = "::"
 #: The dtype of the command arrays the fast path takes as they are (numpy's builtin dtypes are singletons).
@@ -185,6 +198,8 @@ class PyBulletSimulator:
         self._other_dofs = [(j, d) for d, j in enumerate(self._dof_joints) if j not in self._joints]
         limits = np.array([float(joints[name][10]) for name in cfg.joint_names])
         self._effort_limits = np.where(limits > 0.0, limits, np.inf)
+        speeds = np.array([float(joints[name][11]) for name in cfg.joint_names])
+        self._speed_limits = np.where(speeds > 0.0, speeds, _NO_SPEED_LIMIT)
         self._urdf_damping = np.array([float(joints[name][6]) for name in cfg.joint_names])
         self._urdf_friction = np.array([float(joints[name][7]) for name in cfg.joint_names])
         if cfg.sensor_joint not in joints:
@@ -211,15 +226,19 @@ class PyBulletSimulator:
             pb.changeDynamics(self._robot, link, linearDamping=0.0, angularDamping=0.0, physicsClientId=client)
         for i, joint in enumerate(self._joints):
             pb.changeDynamics(self._robot, joint, jointDamping=float(self._damping[i]), physicsClientId=client)
+        # PyBullet keeps one maxJointVelocity per body (the last one set): the lowest limit, for every joint.
+        pb.changeDynamics(self._robot, self._joints[0], maxJointVelocity=float(self._speed_limits.min()),
+                          physicsClientId=client)
         # Off goes PyBullet's default velocity motor; in torque mode the same motor,
         # with target 0 and the friction torque as its force, is the Coulomb friction.
         self._torque_mode = cfg.control_type is ControlType.TORQUE
         self._has_friction = bool(np.any(self._friction > 0.0))
         self._friction_list = self._friction.tolist()
         n = len(self._joints)
-        self._servo_position_gains = [cfg.position_gain] * n
+        self._servo = CascadePositionServo(cfg.position_gain / cfg.sub_dt, self._speed_limits)
         self._servo_velocity_gains = [cfg.velocity_gain] * n
         self._servo_forces = np.minimum(self._effort_limits, 1e9).tolist()
+        self._servo_linear_range = min(self._servo.linear_range([_MIN_BRAKING]))
         friction = self._friction if self._torque_mode else np.zeros(n)
         pb.setJointMotorControlArray(
             self._robot,
@@ -256,6 +275,11 @@ class PyBulletSimulator:
     def effort_limits(self) -> np.ndarray:
         """Joint effort limits of the URDF, N m (inf where the URDF gives none)."""
         return self._effort_limits.copy()
+
+    @property
+    def speed_limits(self) -> np.ndarray:
+        """Joint speed limits of the URDF, rad/s: no joint ever turns faster."""
+        return self._speed_limits.copy()
 
     @property
     def gains(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -352,28 +376,47 @@ class PyBulletSimulator:
         return tau_mean, wrench_mean
 
     def _step_position(self, q_des: list[float], qd_des: list[float]) -> tuple[Sequence[float], Sequence[float]]:
-        """Position mode: PyBullet's servo tracks the references; mean servo torque and sensor wrench."""
+        """Position mode: the cascade servo tracks the references; mean servo torque and sensor wrench."""
         cfg = self._config
-        pb.setJointMotorControlArray(
-            self._robot,
-            self._joints,
-            pb.POSITION_CONTROL,
-            targetPositions=q_des,
-            targetVelocities=qd_des,
-            positionGains=self._servo_position_gains,
-            velocityGains=self._servo_velocity_gains,
-            forces=self._servo_forces,
-            physicsClientId=self._client,
-        )
         tau_mean: Sequence[float] = []
         wrench_mean: Sequence[float] = []
         for k in range(cfg.substeps):
+            command = self._servo.velocity_command(self._q, q_des, qd_des, self._servo_braking(q_des))
+            pb.setJointMotorControlArray(
+                self._robot,
+                self._joints,
+                pb.VELOCITY_CONTROL,
+                targetVelocities=command,
+                velocityGains=self._servo_velocity_gains,
+                forces=self._servo_forces,
+                physicsClientId=self._client,
+            )
             if self._has_friction:
                 self._apply_servo_friction()
             wrench = self._physics_substep(k)
             tau_mean = _accumulate(tau_mean, self._motor_torques, k, cfg.substeps)
             wrench_mean = _accumulate(wrench_mean, wrench, k, cfg.substeps)
         return tau_mean, wrench_mean
+
+    def _servo_braking(self, q_des: Sequence[float]) -> list[float] | None:
+        """Deceleration (rad/s^2) each joint can brake with now; None while every error is tiny.
+
+        ``_BRAKING_SHARE`` of (effort limit - |gravity torque|) / own inertia
+        (the mass-matrix diagonal), at least ``_MIN_BRAKING``. While every
+        position error is within the servo's linear range for the smallest
+        deceleration (the usual tracking), the braking bound cannot act and is
+        not computed.
+        """
+        bound = self._servo_linear_range
+        if all(-bound <= d - m <= bound for d, m in zip(q_des, self._q)):
+            return None
+        gravity = self.gravity_torques()
+        mass = pb.calculateMassMatrix(self._robot, self._dof_positions(self._q), physicsClientId=self._client)
+        braking = []
+        for i, dof in enumerate(self._dof_of_joint):
+            spare = _BRAKING_SHARE * (self._effort_limits[i] - abs(gravity[i])) / mass[dof][dof]
+            braking.append(max(spare, _MIN_BRAKING))
+        return braking
 
     def _physics_substep(self, k: int) -> list[float]:
         """Apply the scheduled wrenches, step the physics once, read joints and sensor; return the sensor wrench."""
@@ -420,6 +463,15 @@ class PyBulletSimulator:
             [-f * max(-1.0, min(1.0, v / scale)) for f, v in zip(self._friction_list, self._qd)]
         )
 
+    def _dof_positions(self, positions: Sequence[float]) -> list[float]:
+        """PyBullet's degrees of freedom (inverse-dynamics order): ``positions`` of the driven joints, the others as they are."""
+        dof_positions = [0.0] * len(self._dof_joints)
+        for joint, dof in self._other_dofs:
+            dof_positions[dof] = pb.getJointState(self._robot, joint, physicsClientId=self._client)[0]
+        for i, dof in enumerate(self._dof_of_joint):
+            dof_positions[dof] = positions[i]
+        return dof_positions
+
     def gravity_torques(self, q: Sequence[float] | None = None) -> np.ndarray:
         """Joint torques (N m, ``joint_names`` order) that hold the robot at rest at ``q`` against gravity.
 
@@ -430,11 +482,7 @@ class PyBulletSimulator:
         built with). Raises ValueError on a wrong size or a non-finite value.
         """
         positions = self._q if q is None else self._command_vector("q", q)
-        dof_positions = [0.0] * len(self._dof_joints)
-        for joint, dof in self._other_dofs:
-            dof_positions[dof] = pb.getJointState(self._robot, joint, physicsClientId=self._client)[0]
-        for i, dof in enumerate(self._dof_of_joint):
-            dof_positions[dof] = positions[i]
+        dof_positions = self._dof_positions(positions)
         zeros = [0.0] * len(dof_positions)
         tau = pb.calculateInverseDynamics(self._robot, dof_positions, zeros, zeros, physicsClientId=self._client)
         extra_mass = self._payload_mass - self._model_payload_mass
