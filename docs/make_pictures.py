@@ -140,12 +140,17 @@ EXERCISES: tuple[Exercise, ...] = (
              "tracking error at the end is {final_joint_error:.1e} rad."),
     Exercise("1.3", "Cartesian position (IK, 3D)", {"duration": 3.0}, "ee_position.png",
              "IK on the position of tool0 (3D, postural task towards q_0) for `ee_reference` = [-0.3, 0.5, -0.5] m "
-             "(base frame); the joints step to the solution: tool0 ends {final_position_error:length} from the "
-             "reference, at {final_position:m}."),
-    Exercise("1.4", "Cartesian position and orientation (IK, 6D)", {"duration": 5.0}, "ee_orientation.png",
+             "(base frame). The joint reference jumps to the solution; the set-point limiter turns the jump into a "
+             "motion each joint makes at no more than 80 % of its speed limit, with an acceleration the drives can "
+             "give at the arm's state (so that they follow it): the shoulder pan turns 2.7 rad, the motion is over "
+             "after about 1.5 s. tool0 ends {final_position_error:length} from the reference, at {final_position:m}."),
+    Exercise("1.4", "Cartesian position and orientation (IK, 6D)", {"duration": 10.0}, "ee_orientation.png",
              "6D IK: the same position and the orientation `ee_orient_reference` = [-1.9, -0.5, -0.1] rad "
-             "(roll-pitch-yaw): final position error {final_position_error:length}, orientation error "
-             "{final_orientation_error:.1e} rad."),
+             "(roll-pitch-yaw). The arm goes there along the 1.5 polynomials (`poly_type`, `poly_duration` = 8 s; "
+             "position and roll-pitch-yaw, the 6D IK solved at every tick), then holds: a jump of the joint "
+             "set-points to IK(p_d, R_d) would take the tool along the straight joint-space path, which passes "
+             "through the table (tool0 14 cm below its top). `ee_orientation.png` shows the whole motion; final "
+             "position error {final_position_error:length}, orientation error {final_orientation_error:.1e} rad."),
     Exercise("1.5", "Polynomial trajectory", {"duration": 10.0}, "ee_position.png",
              "A quintic polynomial (`poly_type`, `poly_duration` = 8 s) from FK(q_0) to `ee_reference`, solved by IK "
              "at every tick; `ee_position.png` shows the smooth S-shaped coordinates, and tool0 ends "

@@ -211,6 +211,7 @@ class BaseControllerFixed:
         self.missed_ticks = 0
         self._last_state_time: float | None = None
         self._last_valid_command: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._motion_feedforward = self.params["control_type"] == "torque"
         self.log = LogBuffer(int(self.params["buffer_size"]))
 
     def startupProcedure(self) -> None:
@@ -229,6 +230,8 @@ class BaseControllerFixed:
         ki = np.zeros(len(self.joint_names)) if ki is None else ki
         if not self.transport.set_pids(np.asarray(kp, float), np.asarray(kd, float), np.asarray(ki, float)):
             raise TransportError("the simulator refused the PD gains (/set_pids ack false)")
+        tracking = bool(np.any(np.asarray(kp, float) > 0.0) or np.any(np.asarray(kd, float) > 0.0))
+        self._motion_feedforward = self.params["control_type"] == "torque" and tracking
 
     # ------------------------------------------------------------------ I/O
     def _receive_jstate(self, sample: JointStateSample) -> None:
@@ -255,8 +258,13 @@ class BaseControllerFixed:
         A non-finite or wrongly sized command is not sent: the last valid one
         is repeated instead, so a bug in a controller never moves the arm.
         Position set-points go through ``self.limiter`` (80 % of the URDF joint
-        speed limits, 15 rad/s^2): a step in the reference (the lab's 1.3
-        jump to IK(p_d)) becomes a smooth motion, never a jump.
+        speed limits, an acceleration the drives can give): a step in the
+        reference (the lab's 1.3 jump to IK(p_d)) becomes a smooth motion,
+        never a jump. In torque mode with tracking gains, ``tau_ffwd`` also
+        gets the torques of the set-point's own motion,
+        M(q) qdd_des + C(q, qd_des) qd_des (``motion_torques``): Locosim's PD
+        (damping ratio about 0.3 on the shoulder) then only corrects errors
+        and does not ring when a motion stops.
         """
         n = len(self.joint_names)
         command = (np.asarray(q_des, dtype=float), np.asarray(qd_des, dtype=float), np.asarray(tau_ffwd, dtype=float))
@@ -269,10 +277,21 @@ class BaseControllerFixed:
         else:
             self.limiter.set_acceleration(self.feasible_set_point_acceleration())
             q_limited, qd_limited = self.limiter(command[0], command[1])
-            command = (q_limited, qd_limited, command[2])
+            tau = command[2] + self.motion_torques(qd_limited) if self._motion_feedforward else command[2]
+            command = (q_limited, qd_limited, tau)
         self._last_valid_command = command
         self.q_des, self.qd_des, self.tau_ffwd = command
         self.transport.send_command(*command)
+
+    def motion_torques(self, qd_des: np.ndarray) -> np.ndarray:
+        """Joint torques (N m) of a set-point moving at ``qd_des`` (rad/s) at the measured q, gravity left out.
+
+        RNEA(q, qd_des, qdd_des) - g(q): M(q) qdd_des + C(q, qd_des) qd_des,
+        with qdd_des the change of the velocity set-point since the last tick
+        over dt.
+        """
+        qdd_des = (qd_des - self.qd_des) / self.dt
+        return pin.rnea(self.model, self.data, self.q, qd_des, qdd_des) - self.g
 
     def feasible_set_point_acceleration(self) -> np.ndarray:
         """Joint acceleration bounds of the set-points at the measured state, rad/s^2.

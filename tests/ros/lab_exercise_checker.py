@@ -165,7 +165,15 @@ class ExerciseCheck(unittest.TestCase):
         target = np.array(_param("ee_reference"), dtype=float)
         return float(np.linalg.norm(self.tool(q_final).translation - target))
 
+    def check_joint_speeds(self, qd: np.ndarray) -> None:
+        """No joint ever faster than its URDF velocity limit, on every recorded /ur5/joint_states."""
+        limits = np.asarray(self.robot.model.velocityLimit, dtype=float)
+        peak = np.max(np.abs(qd), axis=0)
+        self.assertTrue(np.all(peak <= limits), f"peak joint speeds {peak.round(3).tolist()} rad/s, limits {limits}")
+        rospy.loginfo(f"peak joint speeds {peak.round(3).tolist()} rad/s (limits {limits.tolist()})")
+
     def check_1_3(self, t, q, qd, start) -> None:
+        self.check_joint_speeds(qd)
         error = self._position_error(q[-1])
         self.assertLess(error, 0.002, f"tool0 {error * 1000:.2f} mm from the reference")
         rospy.loginfo(f"1.3: tool0 {error * 1000:.3f} mm from the reference")

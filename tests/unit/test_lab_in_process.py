@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from base_controllers.utils.parameters import ConfigError
-from base_controllers.utils.set_point_limiter import SetPointLimiter
+from base_controllers.utils.set_point_limiter import SetPointLimiter, feasible_acceleration
 from lab_exercises.L8_admittance import load_parameters, run_lab
 
 Q0 = np.array([0.5, -1.0, 1.0, -1.7, -1.7, 0.0])
@@ -84,6 +84,22 @@ def test_limiter_passes_feasible_references_and_bounds_jumps() -> None:
     # Rest to rest over 1 rad at 2 rad/s, 10 rad/s^2: 0.2 s accelerating, 0.3 s cruising, 0.2 s braking.
     arrival = np.argmax(np.abs(positions[:, 0] - 1.0) < 1e-9) * dt
     assert arrival == pytest.approx(0.7, abs=0.01)
+
+
+def test_feasible_acceleration_leaves_the_effort_share_to_any_acceleration_within_it() -> None:
+    """s a_nominal with sum_i |M_ji| s a_i + |b_j| = share tau_j on the tightest joint; the corners of the box fit."""
+    mass = np.array([[3.0, -1.0], [-1.0, 0.5]])
+    bias = np.array([40.0, -5.0])
+    effort = np.array([150.0, 28.0])
+    nominal = np.array([15.0, 15.0])
+    bounds = feasible_acceleration(mass, bias, effort, nominal, share=0.6, floor=0.05)
+    # Joint 0: (0.6 150 - 40) / (3 15 + 1 15) = 50 / 60; joint 1: (0.6 28 - 5) / (15 + 7.5) = 11.8 / 22.5.
+    np.testing.assert_allclose(bounds, nominal * 11.8 / 22.5)
+    corners = np.array([[sx, sy] for sx in (-1, 1) for sy in (-1, 1)]) * bounds
+    assert np.all(np.abs(corners @ mass.T + bias) <= 0.6 * effort + 1e-12)
+    np.testing.assert_allclose(feasible_acceleration(mass, np.zeros(2), effort, np.full(2, 0.1), 0.6, 0.05), 0.1)
+    np.testing.assert_allclose(feasible_acceleration(mass, np.array([200.0, 0.0]), effort, nominal, 0.6, 0.05),
+                               0.05 * nominal)
 
 
 def test_homing_then_constant_q0(tmp_path) -> None:

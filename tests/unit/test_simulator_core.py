@@ -355,6 +355,61 @@ def test_position_servo_tracks_the_lab_sinusoid_and_ignores_feedforward(sim_fact
     np.testing.assert_array_equal(runs[0].q, runs[1].q)
 
 
+SPEED_LIMITS = np.array([3.15, 3.15, 3.15, 3.2, 3.2, 3.2])
+
+
+@pytest.mark.parametrize("control_type", ["position", "torque"])
+def test_no_joint_turns_faster_than_its_urdf_limit(sim_factory, control_type) -> None:
+    """Set-points 3 rad away on every joint, reversed after 0.8 s, stiff gains: every joint speed within the limit."""
+    sim = sim_factory(control_type=control_type, kp=np.full(6, 1e4), kd=np.full(6, 50.0))
+    np.testing.assert_allclose(sim.speed_limits, SPEED_LIMITS)
+    peak = np.zeros(6)
+    for k in range(2000):
+        sign = 1.0 if k < 800 else -1.0
+        state = sim.step(Q0 + sign * 3.0, ZERO, ZERO)
+        peak = np.maximum(peak, np.abs(state.qd))
+    assert np.all(peak <= SPEED_LIMITS), peak
+    assert np.all(peak >= 3.0), f"the joints did not reach their limits: {peak}"
+
+
+def test_position_servo_lags_and_stops_without_overshoot(sim_factory) -> None:
+    """A set-point jump the drives cannot follow: each joint lags, then stops on the set-point, no oscillation.
+
+    1.2 rad on the shoulder lift (against gravity) and the elbow, 2 rad on the
+    pan: the servo saturates while it catches up, never afterwards; the error
+    of each moved joint shrinks monotonically (never grows back by more than
+    1 µrad: no overshoot) and every error ends below 1e-5 rad (the wrist, whose
+    set-point stays, is only shaken by the others' start).
+    """
+    sim = sim_factory(control_type="position")
+    q_des = Q0 + np.array([2.0, -1.2, 1.2, 0.0, 0.0, 0.0])
+    errors, saturated = [], []
+    for _ in range(3000):
+        state = sim.step(q_des, ZERO, ZERO)
+        errors.append(np.abs(q_des - state.q))
+        saturated.append(np.any(np.abs(state.tau) >= EFFORT_LIMITS * (1 - 1e-6)))
+        assert np.all(np.abs(state.qd) <= SPEED_LIMITS)
+    errors = np.array(errors)[:, :3]
+    rebound = np.max(errors - np.minimum.accumulate(errors, axis=0))
+    assert rebound < 1e-6, f"the error grew back by {rebound} rad: overshoot"
+    assert np.max(np.abs(q_des - state.q)) < 1e-5
+    last_saturated = np.flatnonzero(saturated)
+    assert last_saturated.size == 0 or last_saturated[-1] < 1500, "still at the effort limit after 1.5 s"
+
+
+def test_torque_mode_saturation_and_speed_limit_do_not_limit_cycle(sim_factory) -> None:
+    """Locosim's PD on a 1.2 rad jump, saturated and speed-clamped: it converges; no effort at the limit after 2 s."""
+    sim = sim_factory(kp=LOCOSIM_KP, kd=LOCOSIM_KD)
+    q_des = Q0 + np.array([2.0, -1.2, 1.2, 0.0, 0.0, 0.0])
+    saturated_late = 0
+    for k in range(5000):
+        g = sim.gravity_torques()
+        state = sim.step(q_des, ZERO, g)
+        saturated_late += int(k >= 2000 and np.any(np.abs(state.tau) >= EFFORT_LIMITS * (1 - 1e-6)))
+    assert saturated_late == 0
+    assert np.max(np.abs(q_des - state.q)) < 1e-3 and np.max(np.abs(state.qd)) < 1e-3
+
+
 # ---------------------------------------------------------------- frames and world
 
 
