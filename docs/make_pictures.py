@@ -144,12 +144,11 @@ EXERCISES: tuple[Exercise, ...] = (
              "motion each joint makes at no more than 80 % of its speed limit, with an acceleration the drives can "
              "give at the arm's state (so that they follow it): the shoulder pan turns 2.7 rad, the motion is over "
              "after about 1.5 s. tool0 ends {final_position_error:length} from the reference, at {final_position:m}."),
-    Exercise("1.4", "Cartesian position and orientation (IK, 6D)", {"duration": 10.0}, "ee_orientation.png",
+    Exercise("1.4", "Cartesian position and orientation (IK, 6D)", {"duration": 5.0}, "ee_orientation.png",
              "6D IK: the same position and the orientation `ee_orient_reference` = [-1.9, -0.5, -0.1] rad "
-             "(roll-pitch-yaw). The arm goes there along the 1.5 polynomials (`poly_type`, `poly_duration` = 8 s; "
-             "position and roll-pitch-yaw, the 6D IK solved at every tick), then holds: a jump of the joint "
-             "set-points to IK(p_d, R_d) would take the tool along the straight joint-space path, which passes "
-             "through the table (tool0 14 cm below its top). `ee_orientation.png` shows the whole motion; final "
+             "(roll-pitch-yaw), started from the 1.3 solution; the joints move there as in 1.3 (the pan 2.9 rad, "
+             "the second wrist 2.2 rad), then hold. Started from q_0 itself the 6D IK flips the elbow, and that "
+             "joint motion takes the tool through the table. `ee_orientation.png` shows the whole motion: final "
              "position error {final_position_error:length}, orientation error {final_orientation_error:.1e} rad."),
     Exercise("1.5", "Polynomial trajectory", {"duration": 10.0}, "ee_position.png",
              "A quintic polynomial (`poly_type`, `poly_duration` = 8 s) from FK(q_0) to `ee_reference`, solved by IK "
@@ -213,8 +212,8 @@ PARAMETERS: dict[str, tuple[str, str]] = {
     "frequency": ("Hz", "frequency f of that sinusoid"),
     "ee_reference": ("m", "position reference of tool0, base frame (1.3-1.5)"),
     "ee_orient_reference": ("rad", "orientation reference of tool0, roll-pitch-yaw (1.4, 1.5)"),
-    "poly_type": ("", "cubic or quintic polynomial from FK(q_0) to the reference (1.4, 1.5)"),
-    "poly_duration": ("s", "duration of that polynomial (1.4, 1.5)"),
+    "poly_type": ("", "cubic or quintic polynomial from FK(q_0) to the reference (1.5)"),
+    "poly_duration": ("s", "duration of that polynomial (1.5)"),
     "poly_orientation": ("", "1.5 also interpolates the orientation (6D IK); off: position only"),
     "w_postural": ("", "weight of the postural task (towards q_0) in the 3D IK"),
     "Kx": ("N/m", "admittance stiffness (3x3; a scalar means that times identity) (2.3, 2.4)"),

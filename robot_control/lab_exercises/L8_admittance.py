@@ -249,7 +249,11 @@ class LabAdmittanceController(BaseControllerFixed):
         if self.exercise == "1.3":
             self.q_target = self._ik_position(lab["ee_reference"], self.q0, self.q0)
             self.p_nominal = lab["ee_reference"].copy()
-        elif self.exercise in ("1.4", "1.5"):
+        elif self.exercise == "1.4":
+            self.R_target = eul2Rot(lab["ee_orient_reference"])
+            self.q_target = self._ik_frame(lab["ee_reference"], self.R_target, self._ik_position_first())
+            self.p_nominal = lab["ee_reference"].copy()
+        elif self.exercise == "1.5":
             self._prepare_polynomials()
         elif self.exercise in ADMITTANCE_EXERCISES:
             self.force_bias = self._measured_force_raw() if self.params["control_type"] == "position" else np.zeros(3)
@@ -258,13 +262,17 @@ class LabAdmittanceController(BaseControllerFixed):
             zeros = np.zeros(len(self.joint_names))
             self.setPdGains(zeros, zeros, zeros)
 
-    def _prepare_polynomials(self) -> None:
-        """1.4 and 1.5: polynomials from FK(q_0) to the Cartesian reference (position, Euler angles).
+    def _ik_position_first(self) -> np.ndarray:
+        """1.4's start for the 6D IK: the 3D solution of 1.3 (position, postural task towards q_0), rad.
 
-        1.4 goes to its pose along them (6D IK at every tick) rather than by a
-        jump of the joint set-points to IK(p_d, R_d): the straight joint-space
-        path from q_0 to that solution takes the tool through the table.
+        Started from q_0 itself, the 6D IK of the lab's pose ends with the elbow
+        flipped (q_2 = -1.18 rad), and the joint motion there takes the tool
+        through the table; from the 3D solution it keeps q_0's elbow-up branch.
         """
+        return self._ik_position(self.lab["ee_reference"], self.q0, self.q0)
+
+    def _prepare_polynomials(self) -> None:
+        """1.5: polynomials from FK(q_0) to the Cartesian reference (position, Euler angles)."""
         from base_controllers.components.polynomial_trajectory import EulerOrientationTrajectory, PolynomialTrajectory
 
         lab = self.lab
@@ -296,12 +304,12 @@ class LabAdmittanceController(BaseControllerFixed):
         if ex == "1.2":
             q, qd = self._sinusoid(t)
             return q, qd, self.g
-        if ex == "1.3":
+        if ex in ("1.3", "1.4"):
             return self.q_target, zeros, self.g
-        if ex in ("1.4", "1.5"):
+        if ex == "1.5":
             p, _, _ = self.position_poly.evaluate(t)
             self.p_nominal = p
-            if ex == "1.4" or lab["poly_orientation"]:
+            if lab["poly_orientation"]:
                 self.R_target = self.orientation_poly.evaluate(t)[0]
                 q = self._ik_frame(p, self.R_target, self.q_des)
             else:

@@ -32,8 +32,7 @@ lab_params: dict = {
     "ee_reference": np.array([-0.3, 0.5, -0.5]),
     # --- 1.4-1.5 orientation reference, roll-pitch-yaw (eul2Rot), rad.
     "ee_orient_reference": np.array([-1.9, -0.5, -0.1]),
-    # --- 1.5 (and 1.4, position and orientation) polynomial from FK(q_0) to the reference:
-    # 'cubic' or 'quintic', over poly_duration s.
+    # --- 1.5 polynomial from FK(q_0) to the reference: 'cubic' or 'quintic', over poly_duration s.
     # The lab's straight line passes near the shoulder singularity (the base axis): 8 s keeps
     # every joint under its speed limit.
     "poly_type": "quintic",

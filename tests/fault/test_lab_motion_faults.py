@@ -72,7 +72,7 @@ def tool_positions(controller: LabAdmittanceController, q: np.ndarray) -> np.nda
 # ---------------------------------------------------------------------- unreachable targets
 @pytest.mark.parametrize(
     ("exercise", "extra"),
-    [("1.3", {}), ("1.4", {"poly_duration": 1.0}), ("1.5", {"poly_duration": 1.0})],
+    [("1.3", {}), ("1.4", {}), ("1.5", {"poly_duration": 1.0})],
 )
 def test_reference_2_m_away(tmp_path: Path, caplog, exercise: str, extra: dict) -> None:
     """IK fails: finite commands, joints under 3.15 rad/s, a warning, ik_success false in summary.json."""

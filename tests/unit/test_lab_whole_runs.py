@@ -56,6 +56,8 @@ class Case:
     #: Whether the reference settles before the end (not for a sinusoid or the planner, which has none).
     settles: bool = True
     label: str = ""
+    #: Tolerance (rad) of the oscillation check, ERROR_TOLERANCE unless the case says why not.
+    error_tolerance: float | None = None
 
     @property
     def id(self) -> str:
@@ -71,12 +73,15 @@ CASES: list[Case] = [
     *_both("1.1", {"duration": 1.5}),
     *_both("1.2", {"duration": 2.0}, settles=False),
     *_both("1.3", {"duration": 3.0}),
-    *_both("1.4", {"duration": 5.0, "poly_duration": 4.0}),
+    *_both("1.4", {"duration": 3.0}),
     *_both("1.5", {"duration": 5.0, "poly_duration": 4.0}),
     *_both("1.5", {"duration": 5.0, "poly_duration": 4.0, "poly_orientation": True}, label="_orientation"),
-    *_both("2.3", {"duration": 5.0, **PUSH}),
+    *_both("2.3", {"duration": 6.0, **PUSH}),
     *_both("2.4", {"duration": 3.0, **PUSH}, settles=False),
-    *_both("2.5", {"duration": 3.0, "payload_mass": 1.5}),
+    Case("2.5", "position", {"duration": 3.0, "payload_mass": 1.5}),
+    # The 1.5 kg payload is unknown to the controller (the exercise estimates it): Locosim's PD (damping ratio
+    # about 0.3) rings on its weight and inertia when homing stops, 7 mrad at most, decaying within 1 s.
+    Case("2.5", "torque", {"duration": 3.0, "payload_mass": 1.5}, error_tolerance=1e-2),
     # 500 N overpower the drives (the speed clamp holds the joints at their limits) and push the admittance
     # shift to max_displacement, from which it returns in seconds: speeds and efforts only.
     Case("2.3", "torque", {"duration": 4.0, **PUSH, "push_force": [0.0, 0.0, 500.0]}, settles=False, label="_500N"),
@@ -219,8 +224,9 @@ def test_whole_run_stays_within_the_drives(case: Case, limits, tmp_path, monkeyp
         start = settle_index(run.q_des)
         assert run.time[-1] - run.time[start] > SETTLING_TIME, "the reference did not settle in time to check"
         rebound, late = oscillation(run.time[start:], run.q_des[start:] - run.q[start:])
-        assert rebound <= ERROR_TOLERANCE, f"the tracking error rebounds by {rebound:.2e} rad after the reference settled"
-        assert late <= ERROR_TOLERANCE, f"the tracking error is still {late:.2e} rad from its final value 1 s later"
+        tolerance = case.error_tolerance or ERROR_TOLERANCE
+        assert rebound <= tolerance, f"the tracking error rebounds by {rebound:.2e} rad after the reference settled"
+        assert late <= tolerance, f"the tracking error is still {late:.2e} rad from its final value 1 s later"
 
     # The lab's log and the plot hold the simulator's measured velocities, every tick from the first state on.
     np.testing.assert_array_equal(run.log_qd[1:], run.qd[: len(run.log_qd) - 1])
