@@ -48,6 +48,8 @@ SET_POINT_ACCELERATION = 15.0
 SET_POINT_EFFORT_SHARE = 0.6
 #: Lowest fraction of SET_POINT_ACCELERATION the limiter keeps where gravity takes that share.
 SET_POINT_ACCELERATION_FLOOR = 0.05
+#: The acceleration bound is recomputed every this many commands (the arm's state changes little in 10 ms).
+SET_POINT_BOUND_PERIOD = 10
 
 
 def _valid_command(command: tuple[np.ndarray, np.ndarray, np.ndarray], n: int) -> bool:
@@ -212,6 +214,9 @@ class BaseControllerFixed:
         self._last_state_time: float | None = None
         self._last_valid_command: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._motion_feedforward = self.params["control_type"] == "torque"
+        # The motion torques added to the last command sent (N m): part of the measured tau, not a contact.
+        self.motion_tau = np.zeros(n)
+        self._commands_since_bound = SET_POINT_BOUND_PERIOD
         self.log = LogBuffer(int(self.params["buffer_size"]))
 
     def startupProcedure(self) -> None:
@@ -275,10 +280,10 @@ class BaseControllerFixed:
             else:
                 command = self._last_valid_command
         else:
-            self.limiter.set_acceleration(self.feasible_set_point_acceleration())
+            self._refresh_acceleration_bound()
             q_limited, qd_limited = self.limiter(command[0], command[1])
-            tau = command[2] + self.motion_torques(qd_limited) if self._motion_feedforward else command[2]
-            command = (q_limited, qd_limited, tau)
+            self.motion_tau = self.motion_torques(qd_limited) if self._motion_feedforward else np.zeros(n)
+            command = (q_limited, qd_limited, command[2] + self.motion_tau)
         self._last_valid_command = command
         self.q_des, self.qd_des, self.tau_ffwd = command
         self.transport.send_command(*command)
@@ -293,15 +298,23 @@ class BaseControllerFixed:
         qdd_des = (qd_des - self.qd_des) / self.dt
         return pin.rnea(self.model, self.data, self.q, qd_des, qdd_des) - self.g
 
+    def _refresh_acceleration_bound(self) -> None:
+        """Give the limiter ``feasible_set_point_acceleration`` every SET_POINT_BOUND_PERIOD commands."""
+        if self._commands_since_bound >= SET_POINT_BOUND_PERIOD:
+            self.limiter.set_acceleration(self.feasible_set_point_acceleration())
+            self._commands_since_bound = 0
+        self._commands_since_bound += 1
+
     def feasible_set_point_acceleration(self) -> np.ndarray:
         """Joint acceleration bounds of the set-points at the measured state, rad/s^2.
 
         SET_POINT_ACCELERATION scaled down until every joint's drive needs at
         most SET_POINT_EFFORT_SHARE of its effort limit against M(q) (mass
-        matrix), g(q) and the velocity torques C(q, qd) qd (``self.h``).
+        matrix, only its absolute values matter), g(q) and the velocity
+        torques C(q, qd) qd (``self.h``).
         """
-        mass = pin.crba(self.model, self.data, self.q)
-        mass = np.triu(mass) + np.triu(mass, 1).T
+        upper = np.abs(pin.crba(self.model, self.data, self.q))  # Pinocchio fills the upper triangle
+        mass = upper + np.triu(upper, 1).T
         return feasible_acceleration(mass, self.h, self._effort_limits, self._nominal_acceleration,
                                      SET_POINT_EFFORT_SHARE, SET_POINT_ACCELERATION_FLOOR)
 

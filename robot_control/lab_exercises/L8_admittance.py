@@ -338,13 +338,14 @@ class LabAdmittanceController(BaseControllerFixed):
 
         Position mode (real-robot style): the wrist F/T sensor minus its bias
         taken after homing. Torque mode: estimated from the joint torques,
-        F = (J^T)^+ (h(q, qd) - tau) (lab 2.5's formula, with C qd when moving).
+        F = (J^T)^+ (h(q, qd) - tau) (lab 2.5's formula, with C qd when moving),
+        tau without the motion torques the controller itself added (``motion_tau``).
         """
         if self.params["control_type"] == "position":
             return self._measured_force_raw() - self.force_bias
         from base_controllers.components.payload_estimator import estimateContactForce
 
-        return estimateContactForce(self.robot, self.q, self.tau, self.ee_frame, qd=self.qd)
+        return estimateContactForce(self.robot, self.q, self.tau - self.motion_tau, self.ee_frame, qd=self.qd)
 
     def _admittance_reference(self, t: float) -> np.ndarray:
         if t >= self.lab["push_time"] and not self.push_applied:
@@ -371,7 +372,8 @@ class LabAdmittanceController(BaseControllerFixed):
     def _update_payload(self, t: float) -> None:
         from base_controllers.components.payload_estimator import estimateContactForce
 
-        self.contact_force = estimateContactForce(self.robot, self.q, self.tau, self.ee_frame, qd=self.qd)
+        self.contact_force = estimateContactForce(self.robot, self.q, self.tau - self.motion_tau, self.ee_frame,
+                                                  qd=self.qd)
         if t >= self.lab["payload_settle_time"]:
             self.payload_estimate = float(self.payload_filter.update(self.contact_force))
 

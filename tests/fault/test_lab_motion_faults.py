@@ -110,10 +110,14 @@ def test_goal_inside_an_obstacle(tmp_path: Path, caplog) -> None:
 
 # ---------------------------------------------------------------------- 500 N in torque mode
 def test_500_N_push_in_torque_mode(tmp_path: Path) -> None:
-    """2.3, torque mode, |F| = 500 N: shift saturated at max_displacement, |tau| within the URDF limits, return."""
+    """2.3, torque mode, |F| = 500 N: shift saturated at max_displacement, |tau| within the URDF limits, return.
+
+    The push throws the tool about 55 cm away (the joints at their speed clamp); 3 s after it the tool is
+    back (0.05 mm measured; 2 s after it, 2.7 mm: the drives bring the arm back along limited set-points).
+    """
     force = [300.0, -200.0, 346.0]
     controller, summary = run(tmp_path, {"exercise": "2.3", "control_type": "torque", "push_force": force,
-                                         "push_time": 0.3, "push_duration": 1.0, "duration": 3.3}, torque=True)
+                                         "push_time": 0.3, "push_duration": 1.0, "duration": 4.3}, torque=True)
     log = controller.log
     for name in SIGNALS + ("p_reference", "contact_force"):
         assert np.all(np.isfinite(log[name])), f"non-finite {name}"

@@ -63,10 +63,11 @@ class SetPointLimiter:
             raise ValueError(f"acceleration limits must be > 0, got {a_max}")
         self.a_max = a_max.copy()
         # Per-joint constants of a tick, as Python floats: a dt, (a dt)^2 and 8 a.
-        dv = self.a_max * self.dt
-        self._dv_list: list[float] = dv.tolist()
-        self._dv2_list: list[float] = (dv ** 2).tolist()
-        self._eight_a_list: list[float] = (8.0 * self.a_max).tolist()
+        dt = self.dt
+        values = self.a_max.tolist()
+        self._dv_list: list[float] = [a * dt for a in values]
+        self._dv2_list: list[float] = [dv * dv for dv in self._dv_list]
+        self._eight_a_list: list[float] = [8.0 * a for a in values]
 
     def reset(self, q: np.ndarray, v: np.ndarray | None = None) -> None:
         """Start from position ``q`` (rad) moving at ``v`` (rad/s, default 0)."""
