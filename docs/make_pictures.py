@@ -143,7 +143,7 @@ EXERCISES: tuple[Exercise, ...] = (
              "(base frame). The joint reference jumps to the solution; the set-point limiter turns the jump into a "
              "motion each joint makes at no more than 80 % of its speed limit, with an acceleration the drives can "
              "give at the arm's state (so that they follow it): the shoulder pan turns 2.7 rad, the motion is over "
-             "after about 1.5 s. tool0 ends {final_position_error:length} from the reference, at {final_position:m}."),
+             "after about 1.4 s. tool0 ends {final_position_error:length} from the reference, at {final_position:m}."),
     Exercise("1.4", "Cartesian position and orientation (IK, 6D)", {"duration": 5.0}, "ee_orientation.png",
              "6D IK: the same position and the orientation `ee_orient_reference` = [-1.9, -0.5, -0.1] rad "
              "(roll-pitch-yaw), started from the 1.3 solution; the joints move there as in 1.3 (the pan 2.9 rad, "
