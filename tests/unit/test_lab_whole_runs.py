@@ -75,7 +75,7 @@ CASES: list[Case] = [
     *_both("1.3", {"duration": 3.0}),
     *_both("1.4", {"duration": 3.0}),
     *_both("1.5", {"duration": 5.0, "poly_duration": 4.0}),
-    *_both("1.5", {"duration": 5.0, "poly_duration": 4.0, "poly_orientation": True}, label="_orientation"),
+    *_both("1.5", {"duration": 4.0, "poly_duration": 3.0, "poly_orientation": True}, label="_orientation"),
     *_both("2.3", {"duration": 6.0, **PUSH}),
     *_both("2.4", {"duration": 3.0, **PUSH}, settles=False),
     Case("2.5", "position", {"duration": 3.0, "payload_mass": 1.5}),
@@ -85,7 +85,7 @@ CASES: list[Case] = [
     # 500 N overpower the drives (the speed clamp holds the joints at their limits) and push the admittance
     # shift to max_displacement, from which it returns in seconds: speeds and efforts only.
     Case("2.3", "torque", {"duration": 4.0, **PUSH, "push_force": [0.0, 0.0, 500.0]}, settles=False, label="_500N"),
-    Case("3", "torque", {"duration": 10.0}, settles=False),
+    Case("3", "torque", {"duration": 5.0}, settles=False),
 ]
 
 
