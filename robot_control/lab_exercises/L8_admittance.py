@@ -316,7 +316,8 @@ class LabAdmittanceController(BaseControllerFixed):
                 q = self._ik_position(p, self.q_des, self.q0)
             return q, self._set_point_velocity(q), self.g
         if ex in ADMITTANCE_EXERCISES:
-            return self._admittance_reference(t), zeros, self.g
+            q = self._admittance_reference(t)
+            return q, self._set_point_velocity(q), self.g
         return self._planner_reference()
 
     def _set_point_velocity(self, q_des: np.ndarray) -> np.ndarray:
