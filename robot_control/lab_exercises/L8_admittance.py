@@ -262,18 +262,10 @@ class LabAdmittanceController(BaseControllerFixed):
             self.p_nominal = lab["ee_reference"].copy()
         elif self.exercise == "1.4":
             self.R_target = eul2Rot(lab["ee_orient_reference"])
-            self.q_target = self._ik_frame(lab["ee_reference"], self.R_target, self.q0)
+            self.q_target = self._ik_frame(lab["ee_reference"], self.R_target, self._ik_position_first())
             self.p_nominal = lab["ee_reference"].copy()
         elif self.exercise == "1.5":
-            from base_controllers.components.polynomial_trajectory import (
-                EulerOrientationTrajectory,
-                PolynomialTrajectory,
-            )
-
-            self.R_target = eul2Rot(lab["ee_orient_reference"])
-            duration, kind = lab["poly_duration"], lab["poly_type"]
-            self.position_poly = PolynomialTrajectory(self.p0, lab["ee_reference"], duration, kind)
-            self.orientation_poly = EulerOrientationTrajectory(rot2eul(self.R0), lab["ee_orient_reference"], duration, kind)
+            self._prepare_polynomials()
         elif self.exercise in ADMITTANCE_EXERCISES:
             # The real robot's sensor was zeroed by the driver at start-up (zero_ftsensor); the simulator's is
             # unbiased, its reading after homing is taken as the bias instead.
@@ -283,6 +275,25 @@ class LabAdmittanceController(BaseControllerFixed):
             self._check_goal()
             zeros = np.zeros(len(self.joint_names))
             self.setPdGains(zeros, zeros, zeros)
+
+    def _ik_position_first(self) -> np.ndarray:
+        """1.4's start for the 6D IK: the 3D solution of 1.3 (position, postural task towards q_0), rad.
+
+        Started from q_0 itself, the 6D IK of the lab's pose ends with the elbow
+        flipped (q_2 = -1.18 rad), and the joint motion there takes the tool
+        through the table; from the 3D solution it keeps q_0's elbow-up branch.
+        """
+        return self._ik_position(self.lab["ee_reference"], self.q0, self.q0)
+
+    def _prepare_polynomials(self) -> None:
+        """1.5: polynomials from FK(q_0) to the Cartesian reference (position, Euler angles)."""
+        from base_controllers.components.polynomial_trajectory import EulerOrientationTrajectory, PolynomialTrajectory
+
+        lab = self.lab
+        self.R_target = eul2Rot(lab["ee_orient_reference"])
+        duration, kind = lab["poly_duration"], lab["poly_type"]
+        self.position_poly = PolynomialTrajectory(self.p0, lab["ee_reference"], duration, kind)
+        self.orientation_poly = EulerOrientationTrajectory(rot2eul(self.R0), lab["ee_orient_reference"], duration, kind)
 
     def _check_goal(self) -> None:
         """Exercise 3: the goal's distance to the obstacles (m); a warning when it lies in one (unreachable)."""
@@ -319,7 +330,8 @@ class LabAdmittanceController(BaseControllerFixed):
                 q = self._ik_position(p, self.q_des, self.q0)
             return q, self._set_point_velocity(q), self.g
         if ex in ADMITTANCE_EXERCISES:
-            return self._admittance_reference(t), zeros, self.g
+            q = self._admittance_reference(t)
+            return q, self._set_point_velocity(q), self.g
         return self._planner_reference()
 
     def _set_point_velocity(self, q_des: np.ndarray) -> np.ndarray:
@@ -341,13 +353,14 @@ class LabAdmittanceController(BaseControllerFixed):
 
         Position mode (real-robot style): the wrist F/T sensor minus its bias
         taken after homing. Torque mode: estimated from the joint torques,
-        F = (J^T)^+ (h(q, qd) - tau) (lab 2.5's formula, with C qd when moving).
+        F = (J^T)^+ (h(q, qd) - tau) (lab 2.5's formula, with C qd when moving),
+        tau without the motion torques the controller itself added (``motion_tau``).
         """
         if self.params["control_type"] == "position":
             return self._measured_force_raw() - self.force_bias
         from base_controllers.components.payload_estimator import estimateContactForce
 
-        return estimateContactForce(self.robot, self.q, self.tau, self.ee_frame, qd=self.qd)
+        return estimateContactForce(self.robot, self.q, self.tau - self.motion_tau, self.ee_frame, qd=self.qd)
 
     def _admittance_reference(self, t: float) -> np.ndarray:
         if t >= self.lab["push_time"] and not self.push_applied:
@@ -379,7 +392,8 @@ class LabAdmittanceController(BaseControllerFixed):
         if self.real_robot:
             self.contact_force = self._measured_force_raw()
         else:
-            self.contact_force = estimateContactForce(self.robot, self.q, self.tau, self.ee_frame, qd=self.qd)
+            self.contact_force = estimateContactForce(self.robot, self.q, self.tau - self.motion_tau, self.ee_frame,
+                                                      qd=self.qd)
         if t >= self.lab["payload_settle_time"]:
             self.payload_estimate = float(self.payload_filter.update(self.contact_force))
 
