@@ -4,7 +4,10 @@
     roslaunch launch/L8_admittance.launch exercise:=2.3 Kx:=600 duration:=15
   Every L8_conf.py / params.py value can be given under its own name; an empty
   value keeps the default. Lists as "[a,b,c]"; a scalar gain means that value
-  times identity. The lab node is required: the launch ends when it ends.
+  times identity. The lab node is required: the launch ends when it ends. At a
+  normal end it asks this roslaunch to shut down (as Ctrl-C does), so that the
+  launch ends quietly, exit status 0; when it fails, roslaunch's "REQUIRED
+  process has died" banner gives its exit code after the reason it logged.
 -->
 <launch>
   <arg name="exercise" default="1.1" doc="1.1, 1.2, 1.3, 1.4, 1.5, 2.3, 2.4, 2.5 or 3"/>
@@ -13,7 +16,7 @@
   <arg name="world" default="" doc="empty, tavolo or tavolo_obstacles (default: tavolo_obstacles for 3, else tavolo)"/>
   <arg name="sim" default="true" doc="false: use an already running simulator"/>
   <arg name="lockstep" default="true"/>
-  <arg name="lockstep_timeout" default="1.0" doc="s (wall) the simulator waits for each command before stepping with the last one"/>
+  <arg name="lockstep_timeout" default="1.0" doc="s (wall) a step waits when no controller is connected to /command (while one is: as long as it takes)"/>
   <arg name="max_rtf" default="$(eval 1.0 if arg('gui') else 0.0)" doc="pace cap against the wall clock (0: as fast as possible)"/>
   <arg name="payload_mass" default="" doc="kg attached at the tool (default: 1.5 for exercise 2.5, else 0)"/>
   <arg name="results_dir" default="" doc="default: results/L8_EXERCISE in the repository"/>
@@ -25,7 +28,7 @@
   <arg name="video_fps" default="10" doc="GIF frames per simulated second"/>
   <arg name="video_size" default="480x360" doc="GIF size, pixels"/>
   <arg name="robot_name" default="ur5"/>
-  <arg name="required" default="true" doc="the launch ends when the lab node ends"/>
+  <arg name="required" default="true" doc="the launch ends when the lab node ends (at a normal end, quietly)"/>
   <arg name="duration" default=""/>
   <arg name="homing_velocity" default=""/>
   <arg name="amplitude" default=""/>
@@ -64,7 +67,7 @@
   <arg name="_control_type" value="$(eval arg('control_type') or ('torque' if str(arg('exercise')) == '3' else 'position'))"/>
   <arg name="_world" value="$(eval arg('world') or ('tavolo_obstacles' if str(arg('exercise')) == '3' else 'tavolo'))"/>
   <arg name="_payload_mass" value="$(eval arg('payload_mass') or ('1.5' if str(arg('exercise')) == '2.5' else '0.0'))"/>
-  <arg name="_default_results" value="$(dirname)/../results/L8_$(arg exercise)"/>
+  <arg name="_default_results" value="$(eval dirname().rsplit('/', 1)[0] + '/results/L8_' + str(arg('exercise')))"/>
   <!-- Nodes run in ROS_HOME: a relative results_dir is taken from where roslaunch was started. -->
   <arg name="_results_dir" value="$(eval (arg('results_dir') if arg('results_dir').startswith('/') else env('PWD') + '/' + arg('results_dir')) if arg('results_dir') else arg('_default_results'))"/>
 
@@ -99,6 +102,7 @@
   <node name="L8_admittance" pkg="robot_control" type="L8_admittance.py" output="screen" required="$(arg required)"
         clear_params="true">
     <param name="start_simulator" value="false"/>
+    <param name="end_launch" value="$(arg required)"/>
     <param name="exercise" type="str" value="$(arg exercise)"/>
     <param name="control_type" value="$(arg _control_type)"/>
     <param name="payload_mass" value="$(arg _payload_mass)"/>

@@ -11,6 +11,7 @@
   <arg name="world" default="tavolo"/>
   <arg name="gui" default="false"/>
   <arg name="lockstep" default="true"/>
+  <!-- s (wall) a step waits for its command when no controller is connected to /command; while one is, no limit -->
   <arg name="lockstep_timeout" default="0.25"/>
   <!-- no valid /command for this long (s of wall time): the arm is held where it is, gravity-compensated -->
   <arg name="command_timeout" default="0.1"/>

@@ -29,6 +29,7 @@ import pinocchio as pin
 import base_controllers.params as conf
 from base_controllers.transports.robot_transport import JointStateSample, RobotTransport, TransportError
 from base_controllers.utils.log_buffer import LogBuffer
+from base_controllers.utils.progress import ProgressReport
 from base_controllers.utils.robot_model import getRobotModel, urdf_path
 from base_controllers.utils.set_point_limiter import SetPointLimiter
 
@@ -44,6 +45,11 @@ TICK_TIMEOUT = 5.0
 SET_POINT_SPEED_FRACTION = 0.8
 #: Joint set-point acceleration limit, rad/s^2.
 SET_POINT_ACCELERATION = 15.0
+#: The simulator's services that pause and resume its physics (std_srvs/Empty), as Gazebo's.
+PAUSE_SERVICE = "/pybullet/pause_physics"
+UNPAUSE_SERVICE = "/pybullet/unpause_physics"
+#: Wait for the pause service at the end of a run, s (wall).
+PAUSE_TIMEOUT = 5.0
 
 
 def _valid_command(command: tuple[np.ndarray, np.ndarray, np.ndarray], n: int) -> bool:
@@ -104,6 +110,10 @@ class BaseControllerFixed:
             raise ValueError(f"transport must be 'ros' or 'in_process', got {transport!r}")
         self.rate = StateRate(self)
         self._launch = None
+        #: Logs a progress line every few wall seconds (``phase``: what runs, ``phase_start``,
+        #: ``phase_duration``: its start and length in simulated s, 0 = open-ended).
+        self.progress = ProgressReport(self._log_info)
+        self.phase, self.phase_start, self.phase_duration = "start", 0.0, 0.0
         self.initVars()
 
     # ------------------------------------------------------------------ set-up
@@ -207,8 +217,38 @@ class BaseControllerFixed:
         self._last_valid_command: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self.log = LogBuffer(int(self.params["buffer_size"]))
 
+    @property
+    def drives_ros_simulator(self) -> bool:
+        """True when the robot is ``ros_impedance_controller`` over ROS (not the real robot, not in process)."""
+        return self.use_ros and not self.params.get("real_robot", False)
+
+    def _call_physics_service(self, name: str, timeout: float) -> None:
+        """Call the simulator's std_srvs/Empty service ``name``; TransportError when it does not answer."""
+        import rospy
+        from std_srvs.srv import Empty
+
+        try:
+            rospy.wait_for_service(name, timeout=timeout)
+            rospy.ServiceProxy(name, Empty)()
+        except (rospy.ROSException, rospy.ServiceException) as exc:
+            raise TransportError(f"{name} did not answer: {exc}") from exc
+
+    def pause_simulation(self) -> None:
+        """End of a run on the ROS simulator: pause its physics (Gazebo's pause_physics).
+
+        Nothing waits for this controller's commands any more and the arm
+        stands still; the next controller's ``startupProcedure`` resumes it.
+        """
+        if self.drives_ros_simulator and not self.is_shutdown():
+            self._call_physics_service(PAUSE_SERVICE, PAUSE_TIMEOUT)
+
     def startupProcedure(self) -> None:
-        """Wait for the robot, hold where it is; in torque mode set the PD gains through /set_pids."""
+        """Wait for the robot, hold where it is; in torque mode set the PD gains through /set_pids.
+
+        A ROS simulator paused by the controller that ran before is resumed first.
+        """
+        if self.drives_ros_simulator:
+            self._call_physics_service(UNPAUSE_SERVICE, FIRST_STATE_TIMEOUT)
         self._receive_jstate(self.transport.wait_for_state(FIRST_STATE_TIMEOUT))
         self.updateKinematicsDynamics()
         self.start_time = self.time
@@ -239,9 +279,10 @@ class BaseControllerFixed:
         self.wrench = sample.wrench
 
     def wait_next_state(self) -> None:
-        """End of a tick: block until the joint state of the next tick arrives."""
+        """End of a tick: block until the joint state of the next tick arrives; a progress line now and then."""
         self._receive_jstate(self.transport.wait_for_state(TICK_TIMEOUT))
         self.ticks += 1
+        self.progress.update(self.time - self.phase_start, self.phase, self.phase_duration)
 
     def send_des_jstate(self, q_des: np.ndarray, qd_des: np.ndarray, tau_ffwd: np.ndarray) -> None:
         """Send joint set-points (rad, rad/s) and feed-forward torques (N m).
@@ -266,6 +307,14 @@ class BaseControllerFixed:
         self._last_valid_command = command
         self.q_des, self.qd_des, self.tau_ffwd = command
         self.transport.send_command(*command)
+
+    def _log_info(self, message: str) -> None:
+        if self.use_ros:
+            import rospy
+
+            rospy.loginfo(message)
+        else:
+            logger.info(message)
 
     def _warn_bad_command(self, command: tuple[np.ndarray, ...]) -> None:
         message = f"refusing a non-finite or malformed command: {[c.tolist() for c in command]}"
@@ -307,6 +356,7 @@ class BaseControllerFixed:
         delta = q_home - q_start
         motion_time = float(np.max(np.abs(delta))) / v_des if v_des > 0 else 0.0
         t0 = self.time
+        self.phase, self.phase_start, self.phase_duration = "homing", t0, motion_time
         while not self.is_shutdown():
             elapsed = self.time - t0
             s = 1.0 if motion_time <= 0.0 else min(elapsed / motion_time, 1.0)

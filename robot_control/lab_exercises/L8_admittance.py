@@ -20,6 +20,7 @@ its plots and ``summary.json`` under ``results/L8_<exercise>/``.
 from __future__ import annotations
 
 import copy
+import gc
 import logging
 import math
 import sys
@@ -55,7 +56,7 @@ CYLINDER_RADIUS = 0.125
 CYLINDER_HEIGHT = 0.3
 CYLINDER_CENTER = np.array([0.6, 0.25, 1.0])
 #: Node options that are not exercise values (set by the launch file).
-NODE_OPTIONS = {"start_simulator", "world", "robot_name", "checked_config"}
+NODE_OPTIONS = {"start_simulator", "world", "robot_name", "checked_config", "end_launch"}
 #: Most samples per signal the plots draw. Plotting costs time in proportion to the samples,
 #: and after Ctrl-C roslaunch allows 15 s before SIGTERM: a 12-minute run took 15.4 s in full.
 #: 20 s at 1 kHz are drawn in full; longer runs every k-th sample.
@@ -146,10 +147,17 @@ class LabAdmittanceController(BaseControllerFixed):
         self.force_bias = np.zeros(3)
         self.exercise_start = 0.0
         self.push_applied = False
+        self.p_target = np.zeros(3)
 
     def loadModelAndPublishers(self) -> None:
+        """Model, components and publishers: everything the exercise needs, imported and built before the first command."""
         super().loadModelAndPublishers()
         self.ikin = robotKinematics(self.robot, self.ee_frame)
+        if self.exercise == "2.5" or (self.exercise in ADMITTANCE_EXERCISES and self.params["control_type"] == "torque"):
+            # filterpy and scipy.stats: about 1 s to import on a warm machine, more on a cold one.
+            from base_controllers.components.payload_estimator import estimateContactForce
+
+            self._estimate_contact_force = estimateContactForce
         if self.exercise in ADMITTANCE_EXERCISES:
             from base_controllers.components.admittance_controller import AdmittanceControl
 
@@ -237,22 +245,20 @@ class LabAdmittanceController(BaseControllerFixed):
             logger.info(message)
 
     # ------------------------------------------------------------------ exercise set-up
-    def prepareExercise(self) -> None:
-        """What each exercise computes once, after homing to q_0."""
+    def setupExercise(self) -> None:
+        """What each exercise computes once from its parameters (targets, IK, polynomials), before the first command."""
         lab = self.lab
-        self.exercise_start = self.time
         self.p0, self.R0 = self.fk(self.q0)
-        self.p_nominal = self.p0.copy()
-        self.p_reference = self.p0.copy()
+        self.p_target = self.p0.copy()
         self.q_target = self.q0.copy()
         self.R_target = self.R0.copy()
         if self.exercise == "1.3":
             self.q_target = self._ik_position(lab["ee_reference"], self.q0, self.q0)
-            self.p_nominal = lab["ee_reference"].copy()
+            self.p_target = lab["ee_reference"].copy()
         elif self.exercise == "1.4":
             self.R_target = eul2Rot(lab["ee_orient_reference"])
             self.q_target = self._ik_frame(lab["ee_reference"], self.R_target, self.q0)
-            self.p_nominal = lab["ee_reference"].copy()
+            self.p_target = lab["ee_reference"].copy()
         elif self.exercise == "1.5":
             from base_controllers.components.polynomial_trajectory import (
                 EulerOrientationTrajectory,
@@ -263,10 +269,19 @@ class LabAdmittanceController(BaseControllerFixed):
             duration, kind = lab["poly_duration"], lab["poly_type"]
             self.position_poly = PolynomialTrajectory(self.p0, lab["ee_reference"], duration, kind)
             self.orientation_poly = EulerOrientationTrajectory(rot2eul(self.R0), lab["ee_orient_reference"], duration, kind)
-        elif self.exercise in ADMITTANCE_EXERCISES:
-            self.force_bias = self._measured_force_raw() if self.params["control_type"] == "position" else np.zeros(3)
         if self.exercise == PLANNER_EXERCISE:
             self._check_goal()
+
+    def prepareExercise(self) -> None:
+        """The start of the exercise, after homing to q_0: its clock, the sensor bias, the push, the planner's gains."""
+        self.exercise_start = self.time
+        self.phase, self.phase_start, self.phase_duration = self.exercise, self.time, self.lab["duration"]
+        self.p_nominal = self.p_target.copy()
+        self.p_reference = self.p_target.copy()
+        if self.exercise in ADMITTANCE_EXERCISES:
+            self.force_bias = self._measured_force_raw() if self.params["control_type"] == "position" else np.zeros(3)
+            self.applyForce()
+        if self.exercise == PLANNER_EXERCISE:
             zeros = np.zeros(len(self.joint_names))
             self.setPdGains(zeros, zeros, zeros)
 
@@ -331,13 +346,9 @@ class LabAdmittanceController(BaseControllerFixed):
         """
         if self.params["control_type"] == "position":
             return self._measured_force_raw() - self.force_bias
-        from base_controllers.components.payload_estimator import estimateContactForce
-
-        return estimateContactForce(self.robot, self.q, self.tau, self.ee_frame, qd=self.qd)
+        return self._estimate_contact_force(self.robot, self.q, self.tau, self.ee_frame, qd=self.qd)
 
     def _admittance_reference(self, t: float) -> np.ndarray:
-        if t >= self.lab["push_time"] and not self.push_applied:
-            self.applyForce()
         q_postural = self.q0
         if self.exercise == "2.4":
             q_postural, _ = self._sinusoid(t)
@@ -348,19 +359,25 @@ class LabAdmittanceController(BaseControllerFixed):
         return q_des
 
     def applyForce(self) -> None:
-        """Push tool0 with ``push_force`` (world, N) for ``push_duration`` s through the simulator's service."""
+        """Push tool0 with ``push_force`` (world, N) from ``push_time`` for ``push_duration`` s (simulated).
+
+        Called once at the start of the exercise: the simulator's service
+        schedules the push at that simulated time, so the control loop never
+        waits for a service during the exercise.
+        """
         self.push_applied = True
         force = self.lab["push_force"]
-        ok = self.transport.apply_body_wrench(f"{ROBOT}::tool0", force, np.zeros(3), self.lab["push_duration"])
+        start = self.exercise_start + self.lab["push_time"]
+        ok = self.transport.apply_body_wrench(f"{ROBOT}::tool0", force, np.zeros(3), self.lab["push_duration"],
+                                              start_time=start)
         if ok:
-            self._info(f"applied {force.tolist()} N on tool0 for {self.lab['push_duration']} s")
+            self._info(f"push of {force.tolist()} N on tool0 at t = {self.lab['push_time']} s for "
+                       f"{self.lab['push_duration']} s")
         else:
             self._warn("the simulator refused the push")
 
     def _update_payload(self, t: float) -> None:
-        from base_controllers.components.payload_estimator import estimateContactForce
-
-        self.contact_force = estimateContactForce(self.robot, self.q, self.tau, self.ee_frame, qd=self.qd)
+        self.contact_force = self._estimate_contact_force(self.robot, self.q, self.tau, self.ee_frame, qd=self.qd)
         if t >= self.lab["payload_settle_time"]:
             self.payload_estimate = float(self.payload_filter.update(self.contact_force))
 
@@ -407,10 +424,14 @@ class LabAdmittanceController(BaseControllerFixed):
         duration = self.lab["duration"]
         error: str | None = None
         try:
+            self.setupExercise()
             self.startupProcedure()
             wall_start, cpu_start = wallclock.perf_counter(), wallclock.process_time()
             self.p_nominal = self.x_ee.copy()
             self.p_reference = self.x_ee.copy()
+            # Everything built so far lives to the end: out of the collector's way during the loop.
+            gc.collect()
+            gc.freeze()
             self.homing_procedure(self.dt, self.lab["homing_velocity"], self.q0, self.rate)
             self.updateKinematicsDynamics()
             self.prepareExercise()
@@ -430,15 +451,36 @@ class LabAdmittanceController(BaseControllerFixed):
         except KeyboardInterrupt:
             self._info("interrupted: writing the results")
         wall_time = wallclock.perf_counter() - wall_start
-        summary = self.summary(wall_time, error, wallclock.process_time() - cpu_start)
-        self.writeResults(summary)
+        cpu_time = wallclock.process_time() - cpu_start
+        self.endRun(error)
+        summary = self.summary(wall_time, error, cpu_time)
+        folder = self.writeResults(summary)
+        for line in headline(summary):
+            self._info(line)
+        self._info(f"results: {folder}")
         return summary
 
+    def endRun(self, error: str | None) -> None:
+        """After the last command: pause the ROS simulator (a normal end), release the robot's topics.
+
+        The results are written after this, so that nothing waits for this
+        node's commands while it plots.
+        """
+        gc.unfreeze()
+        if error is None:
+            try:
+                self.pause_simulation()
+            except TransportError as exc:
+                self._warn(f"the simulator was not paused: {exc}")
+        if self.use_ros and self.transport is not None:
+            self.transport.shutdown()
+
     def results_dir(self) -> Path:
+        """The results folder, absolute and normalised (no ``..``)."""
         given = self.lab["results_dir"]
         if given:
-            return Path(given).expanduser()
-        return repository_root() / "results" / f"L8_{self.exercise}"
+            return Path(given).expanduser().resolve()
+        return (repository_root() / "results" / f"L8_{self.exercise}").resolve()
 
     def summary(self, wall_time: float, error: str | None, cpu_time: float | None = None) -> dict:
         """Figures of the run, SI units (see README: what summary.json holds).
@@ -544,6 +586,40 @@ class LabAdmittanceController(BaseControllerFixed):
         return folder
 
 
+def _vector(values: Any, scale: float = 1.0, digits: int = 1) -> str:
+    return "(" + ", ".join(f"{scale * float(v):.{digits}f}" for v in values) + ")"
+
+
+def headline(summary: dict) -> list[str]:
+    """The run's headline figures, for the log: pace and ticks, then the exercise's own figures (SI, mm, N)."""
+    ex = summary["exercise"]
+    rtf = summary.get("real_time_factor")
+    pace = f" ({rtf:.2f}x real time)" if rtf else ""
+    lines = [f"{ex}: {summary['sim_time']:.2f} s simulated in {summary['wall_time']:.1f} s{pace}, "
+             f"{summary['ticks']} ticks, {summary['missed_ticks']} missed"]
+    if summary.get("error"):
+        return lines + [f"{ex}: stopped: {summary['error']}"]
+    if ex in ("1.1", "1.2", "2.5"):
+        lines.append(f"{ex}: final joint error {summary['final_joint_error']:.2e} rad")
+    if "final_position_error" in summary:
+        line = f"{ex}: tool0 {summary['final_position_error'] * 1000:.4f} mm from the reference"
+        if "final_orientation_error" in summary:
+            line += f", orientation error {summary['final_orientation_error']:.2e} rad"
+        lines.append(line)
+    if "admittance_shift" in summary:
+        lines.append(f"{ex}: over the last second of the push: contact force {_vector(summary['contact_force'])} N, "
+                     f"admittance shift {_vector(summary['admittance_shift'], 1000)} mm, "
+                     f"deflection {_vector(summary['deflection'], 1000)} mm")
+    if "return_error" in summary:
+        lines.append(f"{ex}: 2 s after the push the tool is {summary['return_error'] * 1e6:.2f} um from the set-point")
+    if ex == "2.5":
+        lines.append(f"{ex}: payload estimate {summary['payload_estimate']:.3f} kg (attached {summary['payload_mass']} kg)")
+    if ex == PLANNER_EXERCISE:
+        lines.append(f"{ex}: tool0 {summary['goal_error'] * 1000:.1f} mm from the goal, never closer than "
+                     f"{summary['min_obstacle_distance'] * 1000:.1f} mm to an obstacle")
+    return lines
+
+
 def run_lab(overrides: dict | None = None, transport: str = "in_process", sim_options: dict | None = None) -> dict:
     """Run one exercise in process (no ROS master): validated ``overrides``, the summary returned.
 
@@ -599,6 +675,10 @@ def main() -> int:
     if summary.get("error"):
         rospy.logerr(f"L8_admittance: {summary['error']}")
         return 1
+    if rospy.get_param("~end_launch", False):
+        from lab_exercises.L8_ros_io import end_launch
+
+        end_launch()
     return 0
 
 

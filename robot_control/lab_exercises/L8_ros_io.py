@@ -1,11 +1,16 @@
-"""ROS topics of the lab node (world frame): tool pose, its reference, contact force, payload, markers.
+"""ROS side of the lab node: its topics (world frame) and the end of its launch.
 
-Published every ``publish_decimation`` ticks (10 = 100 Hz at 1 kHz), markers
-at 10 Hz: the 1 kHz loop pays for serialisation only when someone listens.
+Topics: tool pose, its reference, contact force, payload, markers, published
+every ``publish_decimation`` ticks (10 = 100 Hz at 1 kHz), markers at 10 Hz:
+the 1 kHz loop pays for serialisation only when someone listens.
 """
 from __future__ import annotations
 
 import math
+import os
+import signal
+import time
+import xmlrpc.client
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -45,6 +50,19 @@ class LabPublishers:
         self.contact_force = rospy.Publisher(f"/{robot}/contact_force", WrenchStamped, queue_size=10)
         self.payload = rospy.Publisher(f"/{robot}/payload_estimate", Float64, queue_size=10)
         self.markers = rospy.Publisher("/vis", MarkerArray, queue_size=1, latch=True)
+        if lab.exercise == "3":
+            from lab_exercises.L8_admittance import (
+                CUBE_CENTER,
+                CUBE_SIDE,
+                CYLINDER_CENTER,
+                CYLINDER_HEIGHT,
+                CYLINDER_RADIUS,
+            )
+
+            self._obstacles = [
+                rm.box("obstacles", 0, CUBE_CENTER, np.full(3, CUBE_SIDE), GREY),
+                rm.cylinder("obstacles", 1, CYLINDER_CENTER, CYLINDER_RADIUS, CYLINDER_HEIGHT, GREY),
+            ]
         self._wrench = WrenchStamped()
         self._wrench.header.frame_id = "world"
 
@@ -79,20 +97,8 @@ class LabPublishers:
 
     def _planner_markers(self) -> list:
         """Obstacles, goal, control-point-to-obstacle segments and repulsive forces of the last tick."""
-        from lab_exercises.L8_admittance import (
-            CUBE_CENTER,
-            CUBE_SIDE,
-            CYLINDER_CENTER,
-            CYLINDER_HEIGHT,
-            CYLINDER_RADIUS,
-        )
-
         lab = self.lab
-        markers = [
-            rm.box("obstacles", 0, CUBE_CENTER, np.full(3, CUBE_SIDE), GREY),
-            rm.cylinder("obstacles", 1, CYLINDER_CENTER, CYLINDER_RADIUS, CYLINDER_HEIGHT, GREY),
-            rm.sphere("goal", 0, lab.lab["des_ee_goal"], 0.05, GREEN),
-        ]
+        markers = [*self._obstacles, rm.sphere("goal", 0, lab.lab["des_ee_goal"], 0.05, GREEN)]
         evaluation = lab.planner.last_evaluation
         if evaluation is None:
             return markers
@@ -102,3 +108,44 @@ class LabPublishers:
         for k, force in enumerate(evaluation.control_point_forces):
             markers.append(rm.arrow("repulsive_forces", k, evaluation.positions[k], 0.2 * force, RED))
         return markers
+
+
+#: Wall time the lab waits, after asking its roslaunch to end, for roslaunch to stop it, s.
+END_LAUNCH_WAIT = 10.0
+
+
+def _roslaunch_pids() -> set[int]:
+    """Process ids of the roslaunch servers of this master (``/roslaunch/uris``, roslaunch's ``get_pid``)."""
+    pids = set()
+    try:
+        uris = rospy.get_param("/roslaunch/uris", {})
+    except (KeyError, OSError, rospy.ROSException):
+        return pids
+    for uri in uris.values() if isinstance(uris, dict) else ():
+        try:
+            code, _message, pid = xmlrpc.client.ServerProxy(uri).get_pid()
+        except (OSError, xmlrpc.client.Error):
+            continue
+        if code == 1:
+            pids.add(int(pid))
+    return pids
+
+
+def end_launch() -> bool:
+    """End the roslaunch that started this node as Ctrl-C does; True when it was asked to.
+
+    A ``required`` node that exits makes roslaunch print its red "REQUIRED
+    process has died" banner. At a normal end the lab instead sends SIGINT
+    to its own roslaunch (the parent process, checked against the roslaunch
+    servers registered on the master: never a shell, nor another launch),
+    which then stops every node of the launch, this one included, and exits
+    0. The lab waits here until roslaunch has stopped it (rospy shut down).
+    """
+    parent = os.getppid()
+    if parent not in _roslaunch_pids():
+        return False
+    os.kill(parent, signal.SIGINT)
+    deadline = time.monotonic() + END_LAUNCH_WAIT
+    while not rospy.is_shutdown() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    return True

@@ -15,8 +15,14 @@ torque) and ``/clock``, in that order. Services: ``/set_pids`` (Locosim's),
 ``/pybullet/unpause_physics``.
 
 Lockstep (``~lockstep``, default true): after publishing step k the node
-waits for the command of step k, up to ``~lockstep_timeout`` s of wall
-time, then steps with the command in force. Without a cap on the pace
+waits for the command of step k for as long as the controller (the node
+that sent the last command) is connected to ``/command``: a slow, stalled
+or stopped controller costs wall time, never a step. With no controller
+connected (none came yet, or it went away) a step waits
+``~lockstep_timeout`` s of wall time, then steps with the command in force;
+before the very first command it does not step but publishes the same
+state again, so that a controller starting late, or whose first command
+was lost, still gets the state to answer. Without a cap on the pace
 (``~max_rtf`` 0) the step runs in the subscriber thread as soon as the
 command is in: no hand-over between threads on the closed loop. A
 malformed command is refused whole (the arm keeps the last valid one);
@@ -63,6 +69,10 @@ from ros_impedance_controller.world_description import WorldError
 _WARN_PERIOD = 5.0
 #: How long a paused loop sleeps between checks, s.
 _PAUSE_POLL = 0.1
+#: How often a lockstep wait checks that the controller is still connected, s of wall time.
+_CONNECTION_POLL = 0.05
+#: A lockstep wait for a connected controller is reported once it lasts this long, s of wall time.
+_WAIT_REPORT = 1.0
 
 
 def _default_urdf() -> Path | None:
@@ -90,6 +100,26 @@ def _publisher(topic: str, message_class: type) -> rospy.Publisher:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", SyntaxWarning)
         return rospy.Publisher(topic, message_class, tcp_nodelay=True, queue_size=None)
+
+
+def _has_live_connection(subscriber: rospy.Subscriber, node: str | None) -> bool:
+    """Whether publisher node ``node`` has an open connection to ``subscriber``.
+
+    rospy's public API only counts connections; which node each one comes
+    from (``callerid_pub``) and whether its socket is still open are
+    attributes of rospy's TCPROS transport (ros_comm 1.15 and Noetic's
+    1.16). A node that ends or is killed closes its socket, one that is
+    stopped (SIGSTOP) or slow keeps it.
+    """
+    impl = subscriber.impl
+    if node is None or impl is None:
+        return False
+    return any(
+        getattr(connection, "callerid_pub", None) == node
+        and getattr(connection, "socket", None) is not None
+        and not getattr(connection, "done", True)
+        for connection in list(impl.connections)
+    )
 
 
 class StatePublisher:
@@ -149,11 +179,16 @@ class SimulatorNode:
         self._step_in_callback = options.lockstep and options.max_rtf <= 0.0
         self._pending = False
         self._last_step_wall = time.monotonic()
+        self._last_wait_report = 0.0
+        self._steps = 0
         self._missed = 0
+        #: The node that sent the last /command (None before the first): the controller.
+        self._controller: str | None = None
+        self._commands = 0
         self._reports = KeyedThrottle(_WARN_PERIOD)
         robot = options.robot_name
         self._publisher = StatePublisher(robot, simulator.joint_names)
-        rospy.Subscriber("/command", JointState, self._on_command, queue_size=1, tcp_nodelay=True)
+        self._command_sub = rospy.Subscriber("/command", JointState, self._on_command, queue_size=1, tcp_nodelay=True)
         rospy.Subscriber(f"/{robot}/set_payload_mass", Float64, self._on_payload_mass, queue_size=10)
         rospy.Service("/set_pids", set_pids, self._on_set_pids)
         rospy.Service("/pybullet/apply_body_wrench", ApplyBodyWrench, self._on_apply_body_wrench)
@@ -187,19 +222,44 @@ class SimulatorNode:
             pacer.wait(sim_time)
 
     def _lockstep_timed_out(self) -> bool:
-        """Wait (lock held, released while waiting) for a command or the lockstep timeout; True on timeout."""
-        timeout = self._options.lockstep_timeout
-        remaining = self._last_step_wall + timeout - time.monotonic()
-        if remaining > 0.0:
-            self._lock.wait(remaining)
+        """Wait a little (lock held, released while waiting) for the command of this step; True: step without it.
+
+        While the controller is connected the wait has no end (a long one is
+        logged); without one, the step goes ahead ``lockstep_timeout`` s after
+        the last, except before the first command: then the same state is
+        published again instead.
+        """
+        waited = time.monotonic() - self._last_step_wall
+        if _has_live_connection(self._command_sub, self._controller):
+            self._report_wait(waited)
+            self._lock.wait(_CONNECTION_POLL)
             return False
-        if self._source.accepted > 0:
-            self._missed += 1
-            rospy.logwarn_throttle(
-                _WARN_PERIOD,
-                f"lockstep: no command within {timeout} s, stepping with the one in force ({self._missed} so far)",
-            )
+        timeout = self._options.lockstep_timeout
+        if waited < timeout:
+            self._lock.wait(min(timeout - waited, _CONNECTION_POLL))
+            return False
+        if self._commands == 0:
+            self._publisher.publish(self._sim.get_state())
+            self._last_step_wall = time.monotonic()
+            return False
+        self._missed += 1
+        rospy.logwarn_throttle(
+            _WARN_PERIOD,
+            f"lockstep: no controller connected to /command, stepping every {timeout} s with the command in force "
+            f"({self._missed} step(s) so far)",
+        )
         return True
+
+    def _report_wait(self, waited: float) -> None:
+        """Log, throttled, that the connected controller has not answered step k for ``waited`` s (wall)."""
+        now = time.monotonic()
+        if waited < _WAIT_REPORT or now - self._last_wait_report < _WARN_PERIOD:
+            return
+        self._last_wait_report = now
+        rospy.loginfo(
+            f"lockstep: waiting for the controller's command of step {self._steps}, {waited:.0f} s "
+            f"({self._controller} is connected to /command)"
+        )
 
     def _step_and_publish(self) -> None:
         """One step with the command in force (a hold after a loss) and its publication; lock held."""
@@ -207,6 +267,7 @@ class SimulatorNode:
             self._hold_after_loss()
         command = self._source.command
         state = self._sim.step(command.q_des, command.qd_des, command.tau_ffwd)
+        self._steps += 1
         self._pending = False
         self._last_step_wall = time.monotonic()
         self._publisher.publish(state)
@@ -235,6 +296,8 @@ class SimulatorNode:
     def _on_command(self, message: JointState) -> None:
         """Merge a /command; in lockstep without pacing, step right here (subscriber thread)."""
         with self._lock:
+            self._controller = getattr(message, "_connection_header", {}).get("callerid")
+            self._commands += 1
             try:
                 resumed = self._source.accept(message.name, message.position, message.velocity, message.effort)
             except CommandError as exc:

@@ -40,6 +40,9 @@ def _direct_publisher(topic: str, message_class: type) -> rospy.Publisher:
 
 #: Longest wait for the wrench of a step after its joint state, s (wall).
 WRENCH_WAIT = 0.002
+#: The same wait once the wrenches have come with the stamps of the states (the simulator), s (wall):
+#: on a loaded machine the wrench's thread may run late, and a tick must not take the previous one.
+WRENCH_IN_STEP_WAIT = 1.0
 
 
 class RosTransport(RobotTransport):
@@ -63,6 +66,7 @@ class RosTransport(RobotTransport):
         self._order: np.ndarray | None = None
         self._wrench = np.zeros(6)
         self._wrench_time = -1.0
+        self._wrench_in_step = False
         self._stamp = rospy.Time(0)
         self._command = JointState()
         self._command.name = list(self.joint_names)
@@ -108,6 +112,8 @@ class RosTransport(RobotTransport):
         if order is not None:
             q, qd, tau = q[order], qd[order], tau[order]
         stamp = msg.header.stamp
+        if self._seq and stamp == self._stamp:
+            return  # the same step again: a simulator repeats its state until the first command
         sample = JointStateSample(time=stamp.to_sec(), q=q, qd=qd, tau=tau)
         with self._cond:
             self._state = sample
@@ -128,7 +134,9 @@ class RosTransport(RobotTransport):
             # another connection: wait briefly for the one with the same stamp (not at all when
             # no wrench was ever received: a robot without the sensor).
             if 0.0 <= self._wrench_time < state.time:
-                self._cond.wait_for(lambda: self._wrench_time >= state.time or self.is_shutdown(), WRENCH_WAIT)
+                wait = WRENCH_IN_STEP_WAIT if self._wrench_in_step else WRENCH_WAIT
+                self._cond.wait_for(lambda: self._wrench_time >= state.time or self.is_shutdown(), wait)
+            self._wrench_in_step = self._wrench_time == state.time
             state.wrench = self._wrench
             self._returned_seq = self._seq
             return state

@@ -31,7 +31,7 @@ PARAMETERS: dict[str, str] = {
     "world": "world name (tavolo, tavolo_obstacles, empty), a world .yaml file, or none",
     "gui": "open a PyBullet window (bool)",
     "lockstep": "wait for each step's command (bool, default true)",
-    "lockstep_timeout": "how long a step waits for its command before it reuses the last one, s of wall time",
+    "lockstep_timeout": "with no controller connected to /command: how long a step waits before it reuses the last command, s of wall time",
     "command_timeout": "wall time without a valid command after which the arm is held where it is, s (default 0.1)",
     "max_rtf": "cap on the real-time factor, 0 = none (default 1 with a GUI, 0 without)",
     "dt": "command period, s (default 0.001)",

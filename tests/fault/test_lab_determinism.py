@@ -1,0 +1,172 @@
+"""Lockstep runs are deterministic whatever the load, and a normal end is quiet.
+
+Exercise 2.3 over ROS (``roslaunch launch/L8_admittance.launch``, as a
+student runs it, plus a node recording every ``/ur5/joint_states``), in
+position and in torque mode, three times each:
+
+- undisturbed;
+- the lab node stopped (SIGSTOP) for 3 s of wall time during the push, then
+  continued (SIGCONT): the simulator waits for its command (it says so in its
+  log) instead of stepping on;
+- two CPU-bound processes running beside the launch, on this 2-core machine.
+
+Each run: 0 missed ticks, one joint state every 1 ms of simulated time, and
+the measured joint positions identical, bit for bit and stamp for stamp, to
+the undisturbed run's. Each launch ends by itself with exit status 0, prints
+the normalised results folder and the headline figures, and shows neither
+roslaunch's "REQUIRED process has died" banner nor any warning.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+import xmlrpc.client
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rosgraph
+
+from lab_tools import LAB_LAUNCH, WAIT, Process, free_port, read_summary, ros_env, roslaunch, wait_for, wait_sim_time
+
+#: The run: short, the push early (the exercise starts after about 0.9 s of homing).
+EXERCISE = {"exercise": "2.3", "duration": 2.5, "push_time": 0.5, "push_duration": 1.0}
+#: Simulated time at which the lab is stopped: inside the push, s.
+STOP_AT = 1.6
+#: Wall time the lab stays stopped, s.
+STOP_FOR = 3.0
+#: Wall time allowed for one launch, s (generous: shared, loaded machine).
+RUN_TIMEOUT = 240.0
+DT_NS = 1_000_000
+
+WRAPPER = """<launch>
+  <arg name="control_type"/>
+  <arg name="results_dir"/>
+  <include file="{lab_launch}">
+    <arg name="control_type" value="$(arg control_type)"/>
+    <arg name="results_dir" value="$(arg results_dir)"/>
+{exercise_args}
+  </include>
+  <node name="joint_state_recorder" pkg="l8_tests" type="joint_state_recorder.py" args="{output}"/>
+</launch>
+"""
+
+
+class Run:
+    """One launch: its output, summary and recorded joint states (stamps in ns, positions in rad)."""
+
+    def __init__(self, output: str, summary: dict, stamps: np.ndarray, positions: np.ndarray) -> None:
+        self.output = output
+        self.summary = summary
+        self.stamps = stamps
+        self.positions = positions
+
+
+def lab_pid(env: dict[str, str]) -> int:
+    """Process id of the lab node, from its own XML-RPC server."""
+    master = rosgraph.Master("/determinism_test", master_uri=env["ROS_MASTER_URI"])
+    uri: list[str] = []
+
+    def registered() -> bool:
+        try:
+            uri.append(master.lookupNode("/L8_admittance"))
+        except (rosgraph.MasterError, OSError):
+            return False
+        return True
+
+    wait_for(registered, WAIT, "the lab node registered")
+    _code, _message, pid = xmlrpc.client.ServerProxy(uri[-1]).getPid("/determinism_test")
+    return int(pid)
+
+
+def stop_the_lab_during_the_push(env: dict[str, str], _launch: Process) -> None:
+    pid = lab_pid(env)
+    wait_sim_time(env, STOP_AT)
+    os.kill(pid, signal.SIGSTOP)
+    try:
+        time.sleep(STOP_FOR)
+    finally:
+        os.kill(pid, signal.SIGCONT)
+
+
+def run_lab(folder: Path, control_type: str, disturb: Callable[[dict[str, str], Process], None] | None = None) -> Run:
+    """Launch the exercise with the recorder, disturb it, wait for its end; the run."""
+    folder.mkdir(parents=True)
+    recording = folder / "joint_states.npz"
+    exercise_args = "\n".join(f'    <arg name="{k}" value="{v}"/>' for k, v in EXERCISE.items())
+    launch = folder / "determinism.launch"
+    launch.write_text(WRAPPER.format(lab_launch=LAB_LAUNCH, exercise_args=exercise_args, output=recording))
+    port = free_port()
+    env = ros_env(port, folder / "ros_home")
+    results = folder / "results" / ".." / "results"
+    process = roslaunch(launch, {"control_type": control_type, "results_dir": results}, env, folder / "roslaunch.log",
+                        port=port)
+    try:
+        if disturb is not None:
+            disturb(env, process)
+        code = process.wait(RUN_TIMEOUT)
+    finally:
+        process.stop()
+    output = process.output()
+    assert code == 0, f"roslaunch exited {code}:\n{output[-5000:]}"
+    data = np.load(recording)
+    return Run(output, read_summary(folder / "results"), data["stamp_ns"], data["position"])
+
+
+def busy_processes(count: int = 2) -> list[subprocess.Popen]:
+    """``count`` CPU-bound processes (a Python busy loop each), in their own sessions."""
+    return [subprocess.Popen([sys.executable, "-c", "while True: pass"], start_new_session=True) for _ in range(count)]
+
+
+def check_run(run: Run, folder: Path) -> None:
+    """0 missed ticks, a state every 1 ms, a quiet normal end with the headline figures."""
+    assert run.summary["missed_ticks"] == 0
+    assert run.summary["error"] is None
+    stamps = np.unique(run.stamps)
+    assert set(np.diff(stamps).tolist()) == {DT_NS}, "one joint state per 1 ms step, none skipped"
+    assert "REQUIRED process" not in run.output, run.output[-5000:]
+    assert "[WARN]" not in run.output and "[ERROR]" not in run.output, run.output[-5000:]
+    assert f"results: {(folder / 'results').resolve()}\n" in run.output, run.output[-3000:]
+    assert f"results written to {(folder / 'results').resolve()} in" in run.output, run.output[-3000:]
+    assert "2.3: over the last second of the push: contact force" in run.output
+    assert "0 missed" in run.output
+
+
+def positions_by_stamp(run: Run) -> dict[int, np.ndarray]:
+    return {int(stamp): row for stamp, row in zip(run.stamps, run.positions)}
+
+
+def assert_identical(reference: Run, other: Run, label: str) -> int:
+    """The same joint positions, bit for bit, at every stamp both recorders saw; the number of states compared."""
+    ours, theirs = positions_by_stamp(reference), positions_by_stamp(other)
+    common = sorted(set(ours) & set(theirs))
+    assert common and max(ours) == max(theirs), f"{label}: the runs end at {max(ours)} and {max(theirs)} ns"
+    assert len(common) >= 0.9 * len(ours), f"{label}: only {len(common)} of {len(ours)} states in common"
+    differ = [stamp for stamp in common if not np.array_equal(ours[stamp], theirs[stamp])]
+    assert not differ, (f"{label}: {len(differ)} of {len(common)} states differ, first at {differ[0] / 1e9} s: "
+                        f"{ours[differ[0]].tolist()} vs {theirs[differ[0]].tolist()}")
+    return len(common)
+
+
+@pytest.mark.parametrize("control_type", ["position", "torque"])
+def test_the_lab_stopped_or_crowded_gives_the_undisturbed_run_bit_for_bit(control_type: str, tmp_path: Path) -> None:
+    reference = run_lab(tmp_path / "undisturbed", control_type)
+    stopped = run_lab(tmp_path / "stopped", control_type, stop_the_lab_during_the_push)
+    busy = busy_processes()
+    try:
+        crowded = run_lab(tmp_path / "crowded", control_type)
+    finally:
+        for process in busy:
+            process.kill()
+            process.wait(10)
+    for name, run in (("undisturbed", reference), ("stopped", stopped), ("crowded", crowded)):
+        check_run(run, tmp_path / name)
+    assert "lockstep: waiting for the controller's command of step" in stopped.output, stopped.output[-5000:]
+    compared = [assert_identical(reference, run, label) for label, run in (("stopped", stopped), ("crowded", crowded))]
+    print(f"{control_type}: {compared} states identical; wall time undisturbed {reference.summary['wall_time']:.1f} s, "
+          f"stopped {stopped.summary['wall_time']:.1f} s, crowded {crowded.summary['wall_time']:.1f} s; "
+          f"ticks {reference.summary['ticks']}")
