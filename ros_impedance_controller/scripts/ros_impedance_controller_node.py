@@ -15,14 +15,15 @@ torque) and ``/clock``, in that order. Services: ``/set_pids`` (Locosim's),
 ``/pybullet/unpause_physics``.
 
 Lockstep (``~lockstep``, default true): after publishing step k the node
-waits for the command of step k for as long as the controller (the node
-that sent the last command) is connected to ``/command``: a slow, stalled
+waits for the command of step k for as long as the controller (the
+connection that brought the last command) is connected to ``/command``: a slow, stalled
 or stopped controller costs wall time, never a step. With no controller
-connected (none came yet, or it went away) a step waits
-``~lockstep_timeout`` s of wall time, then steps with the command in force;
-before the very first command it does not step but publishes the same
-state again, so that a controller starting late, or whose first command
-was lost, still gets the state to answer. Without a cap on the pace
+connected (it went away) a step waits ``~lockstep_timeout`` s of wall
+time, then steps with the command in force. Before the very first command
+the node does not step: a node that subscribes meanwhile gets the first
+state on connecting, and while a publisher is connected to ``/command``
+but sends nothing the state is published again every 5 s (its first
+command may have gone out before the connection was up). Without a cap on the pace
 (``~max_rtf`` 0) the step runs in the subscriber thread as soon as the
 command is in: no hand-over between threads on the closed loop. A
 malformed command is refused whole (the arm keeps the last valid one);
@@ -73,6 +74,9 @@ _PAUSE_POLL = 0.1
 _CONNECTION_POLL = 0.05
 #: A lockstep wait for a connected controller is reported once it lasts this long, s of wall time.
 _WAIT_REPORT = 1.0
+#: Before the first command, the first state is published again this often while a publisher is
+#: connected to /command and sends nothing, s of wall time.
+_FIRST_STATE_REPEAT = 5.0
 
 
 def _default_urdf() -> Path | None:
@@ -88,7 +92,7 @@ def _rounded(values: np.ndarray) -> list[float]:
     return (np.round(values, 4) + 0.0).tolist()
 
 
-def _publisher(topic: str, message_class: type) -> rospy.Publisher:
+def _publisher(topic: str, message_class: type, listener: rospy.SubscribeListener | None = None) -> rospy.Publisher:
     """A publisher that writes in the caller's thread, Nagle off.
 
     Without ``queue_size`` rospy sends from the publishing thread instead of
@@ -99,23 +103,37 @@ def _publisher(topic: str, message_class: type) -> rospy.Publisher:
     """
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", SyntaxWarning)
-        return rospy.Publisher(topic, message_class, tcp_nodelay=True, queue_size=None)
+        return rospy.Publisher(topic, message_class, tcp_nodelay=True, queue_size=None, subscriber_listener=listener)
 
 
-def _has_live_connection(subscriber: rospy.Subscriber, node: str | None) -> bool:
-    """Whether publisher node ``node`` has an open connection to ``subscriber``.
+class _Greeter(rospy.SubscribeListener):
+    """rospy's SubscribeListener: ``greet(topic, peer_publish)`` for each subscriber that connects.
 
-    rospy's public API only counts connections; which node each one comes
-    from (``callerid_pub``) and whether its socket is still open are
-    attributes of rospy's TCPROS transport (ros_comm 1.15 and Noetic's
-    1.16). A node that ends or is killed closes its socket, one that is
-    stopped (SIGSTOP) or slow keeps it.
+    ``peer_publish(message)`` sends to that subscriber alone.
+    """
+
+    def __init__(self, greet: Callable[[str, Callable[[object], None]], None]) -> None:
+        self._greet = greet
+
+    def peer_subscribe(self, topic_name: str, topic_publish: Callable, peer_publish: Callable) -> None:
+        self._greet(topic_name, peer_publish)
+
+
+def _has_live_connection(subscriber: rospy.Subscriber, header: dict | None) -> bool:
+    """Whether the connection that delivered a message with ``header`` (its ``_connection_header``) is still open.
+
+    rospy's public API only counts connections. Each connection of rospy's
+    TCPROS transport (ros_comm 1.15 and Noetic's 1.16) hands every message
+    it delivers its own ``header`` dict, and keeps its socket while open. A
+    node that ends or is killed closes its socket, one that is stopped
+    (SIGSTOP) or slow keeps it; a node started again under the same name
+    comes on a new connection.
     """
     impl = subscriber.impl
-    if node is None or impl is None:
+    if header is None or impl is None:
         return False
     return any(
-        getattr(connection, "callerid_pub", None) == node
+        getattr(connection, "header", None) is header
         and getattr(connection, "socket", None) is not None
         and not getattr(connection, "done", True)
         for connection in list(impl.connections)
@@ -132,7 +150,10 @@ class StatePublisher:
     the controller's answer.
     """
 
-    def __init__(self, robot: str, joint_names: tuple[str, ...]) -> None:
+    def __init__(self, robot: str, joint_names: tuple[str, ...], lock: threading.Condition) -> None:
+        self._joint_names = list(joint_names)
+        self._lock = lock
+        self._topics = ("/clock", f"/{robot}/wrench", f"/{robot}/joint_states")
         self._stamp = rospy.Time()
         self._clock = Clock(clock=self._stamp)
         self._wrench = WrenchStamped()
@@ -141,9 +162,38 @@ class StatePublisher:
         self._joints = JointState()
         self._joints.header.stamp = self._stamp
         self._joints.name = list(joint_names)
-        self._clock_pub = _publisher("/clock", Clock)
-        self._wrench_pub = _publisher(f"/{robot}/wrench", WrenchStamped)
-        self._state_pub = _publisher(f"/{robot}/joint_states", JointState)
+        self._greetings: dict[str, object] = {}
+        greeter = _Greeter(self._greet)
+        self._clock_pub = _publisher(self._topics[0], Clock, greeter)
+        self._wrench_pub = _publisher(self._topics[1], WrenchStamped, greeter)
+        self._state_pub = _publisher(self._topics[2], JointState, greeter)
+
+    def _greet(self, topic: str, peer_publish: Callable[[object], None]) -> None:
+        # Under the node's lock: a greeting never follows the publication of the first step.
+        with self._lock:
+            message = self._greetings.get(topic)
+            if message is not None:
+                peer_publish(message)
+
+    def greet_with(self, state: SimState | None) -> None:
+        """Until called with None, a subscriber that connects gets the messages of ``state`` at once (it alone).
+
+        The simulator does not step before the first command: a node that
+        subscribes meanwhile gets the state to answer without anyone else
+        receiving it twice.
+        """
+        if state is None:
+            self._greetings = {}
+            return
+        stamp = rospy.Time(*divmod(round(state.time * 1e9), 1_000_000_000))
+        wrench = WrenchStamped()
+        wrench.header.stamp, wrench.header.frame_id = stamp, "world"
+        force, torque = wrench.wrench.force, wrench.wrench.torque
+        force.x, force.y, force.z, torque.x, torque.y, torque.z = state.wrench.tolist()
+        joints = JointState(name=list(self._joint_names), position=state.q.tolist(), velocity=state.qd.tolist(),
+                            effort=state.tau.tolist())
+        joints.header.stamp = stamp
+        self._greetings = dict(zip(self._topics, (Clock(clock=stamp), wrench, joints)))
 
     def publish(self, state: SimState) -> None:
         """Publish the three messages of ``state``, stamped with its simulated time (rounded to the ns)."""
@@ -182,12 +232,12 @@ class SimulatorNode:
         self._last_wait_report = 0.0
         self._steps = 0
         self._missed = 0
-        #: The node that sent the last /command (None before the first): the controller.
-        self._controller: str | None = None
+        #: The connection header of the last /command (None before the first): the controller's connection.
+        self._controller: dict | None = None
         self._commands = 0
         self._reports = KeyedThrottle(_WARN_PERIOD)
         robot = options.robot_name
-        self._publisher = StatePublisher(robot, simulator.joint_names)
+        self._publisher = StatePublisher(robot, simulator.joint_names, self._lock)
         self._command_sub = rospy.Subscriber("/command", JointState, self._on_command, queue_size=1, tcp_nodelay=True)
         rospy.Subscriber(f"/{robot}/set_payload_mass", Float64, self._on_payload_mass, queue_size=10)
         rospy.Service("/set_pids", set_pids, self._on_set_pids)
@@ -204,7 +254,15 @@ class SimulatorNode:
     def spin(self) -> None:
         """Step and publish until shutdown."""
         with self._lock:
-            self._publisher.publish(self._sim.get_state())
+            if self._options.lockstep:
+                # One step holding q_init, the same in every run, so that the state on offer until the first
+                # command has a non-zero stamp (rqt_plot and plot_topics read a zero stamp as "not set").
+                hold = self._source.command
+                state = self._sim.step(hold.q_des, hold.qd_des, hold.tau_ffwd)
+                self._publisher.greet_with(state)
+            else:
+                state = self._sim.get_state()
+            self._publisher.publish(state)
             self._last_step_wall = time.monotonic()
         rospy.loginfo(f"holding q = {_rounded(self._sim.get_state().q)} rad until the first /command")
         pacer = RealTimePacer(self._options.max_rtf)
@@ -226,21 +284,20 @@ class SimulatorNode:
 
         While the controller is connected the wait has no end (a long one is
         logged); without one, the step goes ahead ``lockstep_timeout`` s after
-        the last, except before the first command: then the same state is
-        published again instead.
+        the last, except before the first command: the simulator does not
+        step before it (simulated time starts with the first command).
         """
         waited = time.monotonic() - self._last_step_wall
         if _has_live_connection(self._command_sub, self._controller):
             self._report_wait(waited)
             self._lock.wait(_CONNECTION_POLL)
             return False
+        if self._commands == 0:
+            self._repeat_first_state(waited)
+            return False
         timeout = self._options.lockstep_timeout
         if waited < timeout:
             self._lock.wait(min(timeout - waited, _CONNECTION_POLL))
-            return False
-        if self._commands == 0:
-            self._publisher.publish(self._sim.get_state())
-            self._last_step_wall = time.monotonic()
             return False
         self._missed += 1
         rospy.logwarn_throttle(
@@ -250,6 +307,16 @@ class SimulatorNode:
         )
         return True
 
+    def _repeat_first_state(self, waited: float) -> None:
+        """Before the first command: publish the first state again every ``_FIRST_STATE_REPEAT`` s while a
+        publisher is connected to /command (its first command may have gone out before the connection was
+        up); else wait a little (lock held, released while waiting)."""
+        if waited >= _FIRST_STATE_REPEAT and self._command_sub.get_num_connections():
+            self._publisher.publish(self._sim.get_state())
+            self._last_step_wall = time.monotonic()
+        else:
+            self._lock.wait(_CONNECTION_POLL)
+
     def _report_wait(self, waited: float) -> None:
         """Log, throttled, that the connected controller has not answered step k for ``waited`` s (wall)."""
         now = time.monotonic()
@@ -257,8 +324,9 @@ class SimulatorNode:
             return
         self._last_wait_report = now
         rospy.loginfo(
-            f"lockstep: waiting for the controller's command of step {self._steps}, {waited:.0f} s "
-            f"({self._controller} is connected to /command)"
+            f"lockstep: waiting for the controller's command of step {round(self._sim.time / self._sim.dt)} "
+            f"(t = {self._sim.time:.3f} s), {waited:.0f} s "
+            f"({(self._controller or {}).get('callerid', 'the controller')} is connected to /command)"
         )
 
     def _step_and_publish(self) -> None:
@@ -267,6 +335,8 @@ class SimulatorNode:
             self._hold_after_loss()
         command = self._source.command
         state = self._sim.step(command.q_des, command.qd_des, command.tau_ffwd)
+        if self._steps == 0:
+            self._publisher.greet_with(None)
         self._steps += 1
         self._pending = False
         self._last_step_wall = time.monotonic()
@@ -296,7 +366,7 @@ class SimulatorNode:
     def _on_command(self, message: JointState) -> None:
         """Merge a /command; in lockstep without pacing, step right here (subscriber thread)."""
         with self._lock:
-            self._controller = getattr(message, "_connection_header", {}).get("callerid")
+            self._controller = getattr(message, "_connection_header", None)
             self._commands += 1
             try:
                 resumed = self._source.accept(message.name, message.position, message.velocity, message.effort)

@@ -102,6 +102,8 @@ class SimClient:
 
     def _on_state(self, message: JointState) -> None:
         with self._cond:
+            if self.states and message.header.stamp == self.states[-1].header.stamp:
+                return  # the same step again: the simulator repeats its state until the first command
             self.states.append(message)
             self.arrivals.append(time.monotonic())
             answer = self._answer
@@ -143,6 +145,10 @@ class SimClient:
 
     def send(self, message: JointState) -> None:
         self._pub.publish(message)
+
+    def leave(self) -> None:
+        """Stop being a controller: close the /command publisher (the simulator sees no controller)."""
+        self._pub.unregister()
 
     def exchange(self, message: JointState) -> JointState:
         """Send a command answering the latest state; return the state it produced (lockstep)."""

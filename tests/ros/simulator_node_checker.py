@@ -18,7 +18,7 @@ import numpy as np
 import rosnode
 import rospy
 import rostest
-from rosgraph_msgs.msg import Clock
+from rosgraph_msgs.msg import Clock, Log
 from std_srvs.srv import Empty
 
 from ros_impedance_controller.msg import pid
@@ -56,6 +56,7 @@ class ClockedSimClient(SimClient):
 class TestSimulatorNode(SimulatorTestCase):
     NODE = "simulator_node_checker"
     CLIENT = ClockedSimClient
+    WITH_ROSOUT = True
     client: ClockedSimClient
 
     def test_node_name_is_locosims(self) -> None:
@@ -136,15 +137,21 @@ class TestSimulatorNode(SimulatorTestCase):
         rospy.ServiceProxy("/pybullet/unpause_physics", Empty)()
         client.wait_state(paused_at)
 
-    def test_without_commands_the_simulator_steps_on_the_timeout(self) -> None:
+    def test_without_a_controller_the_simulator_steps_on_the_timeout(self) -> None:
+        """Runs last (name order): the client, this step's controller, leaves /command at its end."""
         client = self.client
         start = client.count()
-        client.send(command([0.0] * 5))  # malformed: ignored, the last good command stays
+        client.send(command([0.0] * 5))  # malformed: refused, the last good command stays; it answers this step
+        client.wait_state(start)
+        timeout = rospy.get_param("/ur5/ros_impedance_controller/lockstep_timeout")
+        time.sleep(4 * timeout)  # wall time: the client is connected, the simulator waits for its next command
+        self.assertEqual(client.count(), start + 1, "no step while the controller is connected")
+        self.rosout.wait_for(Log.INFO, "lockstep: waiting for the controller's command of step")
+        client.leave()
         resumed = client.wait_state(start + 2)
         self.assertIn("/ur5/ros_impedance_controller", rosnode.get_node_names())
         previous = client.states[start + 1]
         self.assertEqual(resumed.header.stamp.to_nsec() - previous.header.stamp.to_nsec(), DT_NS)
-
 
 if __name__ == "__main__":
     rostest.rosrun("l8_tests", "simulator_node", TestSimulatorNode)
