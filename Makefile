@@ -78,13 +78,23 @@ $(STAMPS)/build: $(CATKIN_INPUTS) $(STAMPS)/venv
 
 DURATION ?= 12
 
-# The lab headless: exercise $(EXERCISE) for $(DURATION) simulated seconds, then its plots and summary.
+RESULTS_DIR ?= $(ROOT)/results/L8_$(EXERCISE)
+
+# The lab headless: exercise $(EXERCISE) for $(DURATION) simulated seconds, then its plots and summary
+# in $(RESULTS_DIR). roslaunch's exit status does not tell how the lab ended: the run fails when its
+# summary.json reports an error, or when it wrote none.
 run: setup
-	@source setup.bash && roslaunch launch/L8_admittance.launch exercise:=$(EXERCISE) duration:=$(DURATION) $(ARGS)
-	@echo "plots and summary.json: $(ROOT)/results/L8_$(EXERCISE)/"
+	@source setup.bash && rm -f "$(RESULTS_DIR)/summary.json" && \
+	  roslaunch launch/L8_admittance.launch exercise:=$(EXERCISE) duration:=$(DURATION) results_dir:="$(RESULTS_DIR)" $(ARGS) && \
+	  python -m lab_exercises.L8_check_run "$(RESULTS_DIR)"
+
+# One pytest-xdist worker per core (JOBS=1 for one; PYTEST_ARGS="-n 0" without xdist): each rostest
+# suite and each lab launch has its own master on its own port and its own ROS_HOME (tests/conftest.py
+# says how the tests are grouped and ordered).
+JOBS ?= $(shell nproc)
 
 test: setup
-	@source setup.bash && python -m pytest tests $(PYTEST_ARGS)
+	@source setup.bash && python -m pytest -n $(JOBS) --dist loadgroup tests $(PYTEST_ARGS)
 
 bench: setup
 	@source setup.bash && python bench/run_bench.py

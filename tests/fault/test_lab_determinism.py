@@ -2,17 +2,17 @@
 
 Exercise 2.3 over ROS (``roslaunch launch/L8_admittance.launch``, as a
 student runs it, plus a node recording every ``/ur5/joint_states``), in
-position and in torque mode, three times each:
+position and in torque mode, twice each:
 
 - undisturbed;
-- the lab node stopped (SIGSTOP) for 3 s of wall time during the push, then
-  continued (SIGCONT): the simulator waits for its command (it says so in its
-  log) instead of stepping on;
-- two CPU-bound processes running beside the launch, on this 2-core machine.
+- disturbed: two CPU-bound processes run beside the launch (on a 2-core
+  machine), and the lab node is stopped (SIGSTOP) for 3 s of wall time
+  during the push, then continued (SIGCONT): the simulator waits for its
+  command (it says so in its log) instead of stepping on.
 
 Each run: 0 missed ticks, one joint state every 1 ms of simulated time, and
-the measured joint positions identical, bit for bit and stamp for stamp, to
-the undisturbed run's. Each launch ends by itself with exit status 0, prints
+the disturbed run's measured joint positions identical, bit for bit and
+stamp for stamp, to the undisturbed run's. Each launch ends by itself with exit status 0, prints
 the normalised results folder and the headline figures, and shows neither
 roslaunch's "REQUIRED process has died" banner nor any warning.
 """
@@ -153,20 +153,19 @@ def assert_identical(reference: Run, other: Run, label: str) -> int:
 
 
 @pytest.mark.parametrize("control_type", ["position", "torque"])
-def test_the_lab_stopped_or_crowded_gives_the_undisturbed_run_bit_for_bit(control_type: str, tmp_path: Path) -> None:
+def test_the_lab_stopped_among_busy_processes_gives_the_undisturbed_run_bit_for_bit(control_type: str,
+                                                                                     tmp_path: Path) -> None:
     reference = run_lab(tmp_path / "undisturbed", control_type)
-    stopped = run_lab(tmp_path / "stopped", control_type, stop_the_lab_during_the_push)
     busy = busy_processes()
     try:
-        crowded = run_lab(tmp_path / "crowded", control_type)
+        disturbed = run_lab(tmp_path / "disturbed", control_type, stop_the_lab_during_the_push)
     finally:
         for process in busy:
             process.kill()
             process.wait(10)
-    for name, run in (("undisturbed", reference), ("stopped", stopped), ("crowded", crowded)):
+    for name, run in (("undisturbed", reference), ("disturbed", disturbed)):
         check_run(run, tmp_path / name)
-    assert "lockstep: waiting for the controller's command of step" in stopped.output, stopped.output[-5000:]
-    compared = [assert_identical(reference, run, label) for label, run in (("stopped", stopped), ("crowded", crowded))]
-    print(f"{control_type}: {compared} states identical; wall time undisturbed {reference.summary['wall_time']:.1f} s, "
-          f"stopped {stopped.summary['wall_time']:.1f} s, crowded {crowded.summary['wall_time']:.1f} s; "
-          f"ticks {reference.summary['ticks']}")
+    assert "lockstep: waiting for the controller's command of step" in disturbed.output, disturbed.output[-5000:]
+    compared = assert_identical(reference, disturbed, "disturbed")
+    print(f"{control_type}: {compared} joint states identical bit for bit; ticks {reference.summary['ticks']}, "
+          f"wall time undisturbed {reference.summary['wall_time']:.1f} s, disturbed {disturbed.summary['wall_time']:.1f} s")
