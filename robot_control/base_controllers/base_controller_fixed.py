@@ -282,7 +282,7 @@ class BaseControllerFixed:
         """End of a tick: block until the joint state of the next tick arrives; a progress line now and then."""
         self._receive_jstate(self.transport.wait_for_state(TICK_TIMEOUT))
         self.ticks += 1
-        self.progress.update(self.time - self.phase_start, self.phase, self.phase_duration)
+        self.progress.update(self.time, self.phase, self.phase_start, self.phase_duration)
 
     def send_des_jstate(self, q_des: np.ndarray, qd_des: np.ndarray, tau_ffwd: np.ndarray) -> None:
         """Send joint set-points (rad, rad/s) and feed-forward torques (N m).

@@ -587,7 +587,7 @@ class LabAdmittanceController(BaseControllerFixed):
 
 
 def _vector(values: Any, scale: float = 1.0, digits: int = 1) -> str:
-    return "(" + ", ".join(f"{scale * float(v):.{digits}f}" for v in values) + ")"
+    return "(" + ", ".join(f"{round(scale * float(v), digits) + 0.0:.{digits}f}" for v in values) + ")"
 
 
 def headline(summary: dict) -> list[str]:

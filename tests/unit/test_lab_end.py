@@ -47,7 +47,7 @@ def test_progress_line_every_period_of_wall_time_with_the_real_time_factor() -> 
     report = ProgressReport(lines.append, period=5.0, clock=lambda: now[0])
     for tick in range(24001):
         now[0] = 100.0 + tick * 0.0005  # 2 ticks of 1 ms per ms of wall time
-        report.update(tick * 0.001, "2.3", 11.0)
+        report.update(1.0 + tick * 0.001, "2.3", 1.0, 11.0)
     assert lines == [progress_line(5.0 * k, "2.3", 11.0, 2.0) for k in (2, 4)]
     assert lines[0] == "2.3: t = 10.0 / 11.0 s simulated, 2.00x real time"
     assert progress_line(3.0, "2.3", 0.0, 1.5) == "2.3: t = 3.0 s simulated, 1.50x real time"

@@ -12,10 +12,11 @@ PROGRESS_PERIOD = 5.0
 class ProgressReport:
     """Calls ``log(line)`` at most once per ``period`` s of wall time, from ``update``.
 
-    ``update(sim_time, phase, duration)`` is cheap (one clock read) and is
-    meant to be called every control tick. The line gives the phase, the
-    simulated time of the phase (s), its duration when known (> 0), and the
-    real-time factor since the previous line (simulated s per wall s).
+    ``update(sim_time, phase, phase_start, duration)`` is cheap (one clock
+    read) and is meant to be called every control tick. The line gives the
+    phase, the simulated time since its start (s), its duration when known
+    (> 0), and the real-time factor since the previous line (simulated s per
+    wall s).
     """
 
     def __init__(self, log: Callable[[str], None], period: float = PROGRESS_PERIOD,
@@ -26,8 +27,8 @@ class ProgressReport:
         self._last_wall: float | None = None
         self._last_sim = 0.0
 
-    def update(self, sim_time: float, phase: str, duration: float = 0.0) -> None:
-        """Note the simulated time ``sim_time`` (s, of the phase); log a line when ``period`` has passed."""
+    def update(self, sim_time: float, phase: str, phase_start: float = 0.0, duration: float = 0.0) -> None:
+        """Note the simulated time ``sim_time`` (s); log a line when ``period`` has passed since the last one."""
         now = self._clock()
         if self._last_wall is None:
             self._last_wall, self._last_sim = now, sim_time
@@ -36,7 +37,7 @@ class ProgressReport:
             return
         rtf = (sim_time - self._last_sim) / (now - self._last_wall)
         self._last_wall, self._last_sim = now, sim_time
-        self._log(progress_line(sim_time, phase, duration, rtf))
+        self._log(progress_line(sim_time - phase_start, phase, duration, rtf))
 
 
 def progress_line(sim_time: float, phase: str, duration: float, rtf: float) -> str:
