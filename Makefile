@@ -94,7 +94,7 @@ run: setup
 JOBS ?= $(shell nproc)
 
 test: setup
-	@source setup.bash && python -m pytest -n $(JOBS) --dist loadgroup tests $(PYTEST_ARGS)
+	@source setup.bash && python -m pytest -n $(JOBS) --dist loadscope tests $(PYTEST_ARGS)
 
 bench: setup
 	@source setup.bash && python bench/run_bench.py

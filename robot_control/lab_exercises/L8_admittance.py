@@ -278,6 +278,8 @@ class LabAdmittanceController(BaseControllerFixed):
         self.phase, self.phase_start, self.phase_duration = self.exercise, self.time, self.lab["duration"]
         self.p_nominal = self.p_target.copy()
         self.p_reference = self.p_target.copy()
+        if self.is_shutdown():
+            return  # Ctrl-C during homing: no exercise, no service call
         if self.exercise in ADMITTANCE_EXERCISES:
             self.force_bias = self._measured_force_raw() if self.params["control_type"] == "position" else np.zeros(3)
             self.applyForce()
