@@ -21,9 +21,10 @@ or stopped controller costs wall time, never a step. With no controller
 connected (it went away) a step waits ``~lockstep_timeout`` s of wall
 time, then steps with the command in force. Before the very first command
 the node does not step: a node that subscribes meanwhile gets the first
-state on connecting, and while a publisher is connected to ``/command``
-but sends nothing the state is published again every 5 s (its first
-command may have gone out before the connection was up). Without a cap on the pace
+state on connecting, and once a publisher has been connected to
+``/command`` for 5 s without sending anything the state is published again,
+every 5 s (its first command may have gone out before the connection was
+up). Without a cap on the pace
 (``~max_rtf`` 0) the step runs in the subscriber thread as soon as the
 command is in: no hand-over between threads on the closed loop. A
 malformed command is refused whole (the arm keeps the last valid one);
@@ -74,8 +75,8 @@ _PAUSE_POLL = 0.1
 _CONNECTION_POLL = 0.05
 #: A lockstep wait for a connected controller is reported once it lasts this long, s of wall time.
 _WAIT_REPORT = 1.0
-#: Before the first command, the first state is published again this often while a publisher is
-#: connected to /command and sends nothing, s of wall time.
+#: Before the first command, the first state is published again once a publisher has been connected
+#: to /command for this long without sending anything, and this often after that, s of wall time.
 _FIRST_STATE_REPEAT = 5.0
 
 
@@ -230,6 +231,8 @@ class SimulatorNode:
         self._pending = False
         self._last_step_wall = time.monotonic()
         self._last_wait_report = 0.0
+        #: Since when a publisher has been connected to /command before the first command (None: none is), s.
+        self._silent_since: float | None = None
         self._steps = 0
         self._missed = 0
         #: The connection header of the last /command (None before the first): the controller's connection.
@@ -293,7 +296,7 @@ class SimulatorNode:
             self._lock.wait(_CONNECTION_POLL)
             return False
         if self._commands == 0:
-            self._repeat_first_state(waited)
+            self._repeat_first_state()
             return False
         timeout = self._options.lockstep_timeout
         if waited < timeout:
@@ -307,15 +310,20 @@ class SimulatorNode:
         )
         return True
 
-    def _repeat_first_state(self, waited: float) -> None:
-        """Before the first command: publish the first state again every ``_FIRST_STATE_REPEAT`` s while a
-        publisher is connected to /command (its first command may have gone out before the connection was
-        up); else wait a little (lock held, released while waiting)."""
-        if waited >= _FIRST_STATE_REPEAT and self._command_sub.get_num_connections():
+    def _repeat_first_state(self) -> None:
+        """Before the first command: publish the first state again once a publisher has been connected to
+        /command for ``_FIRST_STATE_REPEAT`` s without a word (its first command may have gone out before
+        the connection was up), and every as long again; else wait a little (lock released while waiting)."""
+        now = time.monotonic()
+        if not self._command_sub.get_num_connections():
+            self._silent_since = None
+        elif self._silent_since is None:
+            self._silent_since = now
+        elif now - self._silent_since >= _FIRST_STATE_REPEAT:
             self._publisher.publish(self._sim.get_state())
-            self._last_step_wall = time.monotonic()
-        else:
-            self._lock.wait(_CONNECTION_POLL)
+            self._silent_since = now
+            return
+        self._lock.wait(_CONNECTION_POLL)
 
     def _report_wait(self, waited: float) -> None:
         """Log, throttled, that the connected controller has not answered step k for ``waited`` s (wall)."""
