@@ -231,7 +231,7 @@ class BaseControllerFixed:
             rospy.wait_for_service(name, timeout=timeout)
             rospy.ServiceProxy(name, Empty)()
         except (rospy.ROSException, rospy.ServiceException) as exc:
-            raise TransportError(f"{name} did not answer: {exc}") from exc
+            raise TransportError(f"{name} did not answer ({exc}): is the simulator running?") from exc
 
     def pause_simulation(self) -> None:
         """End of a run on the ROS simulator: pause its physics (Gazebo's pause_physics).
