@@ -16,6 +16,7 @@ ended, releases the topics.
 from __future__ import annotations
 
 import threading
+import time
 import warnings
 
 import numpy as np
@@ -38,6 +39,8 @@ def _direct_publisher(topic: str, message_class: type) -> rospy.Publisher:
         return rospy.Publisher(topic, message_class, queue_size=None, tcp_nodelay=True)
 
 
+#: Longest wait, before the first command, for the simulator to connect to /command, s (wall).
+CONNECT_WAIT = 10.0
 #: Longest wait for the wrench of a step after its joint state, s (wall).
 WRENCH_WAIT = 0.002
 #: The same wait once the wrenches have come with the stamps of the states (the simulator), s (wall):
@@ -72,6 +75,7 @@ class RosTransport(RobotTransport):
         self._command.name = list(self.joint_names)
         self._stopping = False
         self._released = False
+        self._connected = False
         self._pub = _direct_publisher("/command", JointState)
         self._sub_wrench = rospy.Subscriber(
             f"/{robot_name}/wrench", WrenchStamped, self._on_wrench, queue_size=1, tcp_nodelay=True
@@ -148,12 +152,25 @@ class RosTransport(RobotTransport):
         """Publish one /command; dropped once shutting down (no exception from a closing node)."""
         if self._stopping:
             return
+        if not self._connected:
+            self._wait_for_subscriber()
         msg = self._command
         msg.header.stamp = self._stamp  # the stamp of the latest joint state, as received
         msg.position = q_des.tolist()
         msg.velocity = qd_des.tolist()
         msg.effort = tau_ffwd.tolist()
         self._pub.publish(msg)
+
+    def _wait_for_subscriber(self) -> None:
+        """Before the first command: wait until someone (the simulator) is connected to /command.
+
+        A command published before the connection is up is lost, and in
+        lockstep the simulator would then wait for it.
+        """
+        deadline = time.monotonic() + CONNECT_WAIT
+        while not self._pub.get_num_connections() and time.monotonic() < deadline and not self.is_shutdown():
+            time.sleep(0.001)
+        self._connected = True
 
     def set_pids(self, kp: np.ndarray, kd: np.ndarray, ki: np.ndarray) -> bool:
         from ros_impedance_controller.msg import pid
