@@ -26,6 +26,9 @@ class _Publisher:
     def unregister(self) -> None:
         pass
 
+    def get_num_connections(self) -> int:
+        return 1  # the simulator is connected
+
 
 @pytest.fixture()
 def transport(monkeypatch: pytest.MonkeyPatch) -> RosTransport:
