@@ -31,6 +31,7 @@ import pinocchio as pin
 import base_controllers.params as conf
 from base_controllers.transports.robot_transport import JointStateSample, RobotTransport, TransportError
 from base_controllers.utils.log_buffer import LogBuffer
+from base_controllers.utils.progress import ProgressReport
 from base_controllers.utils.robot_model import getRobotModel, urdf_path
 from base_controllers.utils.set_point_limiter import SetPointLimiter, feasible_acceleration
 
@@ -52,6 +53,11 @@ SET_POINT_EFFORT_SHARE = 0.6
 SET_POINT_ACCELERATION_FLOOR = 0.05
 #: The acceleration bound is recomputed every this many commands (the arm's state changes little in 10 ms).
 SET_POINT_BOUND_PERIOD = 10
+#: The simulator's services that pause and resume its physics (std_srvs/Empty), as Gazebo's.
+PAUSE_SERVICE = "/pybullet/pause_physics"
+UNPAUSE_SERVICE = "/pybullet/unpause_physics"
+#: Wait for the pause service at the end of a run, s (wall).
+PAUSE_TIMEOUT = 5.0
 
 
 def _valid_command(command: tuple[np.ndarray, np.ndarray, np.ndarray], n: int) -> bool:
@@ -113,6 +119,10 @@ class BaseControllerFixed:
         self.real_robot: bool = bool(self.params.get("real_robot", False)) and self.transport_kind == "ros"
         self.rate = StateRate(self)
         self._launch = None
+        #: Logs a progress line every few wall seconds (``phase``: what runs, ``phase_start``,
+        #: ``phase_duration``: its start and length in simulated s, 0 = open-ended).
+        self.progress = ProgressReport(self._log_info)
+        self.phase, self.phase_start, self.phase_duration = "start", 0.0, 0.0
         self.initVars()
 
     # ------------------------------------------------------------------ set-up
@@ -250,10 +260,36 @@ class BaseControllerFixed:
         self._commands_since_bound = SET_POINT_BOUND_PERIOD
         self.log = LogBuffer(int(self.params["buffer_size"]))
 
+    @property
+    def drives_ros_simulator(self) -> bool:
+        """True when the robot is ``ros_impedance_controller`` over ROS (not the real robot, not in process)."""
+        return self.use_ros and not self.params.get("real_robot", False)
+
+    def _call_physics_service(self, name: str, timeout: float) -> None:
+        """Call the simulator's std_srvs/Empty service ``name``; TransportError when it does not answer."""
+        import rospy
+        from std_srvs.srv import Empty
+
+        try:
+            rospy.wait_for_service(name, timeout=timeout)
+            rospy.ServiceProxy(name, Empty)()
+        except (rospy.ROSException, rospy.ServiceException) as exc:
+            raise TransportError(f"{name} did not answer ({exc}): is the simulator running?") from exc
+
+    def pause_simulation(self) -> None:
+        """End of a run on the ROS simulator: pause its physics (Gazebo's pause_physics).
+
+        Nothing waits for this controller's commands any more and the arm
+        stands still; the next controller's ``startupProcedure`` resumes it.
+        """
+        if self.drives_ros_simulator and not self.is_shutdown():
+            self._call_physics_service(PAUSE_SERVICE, PAUSE_TIMEOUT)
+
     def startupProcedure(self) -> None:
         """Wait for the robot, hold where it is; in torque mode set the PD gains through /set_pids.
 
         Real robot: the wrist sensor is zeroed first (``zero_ftsensor``), as Locosim's start-up does.
+        A ROS simulator paused by the controller that ran before is resumed first.
         """
         if self.real_robot:
             if self.params["zero_ftsensor"]:
@@ -261,6 +297,8 @@ class BaseControllerFixed:
             # Start the stream by holding where the arm is; the next state is the first control tick's.
             first = self.transport.wait_for_state(FIRST_STATE_TIMEOUT)
             self.transport.send_command(first.q, np.zeros_like(first.q), np.zeros_like(first.q))
+        elif self.drives_ros_simulator:
+            self._call_physics_service(UNPAUSE_SERVICE, FIRST_STATE_TIMEOUT)
         self._receive_jstate(self.transport.wait_for_state(FIRST_STATE_TIMEOUT))
         self.updateKinematicsDynamics()
         self.start_time = self.time
@@ -293,9 +331,10 @@ class BaseControllerFixed:
         self.wrench = sample.wrench
 
     def wait_next_state(self) -> None:
-        """End of a tick: block until the joint state of the next tick arrives."""
+        """End of a tick: block until the joint state of the next tick arrives; a progress line now and then."""
         self._receive_jstate(self.transport.wait_for_state(TICK_TIMEOUT))
         self.ticks += 1
+        self.progress.update(self.time, self.phase, self.phase_start, self.phase_duration)
 
     def send_des_jstate(self, q_des: np.ndarray, qd_des: np.ndarray, tau_ffwd: np.ndarray) -> None:
         """Send joint set-points (rad, rad/s) and feed-forward torques (N m).
@@ -358,6 +397,14 @@ class BaseControllerFixed:
         return feasible_acceleration(mass, self.h, self._effort_limits, self._nominal_acceleration,
                                      SET_POINT_EFFORT_SHARE, SET_POINT_ACCELERATION_FLOOR)
 
+    def _log_info(self, message: str) -> None:
+        if self.use_ros:
+            import rospy
+
+            rospy.loginfo(message)
+        else:
+            logger.info(message)
+
     def _warn_bad_command(self, command: tuple[np.ndarray, ...]) -> None:
         message = f"refusing a non-finite or malformed command: {[c.tolist() for c in command]}"
         if self.use_ros:
@@ -400,6 +447,7 @@ class BaseControllerFixed:
         delta = q_home - q_start
         motion_time = float(np.max(np.abs(delta))) / v_des if v_des > 0 else 0.0
         t0 = self.time
+        self.phase, self.phase_start, self.phase_duration = "homing", t0, motion_time
         while not self.is_shutdown():
             elapsed = self.time - t0
             s = 1.0 if motion_time <= 0.0 else min(elapsed / motion_time, 1.0)

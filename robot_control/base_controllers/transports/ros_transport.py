@@ -16,6 +16,7 @@ ended, releases the topics.
 from __future__ import annotations
 
 import threading
+import time
 import warnings
 
 import numpy as np
@@ -38,8 +39,13 @@ def _direct_publisher(topic: str, message_class: type) -> rospy.Publisher:
         return rospy.Publisher(topic, message_class, queue_size=None, tcp_nodelay=True)
 
 
+#: Longest wait, before the first command, for the simulator to connect to /command, s (wall).
+CONNECT_WAIT = 10.0
 #: Longest wait for the wrench of a step after its joint state, s (wall).
 WRENCH_WAIT = 0.002
+#: The same wait once the wrenches have come with the stamps of the states (the simulator), s (wall):
+#: on a loaded machine the wrench's thread may run late, and a tick must not take the previous one.
+WRENCH_IN_STEP_WAIT = 1.0
 
 
 class RosTransport(RobotTransport):
@@ -63,11 +69,13 @@ class RosTransport(RobotTransport):
         self._order: np.ndarray | None = None
         self._wrench = np.zeros(6)
         self._wrench_time = -1.0
+        self._wrench_in_step = False
         self._stamp = rospy.Time(0)
         self._command = JointState()
         self._command.name = list(self.joint_names)
         self._stopping = False
         self._released = False
+        self._connected = False
         self._pub = _direct_publisher("/command", JointState)
         self._sub_wrench = rospy.Subscriber(
             f"/{robot_name}/wrench", WrenchStamped, self._on_wrench, queue_size=1, tcp_nodelay=True
@@ -108,6 +116,8 @@ class RosTransport(RobotTransport):
         if order is not None:
             q, qd, tau = q[order], qd[order], tau[order]
         stamp = msg.header.stamp
+        if self._seq and stamp == self._stamp:
+            return  # the same step again: a simulator repeats its state until the first command
         sample = JointStateSample(time=stamp.to_sec(), q=q, qd=qd, tau=tau)
         with self._cond:
             self._state = sample
@@ -128,7 +138,9 @@ class RosTransport(RobotTransport):
             # another connection: wait briefly for the one with the same stamp (not at all when
             # no wrench was ever received: a robot without the sensor).
             if 0.0 <= self._wrench_time < state.time:
-                self._cond.wait_for(lambda: self._wrench_time >= state.time or self.is_shutdown(), WRENCH_WAIT)
+                wait = WRENCH_IN_STEP_WAIT if self._wrench_in_step else WRENCH_WAIT
+                self._cond.wait_for(lambda: self._wrench_time >= state.time or self.is_shutdown(), wait)
+            self._wrench_in_step = self._wrench_time == state.time
             state.wrench = self._wrench
             self._returned_seq = self._seq
             return state
@@ -140,12 +152,25 @@ class RosTransport(RobotTransport):
         """Publish one /command; dropped once shutting down (no exception from a closing node)."""
         if self._stopping:
             return
+        if not self._connected:
+            self._wait_for_subscriber()
         msg = self._command
         msg.header.stamp = self._stamp  # the stamp of the latest joint state, as received
         msg.position = q_des.tolist()
         msg.velocity = qd_des.tolist()
         msg.effort = tau_ffwd.tolist()
         self._pub.publish(msg)
+
+    def _wait_for_subscriber(self) -> None:
+        """Before the first command: wait until someone (the simulator) is connected to /command.
+
+        A command published before the connection is up is lost, and in
+        lockstep the simulator would then wait for it.
+        """
+        deadline = time.monotonic() + CONNECT_WAIT
+        while not self._pub.get_num_connections() and time.monotonic() < deadline and not self.is_shutdown():
+            time.sleep(0.001)
+        self._connected = True
 
     def set_pids(self, kp: np.ndarray, kd: np.ndarray, ki: np.ndarray) -> bool:
         from ros_impedance_controller.msg import pid
