@@ -140,6 +140,12 @@ class UrInterfaceCheck(unittest.TestCase):
         self.assertFalse(switch([ur.POSITION_CONTROLLER], [], 2, False, 0.0).ok,
                          "two controllers claiming the same joints: a strict switch must fail")
         self.assertTrue(switch([ur.POSITION_CONTROLLER], ["scaled_pos_joint_traj_controller"], 2, False, 0.0).ok)
+        # The stream starts with a hold, as the lab's does: with the position controller running and this
+        # publisher connected, the emulation (lockstep) takes no step before the first command.
+        hold = rec.last_q()
+        with rec.lock:
+            rec.target = hold
+        rec.pub.publish(Float64MultiArray(data=hold.tolist()))
 
         # The wrench at rest reads the bias (sensor axes); zero_ftsensor removes it.
         rec.wait_states(100)

@@ -200,8 +200,10 @@ class UrDriverTransport(RobotTransport):
                 f"{self._ns}/ur_hardware_interface/robot_program_running is false: start the External Control "
                 "program on the pendant (play) and clear any protective stop, then start again"
             )
-        self._start_position_controller(services)
+        # The period first: an emulated driver in lockstep stops stepping once the position controller runs
+        # and this transport's publisher is connected, until the first command.
         self.period = self._measure_period()
+        self._start_position_controller(services)
         return self.period
 
     def _start_position_controller(self, services: dict[str, str]) -> None:

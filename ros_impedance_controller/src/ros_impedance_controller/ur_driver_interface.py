@@ -28,9 +28,10 @@ under ``/pybullet/``: ``apply_body_wrench``, ``clear_body_wrenches``,
 Protective stop (tool force above ``protective_stop_force`` or
 ``/pybullet/protective_stop``): the arm stops where it is,
 ``robot_program_running`` turns false, commands are ignored from then on.
-Pace: lockstep (default) once a controller streams on the command topic:
-each step waits for the next command while a publisher is connected;
-otherwise (no command yet, no publisher, protective stop, ``lockstep:=false``)
+Pace: lockstep (default) once a controller is connected to the command topic
+with the position group controller running: each step waits for the next
+command while that publisher is connected; otherwise (no publisher, the
+controller not started, protective stop, ``lockstep:=false``)
 the loop runs at real time, one control period per period of wall time,
 catching up after short delays. Free-running, steps are *missed* when more than one
 step the emulation took on schedule passed between two commands of a stream
@@ -203,10 +204,14 @@ class UrDriverNode:
             self._write_stats()
 
     def _lockstep_active(self) -> bool:
-        """Lockstep applies while a controller streams on the command topic and the program runs; lock held."""
-        if self._streaming and (self._command_sub is None or self._command_sub.get_num_connections() == 0):
+        """Lockstep applies while the program runs and a controller is connected to the command topic with
+        ``joint_group_pos_controller`` running (streaming, or about to stream: the emulation then waits for
+        its first command, so no state is in flight when the stream starts); lock held."""
+        connected = self._command_sub is not None and self._command_sub.get_num_connections() > 0
+        if self._streaming and not connected:
             self._streaming = False
-        return self._options.lockstep and self._streaming and self._program_running
+        ready = self._streaming or (connected and self._manager.running(POSITION_CONTROLLER))
+        return self._options.lockstep and ready and self._program_running
 
     def _target(self) -> tuple[np.ndarray, np.ndarray]:
         """(q_des, qd_des) of this step: the position group controller's command, else hold; lock held."""
