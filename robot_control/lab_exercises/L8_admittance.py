@@ -348,6 +348,10 @@ class LabAdmittanceController(BaseControllerFixed):
             return q, self._set_point_velocity(q), self.g
         if ex in ADMITTANCE_EXERCISES:
             q = self._admittance_reference(t)
+            if self.params["control_type"] == "torque":
+                # The force is estimated from the joint torques: a velocity set-point differenced from this
+                # reference would enter the PD's kd term and the next estimate (a period-2 chatter).
+                return q, zeros, self.g
             return q, self._set_point_velocity(q), self.g
         return self._planner_reference()
 

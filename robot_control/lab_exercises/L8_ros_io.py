@@ -63,8 +63,6 @@ class LabPublishers:
                 rm.box("obstacles", 0, CUBE_CENTER, np.full(3, CUBE_SIDE), GREY),
                 rm.cylinder("obstacles", 1, CYLINDER_CENTER, CYLINDER_RADIUS, CYLINDER_HEIGHT, GREY),
             ]
-        self._wrench = WrenchStamped()
-        self._wrench.header.frame_id = "world"
 
     def publish(self, tick: int) -> None:
         if tick % self.decimation:
@@ -73,7 +71,9 @@ class LabPublishers:
         self.ee_pose.publish(_pose(lab.world(lab.x_ee), lab.w_R_e))
         self.ee_pose_des.publish(_pose(lab.world(lab.p_reference if lab.exercise in ("2.3", "2.4") else lab.p_nominal),
                                        getattr(lab, "R_target", lab.w_R_e)))
-        msg = self._wrench
+        # A new message each time: a queued publisher serialises it later, from its own thread.
+        msg = WrenchStamped()
+        msg.header.frame_id = "world"
         msg.header.stamp = rospy.Time.from_sec(lab.time)
         force = lab.contact_force
         msg.wrench.force.x, msg.wrench.force.y, msg.wrench.force.z = map(float, force)
