@@ -204,7 +204,19 @@ class UrDriverTransport(RobotTransport):
         # and this transport's publisher is connected, until the first command.
         self.period = self._measure_period()
         self._start_position_controller(services)
+        self._wait_for_command_subscriber()
         return self.period
+
+    def _wait_for_command_subscriber(self) -> None:
+        """Wait (at most ``driver_timeout``) until the started controller subscribes to the command topic:
+        a command published before that connection exists is lost (rospy drops it), and the stream's
+        first command must arrive."""
+        deadline = time.monotonic() + self._driver_timeout
+        while self._pub.get_num_connections() == 0 and not self.is_shutdown():
+            if time.monotonic() > deadline:
+                raise TransportError(f"{self._pub.resolved_name} has no subscriber within {self._driver_timeout:g} s: "
+                                     f"{POSITION_CONTROLLER} started but does not listen")
+            time.sleep(0.005)
 
     def _start_position_controller(self, services: dict[str, str]) -> None:
         from controller_manager_msgs.srv import ListControllers, LoadController, SwitchController
