@@ -67,6 +67,7 @@ from ros_impedance_controller.throttle import KeyedThrottle
 from ros_impedance_controller.ur_driver_emulation import DriverParameterError, driver_sim_config, pop_driver_options
 from ros_impedance_controller.video_recorder import VideoError, VideoRecorder, pop_video_options
 from ros_impedance_controller.world_description import WorldError
+from ros_impedance_controller.wrench_service import apply_body_wrench
 
 #: Seconds between two reports of the same kind.
 _WARN_PERIOD = 5.0
@@ -441,22 +442,7 @@ class SimulatorNode:
         return set_pidsResponse(ack=True)
 
     def _on_apply_body_wrench(self, request: ApplyBodyWrench._request_class) -> ApplyBodyWrenchResponse:
-        w = request.wrench
-        try:
-            with self._lock:
-                self._sim.apply_body_wrench(
-                    request.body_name,
-                    force=(w.force.x, w.force.y, w.force.z),
-                    torque=(w.torque.x, w.torque.y, w.torque.z),
-                    reference_frame=request.reference_frame,
-                    reference_point=(request.reference_point.x, request.reference_point.y, request.reference_point.z),
-                    start_time=request.start_time.to_sec(),
-                    duration=request.duration.to_sec(),
-                )
-        except ValueError as exc:
-            rospy.logerr(f"/pybullet/apply_body_wrench refused: {exc}")
-            return ApplyBodyWrenchResponse(success=False, status_message=str(exc))
-        return ApplyBodyWrenchResponse(success=True, status_message=f"wrench on {request.body_name} scheduled")
+        return apply_body_wrench(self._sim, self._lock, request)
 
     def _on_clear_body_wrenches(self, _request: object) -> EmptyResponse:
         with self._lock:

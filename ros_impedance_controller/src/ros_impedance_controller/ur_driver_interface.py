@@ -76,6 +76,7 @@ from ros_impedance_controller.ur_driver_emulation import (
     motor_currents,
     tool_force_exceeds,
 )
+from ros_impedance_controller.wrench_service import apply_body_wrench
 
 #: Longer than this behind the wall clock (s), the real-time loop starts afresh instead of catching up.
 CATCH_UP_LIMIT = 0.25
@@ -381,21 +382,7 @@ class UrDriverNode:
         return TriggerResponse(success=True, message="protective stop")
 
     def _on_apply_body_wrench(self, request: ApplyBodyWrench._request_class) -> ApplyBodyWrenchResponse:
-        w = request.wrench
-        try:
-            with self._lock:
-                self._sim.apply_body_wrench(
-                    request.body_name,
-                    force=(w.force.x, w.force.y, w.force.z),
-                    torque=(w.torque.x, w.torque.y, w.torque.z),
-                    reference_frame=request.reference_frame,
-                    reference_point=(request.reference_point.x, request.reference_point.y, request.reference_point.z),
-                    start_time=request.start_time.to_sec(),
-                    duration=request.duration.to_sec(),
-                )
-        except ValueError as exc:
-            return ApplyBodyWrenchResponse(success=False, status_message=str(exc))
-        return ApplyBodyWrenchResponse(success=True, status_message=f"wrench on {request.body_name} scheduled")
+        return apply_body_wrench(self._sim, self._lock, request)
 
     def _on_clear_body_wrenches(self, _request: object) -> EmptyResponse:
         with self._lock:
