@@ -163,11 +163,13 @@ class _Exchange:
     ``answer`` (called in the subscriber thread with each message) sends the
     next message while a measurement runs; between measurements the side
     stays silent. ``measure`` lets ``WARMUP`` answers go, then times the
-    next ``EXCHANGES`` without breaking the chain.
+    next ``EXCHANGES`` without breaking the chain. ``last_message`` is the
+    newest message received, answered or not.
     """
 
     def __init__(self, answer) -> None:
         self._answer = answer
+        self.last_message = None
         self._active = False
         self._count = 0
         self._last_ns = 0
@@ -178,6 +180,7 @@ class _Exchange:
         self._done = threading.Event()
 
     def on_message(self, message) -> None:
+        self.last_message = message
         if not self._active:
             return
         now = time.perf_counter_ns()
@@ -282,9 +285,15 @@ def role_sim_client(robot: str) -> None:
     exchange = _Exchange(answer)
     sub = rospy.Subscriber(f"/{robot}/joint_states", JointState, exchange.on_message, queue_size=1, tcp_nodelay=True)
     _wait_connections(pub, sub)
-    # Lockstep: the simulator answers the next command; between measurements it waits
-    # for commands that do not come and steps on its timeout.
-    _serve(exchange, lambda: None)
+    deadline = time.monotonic() + STARTUP_TIMEOUT
+    while exchange.last_message is None:
+        if time.monotonic() > deadline:
+            raise RuntimeError("the simulator sent no first joint state")
+        time.sleep(0.02)
+    # Lockstep: while this client is connected, the simulator waits for the command of
+    # its next step however long it takes; a measurement starts by answering the state
+    # the simulator is waiting on.
+    _serve(exchange, lambda: answer(exchange.last_message))
 
 
 # ---------------------------------------------------------------- orchestration
