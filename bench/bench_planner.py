@@ -22,15 +22,19 @@ import json
 import sys
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
 from base_controllers.components.obstacle_avoidance.convex_obstacles import BoxObstacle, CylinderObstacle
-from base_controllers.components.obstacle_avoidance.convex_program import solve_closest_point
 from base_controllers.components.obstacle_avoidance.obstacle_avoidance import ObstacleAvoidance
 from base_controllers.components.obstacle_avoidance.potential_fields import attractive_force, repulsive_magnitude
 from base_controllers.utils.robot_model import CONTROL_POINT_FRAMES, getRobotModel
+
+# Locosim's convex program, the baseline, is the tests' reference (tests/tools).
+sys.path.append(str(Path(__file__).resolve().parents[1] / "tests" / "tools"))
+from convex_program import solve_closest_point  # noqa: E402
 
 Q0 = np.array([0.5, -1.0, 1.0, -1.7, -1.7, 0.0])
 GOAL = np.array([0.7, 1.1, 1.2])

@@ -28,12 +28,15 @@ import os
 import re
 import socket
 import subprocess
+import sys
 import tempfile
 import threading
 import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+# The headless browser is the tests' tool.
+sys.path.append(str(ROOT / "tests" / "tools"))
 DURATION = 10.0
 #: Back-to-back pairs (baseline, viewer); the browser and video rows use REPEATS_OTHERS pairs.
 REPEATS = 5
@@ -133,7 +136,7 @@ def _retried(run_once, results: Path, *args: object) -> tuple[dict, str]:
 
 def _run_with_browser(results: Path) -> tuple[dict, str]:
     """A lab run with the viewer and headless Chromium on the page for the whole run."""
-    from base_controllers.utils.headless_browser import HeadlessBrowser
+    from headless_browser import HeadlessBrowser
 
     process = _launch(results, ["viewer:=web", "viewer_port:=0"])
     reader = OutputReader(process)
@@ -148,7 +151,7 @@ def _run_with_browser(results: Path) -> tuple[dict, str]:
 
 def _run_with_console(results: Path) -> tuple[dict, str]:
     """A lab run with the viewer and headless Chromium on the console page, plotting ``CONSOLE_FIELDS``."""
-    from base_controllers.utils.headless_browser import HeadlessBrowser
+    from headless_browser import HeadlessBrowser
 
     process = _launch(results, ["viewer:=web", "viewer_port:=0", f"plot:={CONSOLE_FIELDS}"])
     reader = OutputReader(process)

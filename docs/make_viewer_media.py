@@ -9,7 +9,8 @@ Each picture comes from a real run of the lab launch (own master on a free
 port, headless): the screenshot by headless Chromium on the live page once
 the tool has drawn a trail, the GIF by ``video:=true`` on exercise 2.3
 (homing, then the 30 N push at 5 s). Paths and the master of its own are
-``make_pictures``'s (this folder is on ``sys.path`` when the script runs).
+``make_pictures``'s (this folder is on ``sys.path`` when the script runs); the headless
+browser is the tests' (``tests/tools/headless_browser.py``).
 """
 from __future__ import annotations
 
@@ -22,9 +23,11 @@ from pathlib import Path
 
 from PIL import Image
 
-from base_controllers.utils.headless_browser import HeadlessBrowser
-from base_controllers.utils.web_viewer import scene_ready_expression
 from make_pictures import DOCS, LAB_LAUNCH, ROOT, own_master_env
+from viewer.web_viewer import scene_ready_expression
+
+sys.path.append(str(ROOT / "tests" / "tools"))
+from headless_browser import HeadlessBrowser  # noqa: E402
 
 SCREENSHOT = DOCS / "viewer.png"
 CONSOLE = DOCS / "console_2_3.png"

@@ -17,6 +17,7 @@ together.
 from __future__ import annotations
 
 import os
+import sys
 from pathlib import Path
 
 import pytest
@@ -24,6 +25,8 @@ import pytest
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 TESTS = Path(__file__).resolve().parent
+#: Helpers of the tests only (a headless browser, the convex-program reference), importable by every test.
+sys.path.append(str(TESTS / "tools"))
 #: Modules whose tests run one after the other on one worker, as one unit of this name.
 SERIAL_GROUPS = {
     "fault/test_lab_determinism.py": "lab_launches_under_load",

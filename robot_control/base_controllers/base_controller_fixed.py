@@ -22,7 +22,6 @@ in Locosim.
 from __future__ import annotations
 
 import logging
-import math
 from typing import Any
 
 import numpy as np
@@ -32,8 +31,9 @@ import base_controllers.params as conf
 from base_controllers.transports.robot_transport import JointStateSample, RobotTransport, TransportError
 from base_controllers.utils.log_buffer import LogBuffer
 from base_controllers.utils.progress import ProgressReport
-from base_controllers.utils.robot_model import getRobotModel, urdf_path
+from base_controllers.utils.robot_model import getRobotModel
 from base_controllers.utils.set_point_limiter import SetPointLimiter, feasible_acceleration
+from ros_impedance_controller.finite import all_finite
 
 logger = logging.getLogger(__name__)
 
@@ -61,19 +61,12 @@ PAUSE_TIMEOUT = 5.0
 
 
 def _valid_command(command: tuple[np.ndarray, np.ndarray, np.ndarray], n: int) -> bool:
-    """True when every vector of ``command`` has ``n`` finite values.
-
-    The sum (on Python floats: an overflow gives inf, not a warning) is
-    finite exactly when every value is finite, unless it overflows (values
-    near 1e308): only then is each value looked at.
-    """
+    """True when every vector of ``command`` has ``n`` finite values."""
     q, qd, tau = command
     shape = (n,)
     if q.shape != shape or qd.shape != shape or tau.shape != shape:
         return False
-    if math.isfinite(sum(q.tolist()) + sum(qd.tolist()) + sum(tau.tolist())):
-        return True
-    return all(bool(np.isfinite(c).all()) for c in command)
+    return all_finite([*q.tolist(), *qd.tolist(), *tau.tolist()])
 
 
 class StateRate:
@@ -147,23 +140,10 @@ class BaseControllerFixed:
             rospy.loginfo("real robot: no simulator is started (ur_robot_driver must be running)")
             return
         if self.transport_kind == "in_process":
-            from ros_impedance_controller.simulator_core import PyBulletSimulator, SimConfig
-
-            options = {"world": world_name or "empty", **self.sim_options}
-            config = SimConfig(
-                urdf_path=str(urdf_path(self.robot_name)),
-                joint_names=self.joint_names,
-                spawn=self.base_offset,
-                dt=self.dt,
-                control_type=control_type,
-                kp=np.asarray(self.params["kp"], dtype=float),
-                kd=np.asarray(self.params["kd"], dtype=float),
-                ki=np.asarray(self.params["ki"], dtype=float),
-                **options,
-            )
             from base_controllers.transports.in_process_transport import InProcessTransport
 
-            self.transport = InProcessTransport(PyBulletSimulator(config))
+            options = {"world": world_name or "empty", **self.sim_options}
+            self.transport = InProcessTransport.for_robot(self.robot_name, self.params, control_type, **options)
             return
         self._start_ros_simulator(world_name, control_type, additional_args or [])
 
@@ -311,7 +291,7 @@ class BaseControllerFixed:
     def setPdGains(self, kp: np.ndarray, kd: np.ndarray, ki: np.ndarray | None = None) -> None:
         """Joint gains of the simulator's torque loop (Locosim's PidManager), TransportError if refused."""
         ki = np.zeros(len(self.joint_names)) if ki is None else ki
-        if not self.transport.set_pids(np.asarray(kp, float), np.asarray(kd, float), np.asarray(ki, float)):
+        if not self.transport.set_pids(kp=np.asarray(kp, float), kd=np.asarray(kd, float), ki=np.asarray(ki, float)):
             raise TransportError("the simulator refused the PD gains (/set_pids ack false)")
         tracking = bool(np.any(np.asarray(kp, float) > 0.0) or np.any(np.asarray(kd, float) > 0.0))
         self._motion_feedforward = self.params["control_type"] == "torque" and tracking

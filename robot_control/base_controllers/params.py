@@ -12,15 +12,10 @@ from __future__ import annotations
 
 import numpy as np
 
-#: Joint order of the UR5 everywhere in this project (commands, states, gains).
-UR5_JOINT_NAMES: list[str] = [
-    "shoulder_pan_joint",
-    "shoulder_lift_joint",
-    "elbow_joint",
-    "wrist_1_joint",
-    "wrist_2_joint",
-    "wrist_3_joint",
-]
+# The simulator's package is the lower layer: the joint order and gravity are written there once.
+from ros_impedance_controller.sim_config import GRAVITY, UR5_JOINT_NAMES
+
+__all__ = ["GRAVITY", "UR5_JOINT_NAMES", "base_offset", "robot_constraints", "robot_params"]
 
 robot_params: dict[str, dict] = {}
 
@@ -57,9 +52,6 @@ robot_params["ur5"] = {
     # Number of samples kept for the plots (30 s at 1 kHz).
     "buffer_size": 30000,
 }
-
-#: Standard gravity, m/s^2.
-GRAVITY: float = 9.81
 
 
 def base_offset(robot_name: str = "ur5") -> np.ndarray:

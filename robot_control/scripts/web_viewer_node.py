@@ -2,7 +2,7 @@
 """``/web_viewer``: a live 3D view of the lab in the browser (meshcat) and the lab console, on 127.0.0.1 only.
 
 The console page (``/console/``) shows the 3D view beside strip charts of
-topic fields and the lab's controls (``base_controllers.utils.console``).
+topic fields and the lab's controls (``viewer.console``).
 
 Subscribes ``/<robot>/joint_states`` (raw bytes, read in batches of half a
 frame, ``console.BurstPacer``; only the newest state is deserialised when a
@@ -45,17 +45,19 @@ from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
 from base_controllers.params import base_offset
-from base_controllers.utils.console import BurstPacer, default_plot
-from base_controllers.utils.meshcat_server import (
+from base_controllers.utils.robot_model import getRobotModel
+from ros_impedance_controller.errors import ParameterError
+from ros_impedance_controller.parameter_parsing import as_number
+from viewer.console import BurstPacer, default_plot
+from viewer.meshcat_server import (
     DEFAULT_PORT,
     MeshcatServer,
     ViewerServerError,
     check_port,
     start_server,
 )
-from base_controllers.utils.robot_model import getRobotModel
-from base_controllers.utils.scene import Trail
-from base_controllers.utils.web_viewer import ViewerError, WebViewer
+from viewer.scene import Trail
+from viewer.web_viewer import ViewerError, WebViewer
 
 #: Seconds of wall time between two trail updates (the whole line is sent each time).
 TRAIL_PERIOD = 0.1
@@ -69,10 +71,6 @@ NICENESS = 10
 DEFAULT_RATE = 40.0
 #: Joint states rospy may hand over in one batch (seconds of them at 1 kHz: none is dropped).
 STATE_QUEUE = 10_000
-
-
-class ParameterError(ValueError):
-    """A private parameter the node refuses."""
 
 
 class NewestOnly:
@@ -123,16 +121,18 @@ def _read_parameters() -> dict:
         port = check_port(rospy.get_param("~viewer_port", DEFAULT_PORT))
     except ViewerServerError as exc:
         raise ParameterError(str(exc)) from None
-    rate = rospy.get_param("~viewer_rate", DEFAULT_RATE)
-    if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not 1.0 <= rate <= 240.0:
-        raise ParameterError(f"viewer_rate must be a number of Hz in [1, 240], got {rate!r}")
-    trail = rospy.get_param("~trail_length", 2000)
-    if isinstance(trail, bool) or not isinstance(trail, int) or trail < 2:
-        raise ParameterError(f"trail_length must be an integer >= 2 (points), got {trail!r}")
+    raw_rate = rospy.get_param("~viewer_rate", DEFAULT_RATE)
+    rate = as_number("viewer_rate", raw_rate)
+    if not 1.0 <= rate <= 240.0:
+        raise ParameterError(f"viewer_rate must be a number of Hz in [1, 240], got {raw_rate!r}")
+    raw_trail = rospy.get_param("~trail_length", 2000)
+    trail = as_number("trail_length", raw_trail)
+    if not (trail.is_integer() and trail >= 2):
+        raise ParameterError(f"trail_length must be an integer >= 2 (points), got {raw_trail!r}")
     return {
         "port": port,
-        "rate": float(rate),
-        "trail": trail,
+        "rate": rate,
+        "trail": int(trail),
         "world": str(rospy.get_param("~world", "tavolo")).strip(),
         "robot": str(rospy.get_param("~robot_name", "ur5")),
         "plot": default_plot(str(rospy.get_param("~exercise", "")), str(rospy.get_param("~plot", ""))),
@@ -303,7 +303,7 @@ def main() -> int:
         return 1
     console = None
     try:
-        from base_controllers.utils.console_ros import Console
+        from viewer.console_ros import Console
 
         robot = getRobotModel(params["robot"])
         viewer = WebViewer(server.zmq_url, robot, base_offset(params["robot"]), world,

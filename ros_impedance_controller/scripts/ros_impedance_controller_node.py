@@ -64,7 +64,7 @@ from ros_impedance_controller.srv import (
     set_pidsResponse,
 )
 from ros_impedance_controller.throttle import KeyedThrottle
-from ros_impedance_controller.ur_driver_emulation import DriverParameterError, driver_sim_config, pop_driver_options
+from ros_impedance_controller.ur_driver_emulation import driver_sim_config, pop_driver_options
 from ros_impedance_controller.video_recorder import VideoError, VideoRecorder, pop_video_options
 from ros_impedance_controller.world_description import WorldError
 from ros_impedance_controller.wrench_service import apply_body_wrench
@@ -432,9 +432,9 @@ class SimulatorNode:
             with self._lock:
                 self._sim.set_pids(
                     names,
-                    [pid.p_value for pid in request.data],
-                    [pid.i_value for pid in request.data],
-                    [pid.d_value for pid in request.data],
+                    kp=[pid.p_value for pid in request.data],
+                    kd=[pid.d_value for pid in request.data],
+                    ki=[pid.i_value for pid in request.data],
                 )
         except ValueError as exc:
             rospy.logerr(f"/set_pids refused, gains unchanged: {exc}")
@@ -496,7 +496,7 @@ def main() -> int:
         config, options = parse_parameters(params, _default_urdf())
         if driver.enabled:
             config = driver_sim_config(config, driver)
-    except (ParameterError, VideoError, DriverParameterError) as exc:
+    except (ParameterError, VideoError) as exc:
         rospy.logfatal(str(exc))
         return 2
     try:

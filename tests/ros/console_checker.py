@@ -18,6 +18,7 @@ from __future__ import annotations
 import json
 import socket
 import subprocess
+import sys
 import threading
 import time
 import unittest
@@ -36,11 +37,14 @@ from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
 
 from base_controllers.params import base_offset, robot_params
-from base_controllers.utils.console import ControlRequest
-from base_controllers.utils.console_ros import SimulatorControls
-from base_controllers.utils.headless_browser import HeadlessBrowser
 from base_controllers.utils.robot_model import getRobotModel
 from lab_exercises.L8_conf import lab_params
+from viewer.console import ControlRequest
+from viewer.console_ros import SimulatorControls
+
+# rostest puts only this script's folder on sys.path; the test tools are in tests/tools.
+sys.path.append(str(Path(__file__).resolve().parents[1] / "tools"))
+from headless_browser import HeadlessBrowser  # noqa: E402
 
 WAIT = 120.0
 FORCE_SPEC = "/ur5/contact_force/wrench/force/z"

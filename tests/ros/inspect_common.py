@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from base_controllers.utils.topic_plot import read_csv
+from topic_plot.core import read_csv
 
 FORCE = "/ur5/contact_force/wrench/force"
 FORCE_SPEC = f"{FORCE}/x:y:z"

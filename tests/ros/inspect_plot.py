@@ -36,7 +36,7 @@ import rosbag
 import rospy
 import rostest
 
-from base_controllers.utils.topic_plot import read_csv
+from topic_plot.core import read_csv
 from inspect_common import (
     FORCE_SPEC,
     JOINT_COLUMN,

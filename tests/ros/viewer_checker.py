@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 import socket
 import subprocess
+import sys
 import time
 import unittest
 import urllib.request
@@ -25,10 +26,13 @@ import rospy
 import rostest
 from PIL import Image
 
-from base_controllers.utils.headless_browser import HeadlessBrowser
-from base_controllers.utils.meshcat_server import LOOPBACK
-from base_controllers.utils.web_viewer import ROOT, client, scene_paths_expression, scene_ready_expression
 from net_tools import LOOPBACK_HEX, listening
+from viewer.meshcat_server import LOOPBACK
+from viewer.web_viewer import ROOT, client, scene_paths_expression, scene_ready_expression
+
+# rostest puts only this script's folder on sys.path; the test tools are in tests/tools.
+sys.path.append(str(Path(__file__).resolve().parents[1] / "tools"))
+from headless_browser import HeadlessBrowser  # noqa: E402
 
 #: Wall time allowed for the viewer to come up and for the page to load its scene, s.
 WAIT = 90.0

@@ -17,7 +17,8 @@ import tornado.httpclient
 import tornado.websocket
 import zmq
 
-from base_controllers.utils.console import (
+from topic_plot.core import SpecSyntaxError, parse_arguments
+from viewer.console import (
     DEFAULT_PLOTS,
     BurstPacer,
     MAX_PUSH_FORCE,
@@ -30,8 +31,7 @@ from base_controllers.utils.console import (
     default_plot,
     split_plot_text,
 )
-from base_controllers.utils.meshcat_server import LOOPBACK, start_server
-from base_controllers.utils.topic_plot import SpecSyntaxError, parse_arguments
+from viewer.meshcat_server import LOOPBACK, start_server
 
 
 def test_presets_are_valid_plot_topics_arguments_and_the_launch_value_wins() -> None:

@@ -17,13 +17,13 @@ from base_controllers.components.obstacle_avoidance.convex_obstacles import (
     CylinderObstacle,
     Proximity,
 )
-from base_controllers.components.obstacle_avoidance.convex_program import (
+from base_controllers.components.obstacle_avoidance.obstacle_collection import ObstacleCollection
+from base_controllers.components.obstacle_avoidance.vertical_prisms import UNBOUNDED, VerticalPrisms
+from convex_program import (  # tests/tools, on sys.path by tests/conftest.py
     TIGHT_CLARABEL,
     ParametricClosestPoint,
     solve_closest_point,
 )
-from base_controllers.components.obstacle_avoidance.obstacle_collection import ObstacleCollection
-from base_controllers.components.obstacle_avoidance.vertical_prisms import UNBOUNDED, VerticalPrisms
 
 # The lab's obstacles, world frame (ERRATA: Locosim's values).
 CUBE = BoxObstacle.cube(0.25, np.array([0.125, 0.75, 0.975]))

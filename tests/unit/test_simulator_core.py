@@ -459,15 +459,15 @@ def test_set_pids_is_all_or_nothing(sim_factory) -> None:
     before = sim.gains
     for kp in ([-1.0] * 6, [float("nan")] * 6):
         with pytest.raises(ValueError, match="kp"):
-            sim.set_pids(names, kp, [0.0] * 6, [1.0] * 6)
+            sim.set_pids(names, kp=kp, kd=[1.0] * 6, ki=[0.0] * 6)
     with pytest.raises(ValueError, match="unknown joint"):
-        sim.set_pids(["elbow_joint", "no_such_joint"], [1.0, 1.0], [0.0, 0.0], [0.0, 0.0])
-    for old, new in zip(before, sim.gains):
-        np.testing.assert_array_equal(old, new)
-    sim.set_pids(["elbow_joint"], [123.0], [4.0], [5.0])
-    kp, ki, kd = sim.gains
-    assert (kp[2], ki[2], kd[2]) == (123.0, 4.0, 5.0)
-    np.testing.assert_array_equal(kp[:2], before[0][:2])
+        sim.set_pids(["elbow_joint", "no_such_joint"], kp=[1.0, 1.0], kd=[0.0, 0.0], ki=[0.0, 0.0])
+    for name in ("kp", "kd", "ki"):
+        np.testing.assert_array_equal(getattr(before, name), getattr(sim.gains, name))
+    sim.set_pids(["elbow_joint"], kp=[123.0], kd=[5.0], ki=[4.0])
+    gains = sim.gains
+    assert (gains.kp[2], gains.ki[2], gains.kd[2]) == (123.0, 4.0, 5.0)
+    np.testing.assert_array_equal(gains.kp[:2], before.kp[:2])
 
 
 def test_set_model_configuration_teleports_at_rest(sim_factory) -> None:
@@ -550,10 +550,10 @@ def test_bad_commands_and_requests_are_refused_without_stepping(sim_factory) -> 
         sim.set_payload_mass(float("nan"))
     assert sim.payload_mass == 0.0
     with pytest.raises(ValueError, match="unknown joint"):
-        sim.set_pids(["elbow"], [1.0], [0.0], [1.0])
+        sim.set_pids(["elbow"], kp=[1.0], kd=[1.0], ki=[0.0])
     with pytest.raises(ValueError, match="kd must be finite"):
-        sim.set_pids(["elbow_joint"], [1.0], [0.0], [np.nan])
-    np.testing.assert_array_equal(sim.gains[0], [300.0, 300.0, 300.0, 30.0, 30.0, 1.0])
+        sim.set_pids(["elbow_joint"], kp=[1.0], kd=[np.nan], ki=[0.0])
+    np.testing.assert_array_equal(sim.gains.kp, [300.0, 300.0, 300.0, 30.0, 30.0, 1.0])
     with pytest.raises(ValueError, match="2 joint names but 1 positions"):
         sim.set_model_configuration(["elbow_joint", "wrist_1_joint"], [0.0])
     with pytest.raises(ValueError, match="must be finite"):

@@ -27,7 +27,7 @@ LIMITS = np.array([150.0, 150.0, 150.0, 28.0, 28.0, 28.0])
 
 def test_pid_law_with_feedforward_and_integral() -> None:
     kp, ki, kd = np.full(6, 10.0), np.full(6, 4.0), np.full(6, 2.0)
-    pid = JointPIDController(NAMES, kp, ki, kd, LIMITS)
+    pid = JointPIDController(NAMES, LIMITS, kp=kp, kd=kd, ki=ki)
     q, qd = np.zeros(6), np.full(6, 0.5)
     q_des, qd_des, ffwd = np.full(6, 0.1), np.full(6, 0.2), np.arange(6.0)
     first = pid.torque(q, qd, q_des, qd_des, ffwd, 0.01)
@@ -37,7 +37,7 @@ def test_pid_law_with_feedforward_and_integral() -> None:
 
 
 def test_pid_saturates_and_bounds_the_integral() -> None:
-    pid = JointPIDController(NAMES, np.zeros(6), np.full(6, 100.0), np.zeros(6), LIMITS)
+    pid = JointPIDController(NAMES, LIMITS, kp=np.zeros(6), kd=np.zeros(6), ki=np.full(6, 100.0))
     for _ in range(1000):
         tau = pid.torque(np.zeros(6), np.zeros(6), np.ones(6), np.zeros(6), np.zeros(6), 0.01)
     np.testing.assert_allclose(tau, LIMITS)
@@ -46,14 +46,14 @@ def test_pid_saturates_and_bounds_the_integral() -> None:
 
 
 def test_pid_rejects_bad_gains_and_keeps_the_old_ones() -> None:
-    pid = JointPIDController(NAMES, np.ones(6), np.zeros(6), np.ones(6), LIMITS)
+    pid = JointPIDController(NAMES, LIMITS, kp=np.ones(6), kd=np.ones(6), ki=np.zeros(6))
     with pytest.raises(ValueError, match="kd must be finite and non-negative"):
-        pid.set_gains(["elbow_joint"], [1.0], [0.0], [-2.0])
+        pid.set_gains(["elbow_joint"], kp=[1.0], kd=[-2.0], ki=[0.0])
     with pytest.raises(ValueError, match="repeated joint"):
-        pid.set_gains(["elbow_joint", "elbow_joint"], [1.0, 1.0], [0.0, 0.0], [0.0, 0.0])
+        pid.set_gains(["elbow_joint", "elbow_joint"], kp=[1.0, 1.0], kd=[0.0, 0.0], ki=[0.0, 0.0])
     with pytest.raises(ValueError, match="2 joints but"):
-        pid.set_gains(["elbow_joint", "wrist_1_joint"], [1.0], [0.0, 0.0], [0.0, 0.0])
-    np.testing.assert_array_equal(pid.gains[2], np.ones(6))
+        pid.set_gains(["elbow_joint", "wrist_1_joint"], kp=[1.0], kd=[0.0, 0.0], ki=[0.0, 0.0])
+    np.testing.assert_array_equal(pid.gains.kd, np.ones(6))
 
 
 # ---------------------------------------------------------------- wrench schedule and sensor
@@ -241,7 +241,7 @@ def test_a_source_with_a_repeated_joint_still_refuses_every_command() -> None:
 
 def test_pd_law_without_integral_matches_the_formula() -> None:
     kp, kd = np.array([300.0, 300.0, 300.0, 30.0, 30.0, 1.0]), np.array([20.0, 20.0, 20.0, 5.0, 5.0, 0.5])
-    pid = JointPIDController(NAMES, kp, np.zeros(6), kd, LIMITS)
+    pid = JointPIDController(NAMES, LIMITS, kp=kp, kd=kd, ki=np.zeros(6))
     rng = np.random.default_rng(8)
     for _ in range(20):
         q, qd, q_des, qd_des, ffwd = (rng.normal(0, 1, 6) for _ in range(5))

@@ -11,7 +11,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64, Header
 from visualization_msgs.msg import Marker, MarkerArray
 
-from base_controllers.utils.topic_plot import (
+from topic_plot.core import (
     ExtractionError,
     NonNumericFieldError,
     Recording,
@@ -29,7 +29,7 @@ from base_controllers.utils.topic_plot import (
     resolve_groups,
     split_topic,
 )
-from base_controllers.utils.topic_plot_figure import TopicFigure
+from topic_plot.figure import TopicFigure
 
 LOOKUP = roslib.message.get_message_class
 TOPICS = {

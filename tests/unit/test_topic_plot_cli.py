@@ -13,7 +13,7 @@ from geometry_msgs.msg import Pose, WrenchStamped
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64, Header
 
-from base_controllers.utils.topic_plot import read_csv
+from topic_plot.core import read_csv
 
 SCRIPT = Path(__file__).resolve().parents[2] / "robot_control" / "scripts" / "plot_topics"
 #: 2 s of a fake lab: joint states at 100 Hz, contact force at 50 Hz (a 30 N push from 0.5 s to 1.5 s),

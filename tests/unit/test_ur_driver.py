@@ -7,6 +7,7 @@ from scipy.spatial.transform import Rotation
 
 from lab_exercises.L8_admittance import load_parameters
 from base_controllers.utils.parameters import ConfigError
+from ros_impedance_controller.errors import ParameterError
 from ros_impedance_controller.sim_config import ControlType, SimConfig
 from ros_impedance_controller.ur_driver_emulation import (
     BEST_EFFORT,
@@ -14,7 +15,6 @@ from ros_impedance_controller.ur_driver_emulation import (
     STRICT,
     TORQUE_CONSTANTS,
     ControllerManager,
-    DriverParameterError,
     WristSensor,
     driver_sim_config,
     motor_currents,
@@ -45,7 +45,7 @@ def test_driver_options_defaults_and_the_rest_untouched() -> None:
     ({"loop_hz": 125}, ("loop_hz", "driver:=ur")),
 ])
 def test_bad_driver_options_are_refused_naming_them(params: dict, words: tuple[str, ...]) -> None:
-    with pytest.raises(DriverParameterError) as error:
+    with pytest.raises(ParameterError) as error:
         pop_driver_options(params)
     for word in words:
         assert word in str(error.value)

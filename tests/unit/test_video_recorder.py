@@ -11,6 +11,7 @@ import pytest
 from PIL import Image, ImageChops
 
 from base_controllers.utils.robot_model import urdf_path
+from ros_impedance_controller.errors import ParameterError
 from ros_impedance_controller.sim_config import UR5_JOINT_NAMES
 from ros_impedance_controller.urdf_resources import resolve_package_uris
 from ros_impedance_controller.video_recorder import (
@@ -70,7 +71,7 @@ def test_options_defaults_and_removal_from_the_node_parameters() -> None:
     ],
 )
 def test_bad_options_are_refused_by_name(params: dict, message: str) -> None:
-    with pytest.raises(VideoError, match=message):
+    with pytest.raises(ParameterError, match=message):
         pop_video_options(params)
 
 

@@ -9,9 +9,9 @@ import pytest
 from geometry_msgs.msg import Point
 
 from base_controllers.utils import rviz_markers as rm
-from base_controllers.utils.collada import ColladaError, load_collada
 from base_controllers.utils.robot_model import getRobotModel
-from base_controllers.utils.scene import (
+from viewer.collada import ColladaError, load_collada
+from viewer.scene import (
     CameraView,
     MarkerError,
     Trail,

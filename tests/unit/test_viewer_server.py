@@ -21,11 +21,11 @@ import umsgpack
 
 from base_controllers.params import base_offset
 from base_controllers.utils import rviz_markers as rm
-from base_controllers.utils.meshcat_server import LOOPBACK, ViewerServerError, check_port, start_server
 from base_controllers.utils.robot_model import getRobotModel
-from base_controllers.utils.scene import CameraView
-from base_controllers.utils.web_viewer import ROBOT, ROOT, WebViewer
 from ros_impedance_controller.world_description import load_world
+from viewer.meshcat_server import LOOPBACK, ViewerServerError, check_port, start_server
+from viewer.scene import CameraView
+from viewer.web_viewer import ROBOT, ROOT, WebViewer
 
 # The /proc/net/tcp reader is shared with the viewer's rostest node (tests/ros).
 sys.path.append(str(Path(__file__).resolve().parents[1] / "ros"))
@@ -102,7 +102,7 @@ def test_port_in_use_and_bad_ports_are_refused_clearly() -> None:
 
 def test_server_stops_when_its_parent_exits() -> None:
     script = (
-        "from base_controllers.utils.meshcat_server import start_server\n"
+        "from viewer.meshcat_server import start_server\n"
         "s = start_server(0)\nprint(s.process.pid, s.port, flush=True)\n"
     )
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60, check=True)

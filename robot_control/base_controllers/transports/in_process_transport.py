@@ -1,9 +1,36 @@
 """Transport that drives the PyBullet simulator core directly, without ROS."""
 from __future__ import annotations
 
+from collections.abc import Mapping
+from typing import Any
+
 import numpy as np
 
 from base_controllers.transports.robot_transport import JointStateSample, RobotTransport, TransportError
+from base_controllers.utils.robot_model import urdf_path
+
+
+def simulator_config(robot_name: str, params: Mapping[str, Any], control_type: str, **sim_options: Any):
+    """The simulator core's ``SimConfig`` for the robot ``robot_name`` with the parameters ``params``.
+
+    ``params`` holds ``params.robot_params`` keys (``joint_names``, ``spawn_x/y/z``
+    in m, ``dt`` in s, the gains ``kp``, ``kd``, ``ki``); ``control_type`` is
+    "torque" or "position"; ``sim_options`` are further ``SimConfig`` fields
+    (``world``, ``payload_mass``, ...). Raises ValueError naming a bad value.
+    """
+    from ros_impedance_controller.simulator_core import SimConfig
+
+    return SimConfig(
+        urdf_path=str(urdf_path(robot_name)),
+        joint_names=list(params["joint_names"]),
+        spawn=(float(params["spawn_x"]), float(params["spawn_y"]), float(params["spawn_z"])),
+        dt=float(params["dt"]),
+        control_type=control_type,
+        kp=np.asarray(params["kp"], dtype=float),
+        kd=np.asarray(params["kd"], dtype=float),
+        ki=np.asarray(params["ki"], dtype=float),
+        **sim_options,
+    )
 
 
 class InProcessTransport(RobotTransport):
@@ -20,6 +47,14 @@ class InProcessTransport(RobotTransport):
         self.joint_names = list(simulator.joint_names)
         self._state = self._sample(simulator.get_state())
         self._fresh = True
+
+    @classmethod
+    def for_robot(cls, robot_name: str, params: Mapping[str, Any], control_type: str,
+                  **sim_options: Any) -> InProcessTransport:
+        """A transport to a new PyBullet simulator core built from the robot parameters (``simulator_config``)."""
+        from ros_impedance_controller.simulator_core import PyBulletSimulator
+
+        return cls(PyBulletSimulator(simulator_config(robot_name, params, control_type, **sim_options)))
 
     @staticmethod
     def _sample(state) -> JointStateSample:
@@ -45,9 +80,9 @@ class InProcessTransport(RobotTransport):
         self._state = self._sample(self.simulator.step(q_des, qd_des, tau_ffwd))
         self._fresh = True
 
-    def set_pids(self, kp: np.ndarray, kd: np.ndarray, ki: np.ndarray) -> bool:
+    def set_pids(self, *, kp: np.ndarray, kd: np.ndarray, ki: np.ndarray) -> bool:
         try:
-            self.simulator.set_pids(self.joint_names, kp, ki, kd)
+            self.simulator.set_pids(self.joint_names, kp=kp, kd=kd, ki=ki)
         except ValueError:
             return False
         return True

@@ -7,6 +7,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from base_controllers.errors import BaseControllersError
+
 #: ``__slots__`` for the per-tick sample where dataclasses can make them (3.10+); plain on 3.8.
 _SLOTS = {"slots": True} if sys.version_info >= (3, 10) else {}
 
@@ -31,7 +33,7 @@ class JointStateSample:
     wrench: np.ndarray = field(default_factory=lambda: np.zeros(6))
 
 
-class TransportError(RuntimeError):
+class TransportError(BaseControllersError, RuntimeError):
     """The robot cannot be reached or refused a request."""
 
 
@@ -58,7 +60,7 @@ class RobotTransport(ABC):
         """Joint position (rad), velocity (rad/s) set-points and feed-forward torques (N m)."""
 
     @abstractmethod
-    def set_pids(self, kp: np.ndarray, kd: np.ndarray, ki: np.ndarray) -> bool:
+    def set_pids(self, *, kp: np.ndarray, kd: np.ndarray, ki: np.ndarray) -> bool:
         """Joint PD(I) gains of the torque-mode loop; False when the robot refuses them."""
 
     @abstractmethod

@@ -335,7 +335,7 @@ class UrDriverTransport(RobotTransport):
         self._command.data = q_des.tolist()
         self._pub.publish(self._command)
 
-    def set_pids(self, kp: np.ndarray, kd: np.ndarray, ki: np.ndarray) -> bool:
+    def set_pids(self, *, kp: np.ndarray, kd: np.ndarray, ki: np.ndarray) -> bool:
         rospy.logerr("ur driver: joint gains cannot be set on the real robot (position interface only)")
         return False
 

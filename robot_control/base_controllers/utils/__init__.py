@@ -1,1 +1,1 @@
-"""Math tools, plotting and rviz markers."""
+"""Utilities of the controller and the lab: math tools, parameters, plotting, rviz markers, logs."""

@@ -18,6 +18,8 @@ import numpy as np
 import pinocchio as pin
 from scipy.linalg import lapack
 
+from ros_impedance_controller.finite import finite_vector
+
 __all__ = [
     "Math",
     "angularAccelerationToEulerAccelerations",
@@ -35,10 +37,7 @@ __all__ = [
 
 def _as_vector3(value: np.ndarray, name: str) -> np.ndarray:
     """``value`` as a finite float (3,) array; ValueError naming ``name`` otherwise."""
-    vec = np.asarray(value, dtype=float).reshape(-1)
-    if vec.shape != (3,) or not np.all(np.isfinite(vec)):
-        raise ValueError(f"{name} must be 3 finite numbers, got {value!r}")
-    return vec
+    return finite_vector(name, value, 3)
 
 
 def _as_rotation(value: np.ndarray, name: str, tol: float = 1e-6) -> np.ndarray:

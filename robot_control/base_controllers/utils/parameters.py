@@ -8,16 +8,20 @@ scalar where a vector is expected is refused (give every element).
 """
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
-from collections.abc import Callable, Mapping
 
 import numpy as np
-import yaml
+
+from base_controllers.errors import BaseControllersError
+from ros_impedance_controller.errors import ParameterError
+from ros_impedance_controller.finite import all_finite
+from ros_impedance_controller.parameter_parsing import from_yaml_text
 
 
-class ConfigError(ValueError):
-    """A configuration value is unknown, malformed or out of range; the message names it."""
+class ConfigError(BaseControllersError, ParameterError):
+    """A lab or robot parameter that is unknown, malformed or out of range; the message names it."""
 
 
 @dataclass(frozen=True)
@@ -36,17 +40,8 @@ class Constraint:
     choices: tuple[str, ...] | None = None
 
 
-def _parse_raw(name: str, raw: Any) -> Any:
-    if isinstance(raw, str):
-        try:
-            return yaml.safe_load(raw) if raw.strip() else raw
-        except yaml.YAMLError as exc:
-            raise ConfigError(f"parameter '{name}': cannot parse {raw!r}: {exc}") from exc
-    return raw
-
-
 def _check_numbers(name: str, value: np.ndarray, constraint: Constraint | None) -> None:
-    if not np.all(np.isfinite(value)):
+    if not all_finite(value.ravel().tolist()):
         raise ConfigError(f"parameter '{name}': {value.tolist()} is not finite")
     if constraint is None:
         return
@@ -65,7 +60,7 @@ def coerce(name: str, raw: Any, default: Any, constraint: Constraint | None = No
     Raises:
         ConfigError: naming ``name`` and the bad value.
     """
-    value = _parse_raw(name, raw)
+    value = from_yaml_text(f"parameter '{name}'", raw, error=ConfigError)
     if isinstance(default, bool):
         if isinstance(value, bool):
             return value

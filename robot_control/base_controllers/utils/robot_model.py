@@ -14,6 +14,8 @@ from pathlib import Path
 import example_robot_data
 import pinocchio as pin
 
+from base_controllers.errors import BaseControllersError
+
 #: Control-point frames of the obstacle-avoidance planner (lab text, section 3).
 CONTROL_POINT_FRAMES: tuple[str, ...] = (
     "tool0",
@@ -24,7 +26,7 @@ CONTROL_POINT_FRAMES: tuple[str, ...] = (
 )
 
 
-class RobotModelError(RuntimeError):
+class RobotModelError(BaseControllersError, RuntimeError):
     """The robot description cannot be found or loaded."""
 
 

@@ -15,6 +15,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .errors import ImpedanceControllerError
+from .finite import all_finite
+
 #: The element types of the vectors ``_plain_command`` takes.
 _FLOAT_ONLY = {float}
 
@@ -37,7 +40,7 @@ class JointCommand:
         return cls(q_des=q, qd_des=np.zeros_like(q), tau_ffwd=tau)
 
 
-class CommandError(ValueError):
+class CommandError(ImpedanceControllerError, ValueError):
     """A command refused as a whole.
 
     ``reason`` names the kind of fault (one of ``REASONS``), ``field`` the
@@ -65,8 +68,7 @@ def _field(label: str, values: Sequence[float], count: int, required: bool) -> l
         return [0.0] * count
     if len(array) != count:
         raise CommandError("wrong length", label, f"command: {label} has {len(array)} values for {count} joints")
-    # A sum of finite numbers is finite unless it overflows: then look at each value.
-    if not math.isfinite(sum(array)) and not all(math.isfinite(v) for v in array):
+    if not all_finite(array):
         raise CommandError("non-finite value", label, f"command: {label} must be finite, got {array}")
     return array
 

@@ -11,8 +11,22 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
+
+
+@dataclass(frozen=True)
+class JointGains:
+    """Joint PID gains in one joint order: ``kp`` in N m/rad, ``kd`` in N m s/rad, ``ki`` in N m/(rad s).
+
+    Read by name only (``gains.kp``): the class is not a tuple, so no order of
+    three gain vectors can be mixed up.
+    """
+
+    kp: np.ndarray
+    kd: np.ndarray
+    ki: np.ndarray
 
 
 class JointPIDController:
@@ -25,10 +39,11 @@ class JointPIDController:
     def __init__(
         self,
         joint_names: Sequence[str],
-        kp: np.ndarray,
-        ki: np.ndarray,
-        kd: np.ndarray,
         effort_limits: np.ndarray,
+        *,
+        kp: np.ndarray,
+        kd: np.ndarray,
+        ki: np.ndarray,
     ) -> None:
         self._names = tuple(joint_names)
         self._index = {name: i for i, name in enumerate(self._names)}
@@ -42,7 +57,7 @@ class JointPIDController:
         self._integral = np.zeros(n)
         self._integral_bound = np.zeros(n)
         self._limits_list = self._limits.tolist()
-        self.set_gains(self._names, kp, ki, kd)
+        self.set_gains(self._names, kp=kp, kd=kd, ki=ki)
 
     @property
     def joint_names(self) -> tuple[str, ...]:
@@ -50,16 +65,18 @@ class JointPIDController:
         return self._names
 
     @property
-    def gains(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Copies of (kp, ki, kd) in ``joint_names`` order."""
-        return self._kp.copy(), self._ki.copy(), self._kd.copy()
+    def gains(self) -> JointGains:
+        """Copies of the gains in ``joint_names`` order."""
+        return JointGains(kp=self._kp.copy(), kd=self._kd.copy(), ki=self._ki.copy())
 
     @property
     def effort_limits(self) -> np.ndarray:
         """Saturation torque of each joint, N m."""
         return self._limits.copy()
 
-    def set_gains(self, joint_names: Sequence[str], kp: Sequence[float], ki: Sequence[float], kd: Sequence[float]) -> None:
+    def set_gains(
+        self, joint_names: Sequence[str], *, kp: Sequence[float], kd: Sequence[float], ki: Sequence[float]
+    ) -> None:
         """Set the gains of the named joints; all or nothing.
 
         Raises ValueError (gains unchanged) on an unknown joint, a repeated

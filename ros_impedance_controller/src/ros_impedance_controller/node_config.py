@@ -7,7 +7,6 @@ booleans, lists possibly as YAML text ("[0, -1.5, 1]"): all are accepted.
 """
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -16,6 +15,9 @@ from typing import Any
 import numpy as np
 import yaml
 
+from .errors import ParameterError
+from .joint_controller import JointGains
+from .parameter_parsing import as_bool, as_list, as_number, as_vector
 from .sim_config import UR5_JOINT_NAMES, ControlType, SimConfig
 from .world_description import WorldError, world_path
 
@@ -49,10 +51,6 @@ PARAMETERS: dict[str, str] = {
 }
 
 
-class ParameterError(ValueError):
-    """A private parameter the node refuses."""
-
-
 @dataclass(frozen=True)
 class NodeOptions:
     """Node behaviour around the core: names, lockstep and pacing."""
@@ -65,43 +63,19 @@ class NodeOptions:
 
 
 def _as_bool(name: str, value: Any) -> bool:
-    if isinstance(value, bool):
-        return value
-    if isinstance(value, str) and value.strip().lower() in ("true", "false"):
-        return value.strip().lower() == "true"
-    if isinstance(value, int) and value in (0, 1):
-        return bool(value)
-    raise ParameterError(f"parameter {name} must be true or false, got {value!r}")
+    return as_bool(f"parameter {name}", value)
 
 
 def _as_float(name: str, value: Any) -> float:
-    if isinstance(value, bool):
-        raise ParameterError(f"parameter {name} must be a number, got {value!r}")
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise ParameterError(f"parameter {name} must be a number, got {value!r}") from None
-    if not math.isfinite(number):
-        raise ParameterError(f"parameter {name} must be finite, got {value!r}")
-    return number
+    return as_number(f"parameter {name}", value)
 
 
 def _as_list(name: str, value: Any) -> list:
-    if isinstance(value, str):
-        try:
-            value = yaml.safe_load(value)
-        except yaml.YAMLError:
-            raise ParameterError(f"parameter {name} must be a list, got {value!r}") from None
-    if not isinstance(value, (list, tuple)):
-        raise ParameterError(f"parameter {name} must be a list, got {value!r}")
-    return list(value)
+    return as_list(f"parameter {name}", value)
 
 
 def _as_vector(name: str, value: Any, size: int) -> np.ndarray:
-    items = _as_list(name, value)
-    if len(items) != size:
-        raise ParameterError(f"parameter {name} must have {size} values, got {len(items)}: {value!r}")
-    return np.array([_as_float(name, v) for v in items])
+    return as_vector(f"parameter {name}", value, size)
 
 
 def load_gain_file(path: Path) -> dict:
@@ -114,8 +88,8 @@ def load_gain_file(path: Path) -> dict:
     return data["gains"]
 
 
-def parse_gains(gains: Any, joint_names: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(kp, ki, kd) in ``joint_names`` order from ``{joint: {p, i, d}}``; every joint must be there."""
+def parse_gains(gains: Any, joint_names: tuple[str, ...]) -> JointGains:
+    """The gains in ``joint_names`` order from ``{joint: {p, i, d}}``; every joint must be there."""
     if not isinstance(gains, Mapping):
         raise ParameterError(f"parameter gains must map joint names to {{p, i, d}}, got {gains!r}")
     unknown = sorted(set(gains) - set(joint_names))
@@ -132,7 +106,7 @@ def parse_gains(gains: Any, joint_names: tuple[str, ...]) -> tuple[np.ndarray, n
             if value < 0.0:
                 raise ParameterError(f"parameter gains/{joint}/{key} must be non-negative, got {value}")
             vector[index] = value
-    return kp, ki, kd
+    return JointGains(kp=kp, kd=kd, ki=ki)
 
 
 def parse_parameters(params: Mapping[str, Any], default_urdf: Path | None) -> tuple[SimConfig, NodeOptions]:
@@ -161,7 +135,7 @@ def parse_parameters(params: Mapping[str, Any], default_urdf: Path | None) -> tu
         gains = params["gains"]
     else:
         gains = load_gain_file(CONFIG_DIR / f"joint_gains_{robot_name}.yaml")
-    kp, ki, kd = parse_gains(gains, joint_names)
+    joint_gains = parse_gains(gains, joint_names)
     substeps_value = _as_float("substeps", params.get("substeps", 1))
     if substeps_value != int(substeps_value) or substeps_value < 1:
         raise ParameterError(f"parameter substeps must be a positive integer, got {params.get('substeps')!r}")
@@ -187,9 +161,9 @@ def parse_parameters(params: Mapping[str, Any], default_urdf: Path | None) -> tu
             dt=_as_float("dt", params.get("dt", 0.001)),
             substeps=int(substeps_value),
             control_type=control_type,
-            kp=kp,
-            ki=ki,
-            kd=kd,
+            kp=joint_gains.kp,
+            kd=joint_gains.kd,
+            ki=joint_gains.ki,
             q_init=_as_vector("q_init", params["q_init"], n) if "q_init" in params else np.zeros(n),
             world=None if world in ("", "none") else world,
             gui=gui,

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-#: Joint order of the UR5 (Locosim's).
+#: Joint order of the UR5 (Locosim's) everywhere in this project: commands, states, gains.
 UR5_JOINT_NAMES: tuple[str, ...] = (
     "shoulder_pan_joint",
     "shoulder_lift_joint",
@@ -21,6 +21,9 @@ UR5_JOINT_NAMES: tuple[str, ...] = (
     "wrist_2_joint",
     "wrist_3_joint",
 )
+
+#: Standard gravity, m/s^2 (along -z of the world frame).
+GRAVITY: float = 9.81
 
 
 class ControlType(str, Enum):
@@ -79,7 +82,7 @@ class SimConfig:
     world: str | None = None
     gui: bool = False
     payload_mass: float = 0.0
-    gravity: float = 9.81
+    gravity: float = GRAVITY
     position_gain: float = 0.1
     velocity_gain: float = 1.0
     joint_damping: np.ndarray | None = None

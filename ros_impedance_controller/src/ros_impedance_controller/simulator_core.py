@@ -40,8 +40,10 @@ import numpy as np
 import pybullet as pb
 
 from .body_wrench import BodyWrench, WrenchSchedule
+from .errors import ImpedanceControllerError
+from .finite import all_finite
 from .ft_sensor import environment_wrench
-from .joint_controller import CascadePositionServo, JointPIDController
+from .joint_controller import CascadePositionServo, JointGains, JointPIDController
 from .sim_config import ControlType, SimConfig
 from .sim_state import SimState
 from .urdf_resources import resolve_package_uris
@@ -67,7 +69,7 @@ _SCOPE_SEPARATOR = "::"
 _FLOAT64 = np.dtype(np.float64)
 
 
-class SimulatorError(RuntimeError):
+class SimulatorError(ImpedanceControllerError, RuntimeError):
     """The simulator cannot be built or driven as asked."""
 
 
@@ -137,7 +139,7 @@ class PyBulletSimulator:
         self._robot = self._load_robot()
         self._index_robot()
         self._configure_dynamics()
-        self._pid = JointPIDController(cfg.joint_names, cfg.kp, cfg.ki, cfg.kd, self._effort_limits)
+        self._pid = JointPIDController(cfg.joint_names, self._effort_limits, kp=cfg.kp, kd=cfg.kd, ki=cfg.ki)
         for i, joint in enumerate(self._joints):
             pb.resetJointState(self._robot, joint, float(cfg.q_init[i]), 0.0, physicsClientId=client)
         pb.enableJointForceTorqueSensor(self._robot, self._sensor_joint, True, physicsClientId=client)
@@ -282,8 +284,8 @@ class PyBulletSimulator:
         return self._speed_limits.copy()
 
     @property
-    def gains(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(kp, ki, kd) of the torque-mode joint loop, ``joint_names`` order."""
+    def gains(self) -> JointGains:
+        """Gains of the torque-mode joint loop, ``joint_names`` order."""
         return self._pid.gains
 
     @property
@@ -433,8 +435,7 @@ class PyBulletSimulator:
             values = np.asarray(value, dtype=float).reshape(-1).tolist()
             if len(values) != count:
                 raise ValueError(f"{name} must have {count} values (joints {list(self.joint_names)}), got {len(values)}")
-        # A sum of finite numbers is finite unless it overflows: then look at each value.
-        if not math.isfinite(sum(values)) and not all(math.isfinite(v) for v in values):
+        if not all_finite(values):
             raise ValueError(f"{name} must be finite, got {values}")
         return values
 
@@ -590,13 +591,15 @@ class PyBulletSimulator:
 
     # ------------------------------------------------------------------ configuration
 
-    def set_pids(self, joint_names: Sequence[str], kp: Sequence[float], ki: Sequence[float], kd: Sequence[float]) -> None:
+    def set_pids(
+        self, joint_names: Sequence[str], *, kp: Sequence[float], kd: Sequence[float], ki: Sequence[float]
+    ) -> None:
         """Set torque-mode gains of the named joints (Locosim's /set_pids).
 
         All or nothing: ValueError on an unknown joint or a negative or
         non-finite gain, and the gains stay as they were.
         """
-        self._pid.set_gains(joint_names, kp, ki, kd)
+        self._pid.set_gains(joint_names, kp=kp, kd=kd, ki=ki)
 
     def set_model_configuration(self, joint_names: Sequence[str], positions: Sequence[float]) -> None:
         """Teleport the named joints to ``positions`` (rad), at rest; the others keep their state.

@@ -23,6 +23,9 @@ from typing import Any
 
 import numpy as np
 
+from .errors import ParameterError
+from .parameter_parsing import as_bool, as_number, as_vector
+
 #: Values of the node's ``driver`` parameter.
 DRIVERS = ("impedance", "ur")
 #: Controller type of the position group controller Locosim adds to the driver's controllers file.
@@ -46,40 +49,6 @@ UR_PARAMETERS: dict[str, str] = {
     "protective_stop_force": "ur: tool force (N) beyond which the robot goes into protective stop (UR default 150)",
     "payload_after_zero": "ur: the payload_mass is mounted at the first zero_ftsensor call (the tool is zeroed empty)",
 }
-
-
-class DriverParameterError(ValueError):
-    """A ``driver`` parameter the node refuses (the message names it)."""
-
-
-def _number(name: str, value: Any) -> float:
-    if isinstance(value, bool):
-        raise DriverParameterError(f"parameter {name} must be a number, got {value!r}")
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise DriverParameterError(f"parameter {name} must be a number, got {value!r}") from None
-    if not math.isfinite(number):
-        raise DriverParameterError(f"parameter {name} must be finite, got {value!r}")
-    return number
-
-
-def _numbers(name: str, value: Any, size: int) -> tuple[float, ...]:
-    if isinstance(value, str):
-        import yaml
-
-        value = yaml.safe_load(value)
-    if not isinstance(value, (list, tuple)) or len(value) != size:
-        raise DriverParameterError(f"parameter {name} must be a list of {size} numbers, got {value!r}")
-    return tuple(_number(name, v) for v in value)
-
-
-def _flag(name: str, value: Any) -> bool:
-    if isinstance(value, bool):
-        return value
-    if isinstance(value, str) and value.strip().lower() in ("true", "false"):
-        return value.strip().lower() == "true"
-    raise DriverParameterError(f"parameter {name} must be true or false, got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -111,30 +80,30 @@ def pop_driver_options(params: Mapping[str, Any]) -> tuple[UrDriverOptions, dict
     given = {name: rest.pop(name) for name in list(rest) if name in UR_PARAMETERS}
     driver = str(given.get("driver", "impedance")).strip()
     if driver not in DRIVERS:
-        raise DriverParameterError(f"parameter driver must be one of {list(DRIVERS)}, got {driver!r}")
+        raise ParameterError(f"parameter driver must be one of {list(DRIVERS)}, got {driver!r}")
     if driver != "ur":
         extra = sorted(set(given) - {"driver"})
         if extra:
-            raise DriverParameterError(f"parameter(s) {extra} apply only with driver:=ur")
+            raise ParameterError(f"parameter(s) {extra} apply only with driver:=ur")
         return UrDriverOptions(driver=driver), rest
-    loop_hz = _number("loop_hz", given.get("loop_hz", 500.0))
+    loop_hz = as_number("parameter loop_hz", given.get("loop_hz", 500.0))
     if not 1.0 <= loop_hz <= 1000.0:
-        raise DriverParameterError(f"parameter loop_hz must be in [1, 1000] Hz, got {loop_hz}")
-    noise = _numbers("ft_noise", given.get("ft_noise", [0.2, 0.005]), 2)
+        raise ParameterError(f"parameter loop_hz must be in [1, 1000] Hz, got {loop_hz}")
+    noise = tuple(as_vector("parameter ft_noise", given.get("ft_noise", [0.2, 0.005]), 2).tolist())
     if min(noise) < 0.0:
-        raise DriverParameterError(f"parameter ft_noise must be >= 0, got {list(noise)}")
-    seed = _number("ft_seed", given.get("ft_seed", 0))
-    stop_force = _number("protective_stop_force", given.get("protective_stop_force", 150.0))
+        raise ParameterError(f"parameter ft_noise must be >= 0, got {list(noise)}")
+    seed = as_number("parameter ft_seed", given.get("ft_seed", 0))
+    stop_force = as_number("parameter protective_stop_force", given.get("protective_stop_force", 150.0))
     if stop_force <= 0.0:
-        raise DriverParameterError(f"parameter protective_stop_force must be > 0 N, got {stop_force}")
+        raise ParameterError(f"parameter protective_stop_force must be > 0 N, got {stop_force}")
     options = UrDriverOptions(
         driver=driver,
         loop_hz=loop_hz,
-        ft_bias=_numbers("ft_bias", given.get("ft_bias", list(UrDriverOptions.ft_bias)), 6),
+        ft_bias=tuple(as_vector("parameter ft_bias", given.get("ft_bias", list(UrDriverOptions.ft_bias)), 6).tolist()),
         ft_noise=(noise[0], noise[1]),
         ft_seed=int(seed),
         protective_stop_force=stop_force,
-        payload_after_zero=_flag("payload_after_zero", given.get("payload_after_zero", True)),
+        payload_after_zero=as_bool("parameter payload_after_zero", given.get("payload_after_zero", True)),
     )
     return options, rest
 

@@ -7,10 +7,12 @@ from pathlib import Path
 
 import rospkg
 
+from .errors import ImpedanceControllerError
+
 _PACKAGE_URI = re.compile(r"package://([A-Za-z0-9_\-]+)/")
 
 
-class UrdfResourceError(RuntimeError):
+class UrdfResourceError(ImpedanceControllerError, RuntimeError):
     """A ``package://`` URI names a package that cannot be found."""
 
 

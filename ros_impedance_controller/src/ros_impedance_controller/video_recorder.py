@@ -52,6 +52,9 @@ from typing import Any
 
 import numpy as np
 
+from .errors import ImpedanceControllerError, ParameterError
+from .parameter_parsing import as_bool, as_number
+
 #: Name of the GIF in the results folder.
 VIDEO_FILE = "video.gif"
 #: Frames in a GIF at most; a longer run keeps every k-th request, each shown k times as long (time lapse).
@@ -81,8 +84,11 @@ VIDEO_PARAMETERS: dict[str, str] = {
 }
 
 
-class VideoError(ValueError):
-    """A video parameter that cannot be used, or a render process that failed."""
+class VideoError(ImpedanceControllerError, ValueError):
+    """A recording that cannot be made: a mesh or URDF the renderer cannot read, a render process that failed.
+
+    A refused video parameter is a ``ParameterError``.
+    """
 
 
 @dataclass(frozen=True)
@@ -113,53 +119,38 @@ class CameraSetup:
     fov: float = 50.0
 
 
-def _as_bool(name: str, value: Any) -> bool:
-    if isinstance(value, bool):
-        return value
-    if isinstance(value, str) and value.strip().lower() in ("true", "false", ""):
-        return value.strip().lower() == "true"
-    if isinstance(value, int) and value in (0, 1):
-        return bool(value)
-    raise VideoError(f"parameter {name} must be true or false, got {value!r}")
-
-
 def parse_size(value: Any) -> tuple[int, int]:
-    """(width, height) px from "480x360", "480,360" or [480, 360]; VideoError otherwise."""
+    """(width, height) px from "480x360", "480,360" or [480, 360]; ParameterError otherwise."""
     items: Sequence[Any]
     if isinstance(value, str):
         items = value.lower().replace("x", ",").strip("[] ").split(",")
     elif isinstance(value, (list, tuple)):
         items = value
     else:
-        raise VideoError(f"parameter video_size must be 'WIDTHxHEIGHT' or [width, height], got {value!r}")
+        raise ParameterError(f"parameter video_size must be 'WIDTHxHEIGHT' or [width, height], got {value!r}")
     try:
         width, height = (int(str(v).strip()) for v in items)
     except ValueError:
-        raise VideoError(f"parameter video_size must be 'WIDTHxHEIGHT' or [width, height], got {value!r}") from None
+        raise ParameterError(f"parameter video_size must be 'WIDTHxHEIGHT' or [width, height], got {value!r}") from None
     if not (16 <= width <= 1920 and 16 <= height <= 1080):
-        raise VideoError(f"parameter video_size must be between 16x16 and 1920x1080 pixels, got {value!r}")
+        raise ParameterError(f"parameter video_size must be between 16x16 and 1920x1080 pixels, got {value!r}")
     return width, height
 
 
 def pop_video_options(params: Mapping[str, Any]) -> tuple[VideoOptions, dict[str, Any]]:
     """The video options from the node's private parameters, and the other parameters.
 
-    Raises VideoError naming the bad value (also for ``video`` without ``results_dir``).
+    Raises ParameterError naming the bad value (also for ``video`` without ``results_dir``).
     """
     rest = {k: v for k, v in params.items() if k not in VIDEO_PARAMETERS}
-    enabled = _as_bool("video", params.get("video", False))
-    try:
-        fps = float(params.get("video_fps", 10.0))
-    except (TypeError, ValueError):
-        raise VideoError(
-            f"parameter video_fps must be a number of frames per s, got {params.get('video_fps')!r}"
-        ) from None
-    if not (math.isfinite(fps) and 0.1 <= fps <= 100.0):
-        raise VideoError(f"parameter video_fps must be in [0.1, 100] frames per simulated s, got {fps}")
+    enabled = as_bool("parameter video", params.get("video", False), empty=False)
+    fps = as_number("parameter video_fps", params.get("video_fps", 10.0))
+    if not 0.1 <= fps <= 100.0:
+        raise ParameterError(f"parameter video_fps must be in [0.1, 100] frames per simulated s, got {fps}")
     size = parse_size(params.get("video_size", "480x360"))
     folder = str(params.get("results_dir", "")).strip()
     if enabled and not folder:
-        raise VideoError("parameter video is true but results_dir is empty: the GIF needs a folder")
+        raise ParameterError("parameter video is true but results_dir is empty: the GIF needs a folder")
     options = VideoOptions(enabled=enabled, fps=fps, size=size, results_dir=Path(folder) if folder else None)
     return options, rest
 

@@ -28,6 +28,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from .errors import ImpedanceControllerError
+
 #: Folder of the world files shipped with this package.
 WORLDS_DIR: Path = Path(__file__).resolve().parents[2] / "worlds"
 
@@ -35,7 +37,7 @@ SHAPES: tuple[str, ...] = ("box", "cylinder", "plane")
 _DEFAULT_RGBA: tuple[float, float, float, float] = (0.5, 0.5, 0.5, 1.0)
 
 
-class WorldError(ValueError):
+class WorldError(ImpedanceControllerError, ValueError):
     """A world name or file that cannot be used."""
 
 

@@ -12,6 +12,8 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from ros_impedance_controller.finite import finite_vector
+
 from .vertical_prisms import UNBOUNDED, Proximity, VerticalPrisms
 
 __all__ = ["BoxObstacle", "ConvexObstacle", "CylinderObstacle", "PrismObstacle", "Proximity"]
@@ -29,10 +31,8 @@ class ConvexObstacle(Protocol):
 
 
 def _as_vector3(value: object, what: str) -> np.ndarray:
-    vector = np.asarray(value, dtype=float).reshape(-1)
-    if vector.shape != (3,) or not np.all(np.isfinite(vector)):
-        raise ValueError(f"{what} must be 3 finite numbers, got {value!r}")
-    return vector
+    """``value`` as a finite float (3,) array; ValueError naming ``what`` otherwise."""
+    return finite_vector(what, value, 3)
 
 
 def _positive(value: float, what: str) -> float:

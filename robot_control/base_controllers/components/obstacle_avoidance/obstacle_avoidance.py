@@ -33,6 +33,7 @@ import pinocchio as pin
 
 from base_controllers.params import base_offset as default_base_offset
 from base_controllers.utils.robot_model import CONTROL_POINT_FRAMES, getRobotModel
+from ros_impedance_controller.finite import finite_vector
 
 from .convex_obstacles import BoxObstacle, ConvexObstacle, CylinderObstacle
 from .field_evaluation import FieldEvaluation
@@ -55,10 +56,7 @@ CYLINDER_NAME: str = "cylinder"
 
 def _vector(value: object, size: int, what: str) -> np.ndarray:
     """``value`` as a finite float vector of the given size (ValueError otherwise)."""
-    vector = np.asarray(value, dtype=float).reshape(-1)
-    if vector.shape != (size,) or not np.all(np.isfinite(vector)):
-        raise ValueError(f"{what} must be {size} finite numbers, got {value!r}")
-    return vector
+    return finite_vector(what, value, size)
 
 
 class ObstacleAvoidance:

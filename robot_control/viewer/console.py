@@ -27,8 +27,10 @@ from dataclasses import dataclass
 from typing import Any, Callable, Mapping, Sequence
 from urllib.parse import urlsplit
 
-from .topic_plot import SpecSyntaxError
+from ros_impedance_controller.parameter_parsing import as_number
+from topic_plot.core import SpecSyntaxError
 
+from .errors import WebViewerError
 #: Samples a second per plotted field sent to the browser (simulated and, through the
 #: subscriber's batching, wall seconds): a 1 kHz topic costs the browser about this many.
 POINTS_PER_SECOND = 60.0
@@ -166,7 +168,7 @@ def _json_number(value: float) -> float | None:
     return value if math.isfinite(value) else None
 
 
-class ControlError(ValueError):
+class ControlError(WebViewerError, ValueError):
     """A control request refused before it reaches the simulator (the message says why)."""
 
 
@@ -212,18 +214,10 @@ class ControlRequest:
 
 
 def _number(value: Any, what: str) -> float:
-    if isinstance(value, bool):
-        raise ControlError(f"{what} must be a number, got {value!r}")
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise ControlError(f"{what} must be a number, got {value!r}") from None
-    if not math.isfinite(number):
-        raise ControlError(f"{what} must be finite, got {value!r}")
-    return number
+    return as_number(what, value, error=ControlError)
 
 
-class OriginError(PermissionError):
+class OriginError(WebViewerError, PermissionError):
     """A request that does not come from the console's own page (cross-site, or a foreign Host name)."""
 
 

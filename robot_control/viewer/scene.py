@@ -23,6 +23,8 @@ from typing import Any
 
 import numpy as np
 
+from .errors import WebViewerError
+
 # visualization_msgs/Marker type and action codes (the message is not imported: no ROS here).
 ARROW, CUBE, SPHERE, CYLINDER, LINE_STRIP, LINE_LIST = 0, 1, 2, 3, 4, 5
 ADD, DELETE, DELETEALL = 0, 2, 3
@@ -32,7 +34,7 @@ _MIN_LENGTH = 1e-6
 _HEAD_FRACTION = 0.23
 
 
-class MarkerError(ValueError):
+class MarkerError(WebViewerError, ValueError):
     """A marker the viewer cannot draw."""
 
 

@@ -11,7 +11,7 @@ from pathlib import Path
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from base_controllers.utils.topic_plot import Recording
+from topic_plot.core import Recording
 
 #: Times above this are wall-clock epochs (no /use_sim_time): the x axis then starts at the first sample, s.
 EPOCH_THRESHOLD = 1e6

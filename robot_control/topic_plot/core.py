@@ -32,6 +32,8 @@ from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
 
+from .errors import TopicPlotError
+
 #: ROS primitive types that are plotted as numbers.
 NUMERIC_TYPES = frozenset({
     "bool", "byte", "char", "int8", "uint8", "int16", "uint16", "int32", "uint32", "int64", "uint64",
@@ -49,7 +51,7 @@ _TYPE = re.compile(r"^(?P<base>[^\[\]]+)(?P<array>\[(?P<size>\d*)\])?$")
 TypeLookup = Callable[[str], "type | None"]
 
 
-class PlotSpecError(ValueError):
+class PlotSpecError(TopicPlotError, ValueError):
     """A field specification that cannot be plotted; the message names the topic or field."""
 
 
@@ -333,7 +335,7 @@ def resolve_groups(groups: Sequence[Sequence[str]], topics: Iterable[str], class
 # ---------------------------------------------------------------- extraction
 
 
-class ExtractionError(LookupError):
+class ExtractionError(TopicPlotError, LookupError):
     """A message does not hold a resolved field (an array element past its end)."""
 
 

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from .convex_obstacles import BoxObstacle, ConvexObstacle, CylinderObstacle
+from base_controllers.components.obstacle_avoidance.convex_obstacles import BoxObstacle, ConvexObstacle, CylinderObstacle
 
 #: Clarabel settings for closest points off the surface accurate to ~1e-9 m
 #: (cvxpy's defaults give ~1e-9 .. 1e-4 m; much tighter ends "optimal_inaccurate").

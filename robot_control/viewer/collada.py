@@ -21,12 +21,14 @@ from pathlib import Path
 
 import numpy as np
 
+from .errors import WebViewerError
+
 _NS = "{http://www.collada.org/2005/11/COLLADASchema}"
 #: Colour of a material without a diffuse colour (RGBA).
 DEFAULT_RGBA: tuple[float, float, float, float] = (0.7, 0.7, 0.7, 1.0)
 
 
-class ColladaError(ValueError):
+class ColladaError(WebViewerError, ValueError):
     """A .dae file this reader cannot turn into triangle meshes."""
 
 

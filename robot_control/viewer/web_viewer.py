@@ -33,6 +33,7 @@ with warnings.catch_warnings():
     import meshcat.geometry as mg
     from meshcat.visualizer import ViewerWindow
 
+from .errors import WebViewerError
 from .collada import ColladaError, load_collada
 from .scene import ADD, DELETE, DELETEALL, CameraView, MarkerError, Shape, Trail, marker_shapes, translation
 
@@ -56,7 +57,7 @@ BACKGROUND_BOTTOM = (0.80, 0.82, 0.86)
 COMMAND_TIMEOUT_MS = 5000
 
 
-class ViewerError(RuntimeError):
+class ViewerError(WebViewerError, RuntimeError):
     """The scene cannot be built (unknown frame) or the server stopped answering."""
 
 

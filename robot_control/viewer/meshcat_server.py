@@ -14,7 +14,7 @@ its sockets bound to the loopback address:
   (``console_server``) and the ZeroMQ link to the viewer node on another
   ``tcp://127.0.0.1:<free port>`` (printed as ``console_url=...``).
 
-Run it with ``python -m base_controllers.utils.meshcat_server --port 7000``
+Run it with ``python -m viewer.meshcat_server --port 7000``
 (``--watch-stdin``: stop when standard input closes, i.e. when the parent
 exits; ``start_server`` passes it); it prints ``zmq_url=...``, ``web_url=...`` and ``bound=<host>:<port>,...``
 (the addresses its sockets really listen on) once ready, or a line
@@ -33,6 +33,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from .errors import WebViewerError
+
 #: The only address the server listens on.
 LOOPBACK = "127.0.0.1"
 #: Default web port (meshcat's own default).
@@ -43,7 +45,7 @@ EXIT_PORT_UNAVAILABLE = 3
 START_TIMEOUT = 20.0
 
 
-class ViewerServerError(RuntimeError):
+class ViewerServerError(WebViewerError, RuntimeError):
     """The meshcat server cannot start (bad port, port in use, child died)."""
 
 
@@ -120,10 +122,10 @@ def start_server(port: Any = DEFAULT_PORT, timeout: float = START_TIMEOUT, conso
     """
     web_port = check_port(port)
     env = dict(os.environ)
-    package_root = str(Path(__file__).resolve().parents[2])
+    package_root = str(Path(__file__).resolve().parents[1])
     env["PYTHONPATH"] = package_root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
     process = subprocess.Popen(
-        [sys.executable, "-u", "-m", "base_controllers.utils.meshcat_server", "--port", str(web_port), "--watch-stdin",
+        [sys.executable, "-u", "-m", "viewer.meshcat_server", "--port", str(web_port), "--watch-stdin",
          *(["--console"] if console else [])],
         stdin=subprocess.PIPE,
         stdout=subprocess.PIPE,

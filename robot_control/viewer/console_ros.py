@@ -40,9 +40,7 @@ from std_srvs.srv import Empty, Trigger
 
 from base_controllers.params import robot_params
 from ros_impedance_controller.srv import ApplyBodyWrench, ApplyBodyWrenchRequest, SetModelConfiguration
-
-from .console import POINTS_PER_SECOND, BurstPacer, ControlRequest, SampleBuffer, split_plot_text
-from .topic_plot import (
+from topic_plot.core import (
     ExtractionError,
     Field,
     PlotSpecError,
@@ -52,6 +50,8 @@ from .topic_plot import (
     parse_arguments,
     resolve_groups,
 )
+
+from .console import POINTS_PER_SECOND, BurstPacer, ControlRequest, SampleBuffer, split_plot_text
 
 #: Wall seconds between two sends of samples to the pages.
 FLUSH_PERIOD = 0.1
