@@ -36,6 +36,8 @@ from base_controllers.utils.set_point_limiter import SetPointLimiter, feasible_a
 from ros_impedance_controller.finite import all_finite
 
 logger = logging.getLogger(__name__)
+#: rospy's log function of each logging level.
+_ROSPY_LOG = {logging.INFO: "loginfo", logging.WARNING: "logwarn", logging.ERROR: "logerr"}
 
 #: Name of the simulator node; Locosim's controller checks for it.
 SIMULATOR_NODE = "/{robot}/ros_impedance_controller"
@@ -90,6 +92,9 @@ class BaseControllerFixed:
             (world, payload_mass, ...), used by ``startSimulator`` in process.
     """
 
+    #: Python logger of the messages in process (over ROS they go to rospy's log).
+    LOGGER: logging.Logger = logger
+
     def __init__(
         self,
         robot_name: str = "ur5",
@@ -114,7 +119,7 @@ class BaseControllerFixed:
         self._launch = None
         #: Logs a progress line every few wall seconds (``phase``: what runs, ``phase_start``,
         #: ``phase_duration``: its start and length in simulated s, 0 = open-ended).
-        self.progress = ProgressReport(self._log_info)
+        self.progress = ProgressReport(self._info)
         self.phase, self.phase_start, self.phase_duration = "start", 0.0, 0.0
         self.initVars()
 
@@ -377,22 +382,29 @@ class BaseControllerFixed:
         return feasible_acceleration(mass, self.h, self._effort_limits, self._nominal_acceleration,
                                      SET_POINT_EFFORT_SHARE, SET_POINT_ACCELERATION_FLOOR)
 
-    def _log_info(self, message: str) -> None:
-        if self.use_ros:
-            import rospy
+    def _log(self, level: int, message: str, throttle: float = 0.0) -> None:
+        """``message`` at ``level`` (``logging.INFO``, ``WARNING``, ``ERROR``): to rospy's log over ROS,
+        else to the Python logger ``LOGGER``; over ROS at most once every ``throttle`` s when positive."""
+        if not self.use_ros:
+            self.LOGGER.log(level, message)
+            return
+        import rospy
 
-            rospy.loginfo(message)
+        name = _ROSPY_LOG[level]
+        if throttle > 0.0:
+            getattr(rospy, f"{name}_throttle")(throttle, message)
         else:
-            logger.info(message)
+            getattr(rospy, name)(message)
+
+    def _info(self, message: str) -> None:
+        self._log(logging.INFO, message)
+
+    def _warn(self, message: str) -> None:
+        self._log(logging.WARNING, message)
 
     def _warn_bad_command(self, command: tuple[np.ndarray, ...]) -> None:
         message = f"refusing a non-finite or malformed command: {[c.tolist() for c in command]}"
-        if self.use_ros:
-            import rospy
-
-            rospy.logerr_throttle(1.0, message)
-        else:
-            logger.error(message)
+        self._log(logging.ERROR, message, throttle=1.0)
 
     def is_shutdown(self) -> bool:
         return self.transport is not None and self.transport.is_shutdown()

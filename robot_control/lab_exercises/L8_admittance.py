@@ -134,6 +134,8 @@ class LabAdmittanceController(BaseControllerFixed):
         sim_options: simulator options in process (``world``, ``payload_mass``).
     """
 
+    LOGGER = logger
+
     def __init__(self, lab: dict, robot_params: dict, transport: str = "ros",
                  sim_options: dict | None = None) -> None:
         self.lab = lab
@@ -238,22 +240,6 @@ class LabAdmittanceController(BaseControllerFixed):
         self.ik_failures += 0 if success else 1
         self.ik_success = bool(success)
         self.out_of_workspace = self.out_of_workspace or bool(out_of_workspace)
-
-    def _warn(self, message: str) -> None:
-        if self.use_ros:
-            import rospy
-
-            rospy.logwarn(message)
-        else:
-            logger.warning(message)
-
-    def _info(self, message: str) -> None:
-        if self.use_ros:
-            import rospy
-
-            rospy.loginfo(message)
-        else:
-            logger.info(message)
 
     # ------------------------------------------------------------------ exercise set-up
     def setupExercise(self) -> None:

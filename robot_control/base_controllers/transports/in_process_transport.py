@@ -6,7 +6,7 @@ from typing import Any
 
 import numpy as np
 
-from base_controllers.transports.robot_transport import JointStateSample, RobotTransport, TransportError
+from base_controllers.transports.robot_transport import JointStateSample, RobotTransport, TransportError, WrenchRequest
 from base_controllers.utils.robot_model import urdf_path
 
 
@@ -87,23 +87,15 @@ class InProcessTransport(RobotTransport):
             return False
         return True
 
-    def apply_body_wrench(
-        self,
-        body_name: str,
-        force: np.ndarray,
-        torque: np.ndarray,
-        duration: float,
-        start_time: float = 0.0,
-        reference_frame: str = "world",
-    ) -> bool:
+    def push(self, request: WrenchRequest) -> bool:
         try:
             self.simulator.apply_body_wrench(
-                body_name,
-                np.asarray(force, dtype=float),
-                np.asarray(torque, dtype=float),
-                reference_frame=reference_frame,
-                start_time=start_time if start_time > 0.0 else None,
-                duration=duration,
+                request.body_name,
+                request.force,
+                request.torque,
+                reference_frame=request.reference_frame,
+                start_time=request.start_time if request.start_time > 0.0 else None,
+                duration=request.duration,
             )
         except ValueError:
             return False

@@ -33,6 +33,27 @@ class JointStateSample:
     wrench: np.ndarray = field(default_factory=lambda: np.zeros(6))
 
 
+@dataclass(frozen=True)
+class WrenchRequest:
+    """An external wrench on a link for a while (Gazebo's apply_body_wrench, about the link origin).
+
+    Attributes:
+        body_name: the link (``tool0`` or ``ur5::tool0``).
+        force: (3,) N, in ``reference_frame`` axes.
+        torque: (3,) N m, in ``reference_frame`` axes.
+        duration: s of sim time (negative: until cleared).
+        start_time: sim time of the start, s (0: now).
+        reference_frame: "world" or a link name.
+    """
+
+    body_name: str
+    force: np.ndarray
+    torque: np.ndarray
+    duration: float
+    start_time: float = 0.0
+    reference_frame: str = "world"
+
+
 class TransportError(BaseControllersError, RuntimeError):
     """The robot cannot be reached or refused a request."""
 
@@ -63,7 +84,6 @@ class RobotTransport(ABC):
     def set_pids(self, *, kp: np.ndarray, kd: np.ndarray, ki: np.ndarray) -> bool:
         """Joint PD(I) gains of the torque-mode loop; False when the robot refuses them."""
 
-    @abstractmethod
     def apply_body_wrench(
         self,
         body_name: str,
@@ -73,7 +93,23 @@ class RobotTransport(ABC):
         start_time: float = 0.0,
         reference_frame: str = "world",
     ) -> bool:
-        """External wrench (N, N m) on a link for ``duration`` s of sim time; False when refused."""
+        """External wrench (N, N m) on a link for ``duration`` s of sim time; False when refused.
+
+        The fields of a ``WrenchRequest``; the transport pushes it with ``push``.
+        """
+        request = WrenchRequest(
+            body_name=body_name,
+            force=np.asarray(force, dtype=float),
+            torque=np.asarray(torque, dtype=float),
+            duration=float(duration),
+            start_time=float(start_time),
+            reference_frame=reference_frame,
+        )
+        return self.push(request)
+
+    def push(self, request: WrenchRequest) -> bool:
+        """Apply ``request`` on the robot; False when refused. Each transport that can push overrides it."""
+        raise NotImplementedError(f"{type(self).__name__} cannot apply a wrench")
 
     def is_shutdown(self) -> bool:
         """True once the controller should stop (Ctrl-C, master gone)."""

@@ -35,11 +35,12 @@ from collections.abc import Callable
 
 import numpy as np
 import rospy
-from geometry_msgs.msg import Point, Vector3, Wrench, WrenchStamped
+from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64MultiArray
 
-from base_controllers.transports.robot_transport import JointStateSample, RobotTransport, TransportError
+from base_controllers.transports.robot_transport import JointStateSample, RobotTransport, TransportError, WrenchRequest
+from base_controllers.transports.ros_messages import TopicsRelease, apply_body_wrench_request
 
 #: The position controller Locosim adds to the driver's controllers file, and its type.
 POSITION_CONTROLLER = "joint_group_pos_controller"
@@ -96,8 +97,7 @@ class UrDriverTransport(RobotTransport):
         self._program_running: bool | None = None
         self._stop_logged = False
         self._streaming = False
-        self._stopping = False
-        self._released = False
+        self._release = TopicsRelease(self._cond)
         #: The emulated driver's push service exists (``sim_driver:=ur``); a real driver has none.
         self._push_service = False
         self._command = Float64MultiArray()
@@ -112,9 +112,7 @@ class UrDriverTransport(RobotTransport):
 
     # ------------------------------------------------------------------ callbacks
     def _on_ros_shutdown(self) -> None:
-        with self._cond:
-            self._stopping = True
-            self._cond.notify_all()
+        self._release.stop()
 
     def _on_program_running(self, msg: Bool) -> None:
         with self._cond:
@@ -326,7 +324,7 @@ class UrDriverTransport(RobotTransport):
     def send_command(self, q_des: np.ndarray, qd_des: np.ndarray, tau_ffwd: np.ndarray) -> None:
         """Publish the positions (rad) on the position group controller; velocities and torques are not sent."""
         with self._cond:
-            if self._stopping or self._program_running is False:
+            if self._release.stopping or self._program_running is False:
                 return
             if not self._streaming:
                 # The stream starts: the states received before it are answered by nobody.
@@ -339,23 +337,17 @@ class UrDriverTransport(RobotTransport):
         rospy.logerr("ur driver: joint gains cannot be set on the real robot (position interface only)")
         return False
 
-    def apply_body_wrench(self, body_name: str, force: np.ndarray, torque: np.ndarray, duration: float,
-                          start_time: float = 0.0, reference_frame: str = "world") -> bool:
+    def push(self, request: WrenchRequest) -> bool:
         """The emulated driver's push (``/pybullet/apply_body_wrench``); on a real arm: push by hand."""
-        from ros_impedance_controller.srv import ApplyBodyWrench, ApplyBodyWrenchRequest
+        from ros_impedance_controller.srv import ApplyBodyWrench
 
         name = PUSH_SERVICE
         if not self._push_service:
-            rospy.logwarn(f"real robot: no simulated push; push the tool by hand now, gently ({force.tolist()} N "
-                          "for the exercise), the emergency stop at hand")
+            rospy.logwarn(f"real robot: no simulated push; push the tool by hand now, gently "
+                          f"({request.force.tolist()} N for the exercise), the emergency stop at hand")
             return False
-        request = ApplyBodyWrenchRequest(
-            body_name=body_name, reference_frame=reference_frame, reference_point=Point(0.0, 0.0, 0.0),
-            wrench=Wrench(force=Vector3(*map(float, force)), torque=Vector3(*map(float, torque))),
-            start_time=rospy.Time.from_sec(start_time), duration=rospy.Duration.from_sec(duration),
-        )
         try:
-            return bool(rospy.ServiceProxy(name, ApplyBodyWrench)(request).success)
+            return bool(rospy.ServiceProxy(name, ApplyBodyWrench)(apply_body_wrench_request(request)).success)
         except rospy.ServiceException as exc:
             rospy.logerr(f"{name} failed: {exc}")
             return False
@@ -366,14 +358,8 @@ class UrDriverTransport(RobotTransport):
         return self._program_running is False
 
     def is_shutdown(self) -> bool:
-        return self._stopping or rospy.is_shutdown()
+        return self._release.stopping or rospy.is_shutdown()
 
     def shutdown(self) -> None:
-        with self._cond:
-            self._stopping = True
-            self._cond.notify_all()
-        if self._released:
-            return
-        self._released = True
-        for handle in (self._sub_state, self._sub_wrench, self._sub_program, self._pub):
-            handle.unregister()
+        self._release.stop()
+        self._release.release((self._sub_state, self._sub_wrench, self._sub_program, self._pub))
