@@ -56,8 +56,6 @@ from ros_impedance_controller.pacing import RealTimePacer
 from ros_impedance_controller.sim_state import SimState
 from ros_impedance_controller.simulator_core import PyBulletSimulator, SimulatorError
 from ros_impedance_controller.srv import (
-    ApplyBodyWrench,
-    ApplyBodyWrenchResponse,
     SetModelConfiguration,
     SetModelConfigurationResponse,
     set_pids,
@@ -67,7 +65,7 @@ from ros_impedance_controller.throttle import KeyedThrottle
 from ros_impedance_controller.ur_driver_emulation import driver_sim_config, pop_driver_options
 from ros_impedance_controller.video_recorder import VideoError, VideoRecorder, pop_video_options
 from ros_impedance_controller.world_description import WorldError
-from ros_impedance_controller.wrench_service import apply_body_wrench
+from ros_impedance_controller.wrench_service import advertise_wrench_services
 
 #: Seconds between two reports of the same kind.
 _WARN_PERIOD = 5.0
@@ -246,8 +244,7 @@ class SimulatorNode:
         self._command_sub = rospy.Subscriber("/command", JointState, self._on_command, queue_size=1, tcp_nodelay=True)
         rospy.Subscriber(f"/{robot}/set_payload_mass", Float64, self._on_payload_mass, queue_size=10)
         rospy.Service("/set_pids", set_pids, self._on_set_pids)
-        rospy.Service("/pybullet/apply_body_wrench", ApplyBodyWrench, self._on_apply_body_wrench)
-        rospy.Service("/pybullet/clear_body_wrenches", Empty, self._on_clear_body_wrenches)
+        advertise_wrench_services(self._sim, self._lock)
         rospy.Service("/pybullet/set_model_configuration", SetModelConfiguration, self._on_set_model_configuration)
         rospy.Service("/pybullet/set_payload_mass", Trigger, self._on_reload_payload_mass)
         rospy.Service("/pybullet/pause_physics", Empty, self._on_pause)
@@ -440,14 +437,6 @@ class SimulatorNode:
             rospy.logerr(f"/set_pids refused, gains unchanged: {exc}")
             return set_pidsResponse(ack=False)
         return set_pidsResponse(ack=True)
-
-    def _on_apply_body_wrench(self, request: ApplyBodyWrench._request_class) -> ApplyBodyWrenchResponse:
-        return apply_body_wrench(self._sim, self._lock, request)
-
-    def _on_clear_body_wrenches(self, _request: object) -> EmptyResponse:
-        with self._lock:
-            self._sim.clear_body_wrenches()
-        return EmptyResponse()
 
     def _on_set_model_configuration(
         self, request: SetModelConfiguration._request_class

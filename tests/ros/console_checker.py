@@ -45,21 +45,13 @@ from viewer.console_ros import SimulatorControls
 # rostest puts only this script's folder on sys.path; the test tools are in tests/tools.
 sys.path.append(str(Path(__file__).resolve().parents[1] / "tools"))
 from headless_browser import HeadlessBrowser  # noqa: E402
+from ros_params import wait_for_param  # noqa: E402
 
 WAIT = 120.0
 FORCE_SPEC = "/ur5/contact_force/wrench/force/z"
 PUSH = 20.0
 PUSH_DURATION = 1.0
 BAD_FIELD = "/ur5/contact_force/wrench/force/w"
-
-
-def _param(name: str, timeout: float) -> object:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if rospy.has_param(name):
-            return rospy.get_param(name)
-        time.sleep(0.2)
-    raise AssertionError(f"{name} not set within {timeout} s: the viewer did not start")
 
 
 class Recorder:
@@ -124,7 +116,7 @@ class ConsoleLabTest(unittest.TestCase):
     def setUpClass(cls) -> None:
         rospy.init_node("console_checker", disable_rostime=True)
         cls.recorder = Recorder()
-        cls.url = str(_param("/web_viewer/console_url", WAIT))
+        cls.url = str(wait_for_param("/web_viewer/console_url", WAIT))
         cls.browser = HeadlessBrowser(1280, 720)
         cls.browser.goto(cls.url)
         cls.browser.wait_for(

@@ -33,6 +33,7 @@ from viewer.web_viewer import ROOT, client, scene_paths_expression, scene_ready_
 # rostest puts only this script's folder on sys.path; the test tools are in tests/tools.
 sys.path.append(str(Path(__file__).resolve().parents[1] / "tools"))
 from headless_browser import HeadlessBrowser  # noqa: E402
+from ros_params import wait_for_param  # noqa: E402
 
 #: Wall time allowed for the viewer to come up and for the page to load its scene, s.
 WAIT = 90.0
@@ -49,15 +50,6 @@ TWO_FRAMES_JS = "new Promise(r => requestAnimationFrame(() => requestAnimationFr
 
 def _visible_js(path: list[str], visible: bool) -> str:
     return f"viewer.scene_tree.find({json.dumps(path)}).object.visible === {str(visible).lower()}"
-
-
-def _param(name: str, timeout: float) -> object:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if rospy.has_param(name):
-            return rospy.get_param(name)
-        time.sleep(0.2)
-    raise AssertionError(f"{name} not set within {timeout} s: the viewer did not start")
 
 
 def _changed(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -89,9 +81,9 @@ class ViewerLabTest(unittest.TestCase):
     @classmethod
     def setUpClass(cls) -> None:
         rospy.init_node("viewer_checker", disable_rostime=True)
-        cls.url = str(_param("/web_viewer/url", WAIT))
-        cls.zmq_url = str(_param("/web_viewer/zmq_url", WAIT))
-        cls.mesh_count = int(_param("/web_viewer/mesh_count", WAIT))
+        cls.url = str(wait_for_param("/web_viewer/url", WAIT))
+        cls.zmq_url = str(wait_for_param("/web_viewer/zmq_url", WAIT))
+        cls.mesh_count = int(wait_for_param("/web_viewer/mesh_count", WAIT))
         cls.shots = Path(rospy.get_param("~screenshots"))
 
     def test_1_page_is_served_on_loopback_only(self) -> None:

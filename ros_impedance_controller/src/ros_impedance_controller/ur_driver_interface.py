@@ -63,11 +63,10 @@ from geometry_msgs.msg import WrenchStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64MultiArray
-from std_srvs.srv import Empty, EmptyResponse, Trigger, TriggerResponse
+from std_srvs.srv import Trigger, TriggerResponse
 
 from ros_impedance_controller.node_config import NodeOptions
 from ros_impedance_controller.simulator_core import PyBulletSimulator
-from ros_impedance_controller.srv import ApplyBodyWrench, ApplyBodyWrenchResponse
 from ros_impedance_controller.ur_driver_emulation import (
     POSITION_CONTROLLER,
     ControllerManager,
@@ -76,7 +75,7 @@ from ros_impedance_controller.ur_driver_emulation import (
     motor_currents,
     tool_force_exceeds,
 )
-from ros_impedance_controller.wrench_service import apply_body_wrench
+from ros_impedance_controller.wrench_service import advertise_wrench_services
 
 #: Longer than this behind the wall clock (s), the real-time loop starts afresh instead of catching up.
 CATCH_UP_LIMIT = 0.25
@@ -149,8 +148,7 @@ class UrDriverNode:
         rospy.Service(f"{cm}/unload_controller", UnloadController, self._on_unload)
         rospy.Service(f"{cm}/switch_controller", SwitchController, self._on_switch)
         rospy.Service(f"/{robot}/ur_hardware_interface/zero_ftsensor", Trigger, self._on_zero)
-        rospy.Service("/pybullet/apply_body_wrench", ApplyBodyWrench, self._on_apply_body_wrench)
-        rospy.Service("/pybullet/clear_body_wrenches", Empty, self._on_clear_body_wrenches)
+        advertise_wrench_services(self._sim, self._lock)
         rospy.Service("/pybullet/protective_stop", Trigger, self._on_protective_stop)
         rospy.on_shutdown(self._wake)
 
@@ -380,11 +378,3 @@ class UrDriverNode:
             if self._program_running:
                 self._protective_stop("requested through /pybullet/protective_stop")
         return TriggerResponse(success=True, message="protective stop")
-
-    def _on_apply_body_wrench(self, request: ApplyBodyWrench._request_class) -> ApplyBodyWrenchResponse:
-        return apply_body_wrench(self._sim, self._lock, request)
-
-    def _on_clear_body_wrenches(self, _request: object) -> EmptyResponse:
-        with self._lock:
-            self._sim.clear_body_wrenches()
-        return EmptyResponse()

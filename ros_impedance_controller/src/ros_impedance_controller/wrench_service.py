@@ -1,12 +1,26 @@
-"""The ``/pybullet/apply_body_wrench`` service body shared by the simulator node and the UR driver emulation."""
+"""The wrench services (``/pybullet/apply_body_wrench``, ``/pybullet/clear_body_wrenches``), shared by the
+simulator node and the UR driver emulation."""
 from __future__ import annotations
 
 import threading
 
 import rospy
+from std_srvs.srv import Empty, EmptyResponse
 
 from ros_impedance_controller.simulator_core import PyBulletSimulator
 from ros_impedance_controller.srv import ApplyBodyWrench, ApplyBodyWrenchResponse
+
+
+def advertise_wrench_services(sim: PyBulletSimulator, lock: threading.Condition | threading.Lock) -> None:
+    """Offer ``/pybullet/apply_body_wrench`` and ``/pybullet/clear_body_wrenches`` on ``sim``, under ``lock``."""
+
+    def clear(_request: object) -> EmptyResponse:
+        with lock:
+            sim.clear_body_wrenches()
+        return EmptyResponse()
+
+    rospy.Service("/pybullet/apply_body_wrench", ApplyBodyWrench, lambda request: apply_body_wrench(sim, lock, request))
+    rospy.Service("/pybullet/clear_body_wrenches", Empty, clear)
 
 
 def apply_body_wrench(sim: PyBulletSimulator, lock: threading.Condition | threading.Lock,
