@@ -17,7 +17,6 @@ import json
 import os
 import signal
 import subprocess
-import threading
 import time
 import unittest
 import xmlrpc.client
@@ -30,6 +29,7 @@ import rostest
 from sensor_msgs.msg import JointState
 
 from base_controllers.utils.robot_model import repository_root
+from sim_client import TopicRecorder
 
 NAMES = ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint", "wrist_2_joint", "wrist_3_joint"]
 SPEED_LIMIT = 3.15
@@ -40,42 +40,19 @@ WAIT = 120.0
 KILL_AFTER = 3.5
 
 
-class Streams:
-    """/command and /ur5/joint_states as received: stamps (s), positions (rad), velocities (rad/s)."""
+STATES = "/ur5/joint_states"
+COMMANDS = "/command"
 
-    def __init__(self) -> None:
-        self._cond = threading.Condition()
-        self.states: list[tuple[float, np.ndarray, np.ndarray]] = []
-        self.commands: list[tuple[float, np.ndarray, np.ndarray]] = []
-        rospy.Subscriber("/ur5/joint_states", JointState, self._on_state, queue_size=100000, tcp_nodelay=True)
-        rospy.Subscriber("/command", JointState, self._on_command, queue_size=100000, tcp_nodelay=True)
 
-    @staticmethod
-    def _ordered(msg: JointState, values) -> np.ndarray:
+def _sample(msg: JointState) -> tuple[float, np.ndarray, np.ndarray]:
+    """(stamp s, positions rad, velocities rad/s) in NAMES order."""
+
+    def ordered(values) -> np.ndarray:
         if not msg.name:
             return np.asarray(values, dtype=float)
         return np.array([values[list(msg.name).index(n)] for n in NAMES], dtype=float)
 
-    def _on_state(self, msg: JointState) -> None:
-        with self._cond:
-            self.states.append((msg.header.stamp.to_sec(), self._ordered(msg, msg.position),
-                                self._ordered(msg, msg.velocity)))
-            self._cond.notify_all()
-
-    def _on_command(self, msg: JointState) -> None:
-        with self._cond:
-            self.commands.append((msg.header.stamp.to_sec(), self._ordered(msg, msg.position),
-                                  self._ordered(msg, msg.velocity)))
-            self._cond.notify_all()
-
-    def wait(self, condition, what: str, timeout: float = WAIT) -> None:
-        with self._cond:
-            if not self._cond.wait_for(lambda: condition(self) or rospy.is_shutdown(), timeout):
-                raise AssertionError(f"{what}: not within {timeout} s")
-
-    def snapshot(self) -> tuple[list, list]:
-        with self._cond:
-            return list(self.states), list(self.commands)
+    return msg.header.stamp.to_sec(), ordered(msg.position), ordered(msg.velocity)
 
 
 def _launch(results: Path, exercise: str, extra: dict[str, str], log: Path) -> subprocess.Popen:
@@ -109,22 +86,24 @@ class RestartCheck(unittest.TestCase):
         results = Path(rospy.get_param("~results_dir"))
         exercise = str(rospy.get_param("~exercise", "1.5"))
         results.mkdir(parents=True, exist_ok=True)
-        streams = Streams()
-        streams.wait(lambda s: len(s.states) > 0, "no joint state from the simulator")
+        streams = TopicRecorder({STATES: _sample, COMMANDS: _sample})
+        streams.wait(lambda r: len(r[STATES]) > 0, "no joint state from the simulator", WAIT)
 
         first = _launch(results / "run1", exercise, {}, results / "run1.log")
         try:
-            streams.wait(lambda s: len(s.commands) > 0, "the first run sent no /command")
-            t_first = streams.commands[0][0]
-            streams.wait(lambda s: s.states[-1][0] >= t_first + KILL_AFTER, "the first run did not get to mid-motion")
+            streams.wait(lambda r: len(r[COMMANDS]) > 0, "the first run sent no /command", WAIT)
+            t_first = streams.snapshot(COMMANDS)[0][0]
+            streams.wait(lambda r: r[STATES][-1][0] >= t_first + KILL_AFTER, "the first run did not get to mid-motion",
+                         WAIT)
             os.kill(_lab_pid(), signal.SIGKILL)
-            killed_at = streams.states[-1][0]
-            moving = float(np.max(np.abs(streams.states[-1][2])))
+            last = streams.snapshot(STATES)[-1]
+            killed_at = last[0]
+            moving = float(np.max(np.abs(last[2])))
             first.wait(WAIT)  # the lab node is required: its death ends the first launch
         finally:
             _stop(first)
         self.assertGreater(moving, 0.05, f"the arm was not moving when the lab was killed ({moving:.3f} rad/s)")
-        n_commands_1 = len(streams.snapshot()[1])
+        n_commands_1 = len(streams.snapshot(COMMANDS))
 
         second = _launch(results / "run2", exercise, {"duration": "1.0"}, results / "run2.log")
         try:
@@ -138,7 +117,7 @@ class RestartCheck(unittest.TestCase):
         summary = json.loads(summary_file.read_text())
         self.assertIsNone(summary["error"], summary["error"])
         time.sleep(0.5)
-        states, commands = streams.snapshot()
+        states, commands = streams.snapshot(STATES), streams.snapshot(COMMANDS)
         self.check(states, commands[n_commands_1:], killed_at)
 
     def check(self, states: list, commands: list, killed_at: float) -> None:

@@ -11,7 +11,7 @@ from __future__ import annotations
 import threading
 import time
 import unittest
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping
 from typing import ClassVar
 
 import numpy as np
@@ -174,6 +174,37 @@ class SimClient:
     def wrenches_between(self, first_ns: int, last_ns: int) -> list[WrenchStamped]:
         with self._cond:
             return [w for w in self.wrenches if first_ns <= w.header.stamp.to_nsec() <= last_ns]
+
+
+class TopicRecorder:
+    """Messages of JointState topics as received, each kept as ``record(message)``; thread-safe, with waits.
+
+    ``records[topic]`` lists the records of ``topic`` in arrival order.
+    """
+
+    def __init__(self, topics: Mapping[str, Callable[[JointState], object]], queue_size: int = 100_000) -> None:
+        self._cond = threading.Condition()
+        self.records: dict[str, list] = {topic: [] for topic in topics}
+        for topic, record in topics.items():
+            rospy.Subscriber(topic, JointState, self._on_message, callback_args=(topic, record),
+                             queue_size=queue_size, tcp_nodelay=True)
+
+    def _on_message(self, message: JointState, args: tuple[str, Callable[[JointState], object]]) -> None:
+        topic, record = args
+        with self._cond:
+            self.records[topic].append(record(message))
+            self._cond.notify_all()
+
+    def wait(self, condition: Callable[[dict[str, list]], bool], what: str, timeout: float) -> None:
+        """Until ``condition(records)`` holds; AssertionError naming ``what`` after ``timeout`` s of wall time."""
+        with self._cond:
+            if not self._cond.wait_for(lambda: condition(self.records) or rospy.is_shutdown(), timeout):
+                raise AssertionError(f"{what}: not within {timeout} s")
+
+    def snapshot(self, topic: str) -> list:
+        """A copy of the records of ``topic`` so far."""
+        with self._cond:
+            return list(self.records[topic])
 
 
 class RosoutRecorder:

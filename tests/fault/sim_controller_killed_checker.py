@@ -24,7 +24,6 @@ import os
 import signal
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -34,7 +33,7 @@ import rostest
 from rosgraph_msgs.msg import Log
 from sensor_msgs.msg import JointState
 
-from sim_client import NAMES, SimulatorTestCase, q_of
+from sim_client import NAMES, SimulatorTestCase, TopicRecorder, q_of
 
 CONTROLLER = Path(__file__).resolve().with_name("sim_moving_controller.py")
 #: Wall time watched after the kill, s.
@@ -45,31 +44,17 @@ DRIFT = 0.01
 STARTUP = 60.0
 
 
-class CommandRecorder:
-    """Every /command with the name of the node that sent it."""
+COMMANDS = "/command"
 
-    def __init__(self) -> None:
-        self._lock = threading.Lock()
-        self.commands: list[tuple[str, JointState]] = []
-        rospy.Subscriber("/command", JointState, self._on_command, queue_size=10000)
 
-    def _on_command(self, message: JointState) -> None:
-        with self._lock:
-            self.commands.append((message._connection_header["callerid"], message))
+def _with_caller(message: JointState) -> tuple[str, JointState]:
+    """(name of the node that sent ``message``, ``message``)."""
+    return message._connection_header["callerid"], message
 
-    def last_from(self, node: str) -> JointState:
-        with self._lock:
-            return next(m for caller, m in reversed(self.commands) if caller == node)
 
-    def first_from(self, node: str, timeout: float = STARTUP) -> JointState:
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            with self._lock:
-                mine = [m for caller, m in self.commands if caller == node]
-            if mine:
-                return mine[0]
-            time.sleep(0.01)
-        raise AssertionError(f"no /command from {node} within {timeout} s")
+def _from(recorder: TopicRecorder, node: str) -> list[JointState]:
+    """The /command messages ``node`` sent so far, in order."""
+    return [m for caller, m in recorder.snapshot(COMMANDS) if caller == node]
 
 
 class TestControllerKilled(SimulatorTestCase):
@@ -81,7 +66,7 @@ class TestControllerKilled(SimulatorTestCase):
         super().setUpClass()
         cls.amplitude = float(rospy.get_param("~amplitude"))
         cls.frequency = float(rospy.get_param("~frequency"))
-        cls.commands = CommandRecorder()
+        cls.commands = TopicRecorder({COMMANDS: _with_caller}, queue_size=10000)
         cls.processes: list[subprocess.Popen] = []
 
     @classmethod
@@ -146,7 +131,9 @@ class TestControllerKilled(SimulatorTestCase):
         restarted_at = self.client.count()
         second = self.start_controller("sim_moving_controller_second")
         name = "/sim_moving_controller_second"
-        first_command = self.commands.first_from(name)
+        self.commands.wait(lambda r: any(caller == name for caller, _ in r[COMMANDS]), f"no /command from {name}",
+                           STARTUP)
+        first_command = _from(self.commands, name)[0]
         # The controller holds its start for HOLD s before it swings: a command seen in that
         # time (this node may connect to the controller late) asks for its start exactly,
         # and that start must be a measured state, published after the restart.
@@ -156,7 +143,7 @@ class TestControllerKilled(SimulatorTestCase):
         np.testing.assert_allclose(start, held, atol=0.01, err_msg="the arm stays where it was held")
         deadline = time.monotonic() + STARTUP
         while True:
-            latest = self.commands.last_from(name)
+            latest = _from(self.commands, name)[-1]
             if abs(latest.position[0] - first_command.position[0]) >= self.amplitude:
                 break
             if time.monotonic() > deadline:
