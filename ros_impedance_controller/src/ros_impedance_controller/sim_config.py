@@ -12,6 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .finite import all_finite
+
 #: Joint order of the UR5 (Locosim's) everywhere in this project: commands, states, gains.
 UR5_JOINT_NAMES: tuple[str, ...] = (
     "shoulder_pan_joint",
@@ -48,7 +50,7 @@ def _vector(name: str, value: object, size: int) -> np.ndarray:
     array = np.asarray(value, dtype=float).reshape(-1)
     if array.shape != (size,):
         raise ValueError(f"{name} must have {size} values, got {array.size}: {value!r}")
-    if not np.all(np.isfinite(array)):
+    if not all_finite(array.tolist()):
         raise ValueError(f"{name} must be finite, got {array.tolist()}")
     return array
 

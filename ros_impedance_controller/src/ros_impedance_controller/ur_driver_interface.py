@@ -65,6 +65,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64MultiArray
 from std_srvs.srv import Trigger, TriggerResponse
 
+from ros_impedance_controller.finite import all_finite
 from ros_impedance_controller.node_config import NodeOptions
 from ros_impedance_controller.simulator_core import PyBulletSimulator
 from ros_impedance_controller.ur_driver_emulation import (
@@ -292,7 +293,7 @@ class UrDriverNode:
                 return
             if not self._manager.running(POSITION_CONTROLLER):
                 return
-            if len(data) != len(self._joints) or not np.all(np.isfinite(data)):
+            if len(data) != len(self._joints) or not all_finite(data):
                 self._stats["commands_refused"] += 1
                 rospy.logerr_throttle(5.0, f"joint_group_pos_controller: command of {len(data)} values {data} not "
                                            f"executed: needs {len(self._joints)} finite positions")

@@ -29,6 +29,7 @@ import numpy as np
 import yaml
 
 from .errors import ImpedanceControllerError
+from .finite import all_finite
 
 #: Folder of the world files shipped with this package.
 WORLDS_DIR: Path = Path(__file__).resolve().parents[2] / "worlds"
@@ -120,7 +121,7 @@ def _floats(where: str, key: str, value: object, size: int, positive: bool = Fal
         array = np.asarray(value, dtype=float).reshape(-1)
     except (TypeError, ValueError):
         raise WorldError(f"{where}: {key} must be {size} numbers, got {value!r}") from None
-    if array.size != size or not np.all(np.isfinite(array)):
+    if array.size != size or not all_finite(array.tolist()):
         raise WorldError(f"{where}: {key} must be {size} finite numbers, got {value!r}")
     if positive and np.any(array <= 0.0):
         raise WorldError(f"{where}: {key} must be positive, got {value!r}")
