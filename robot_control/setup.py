@@ -1,4 +1,5 @@
-"""catkin_python_setup for robot_control: the Locosim packages base_controllers and lab_exercises, and the tools topic_plot and viewer."""
+"""catkin_python_setup for robot_control: the Locosim packages base_controllers and lab_exercises, and the tools
+topic_plot and viewer."""
 from catkin_pkg.python_setup import generate_distutils_setup
 from setuptools import setup
 

@@ -6,7 +6,8 @@
 This is how Locosim computes closest points (a few ms per solve). The
 planner uses the closed forms of ``convex_obstacles``; this module is the
 reference they are tested and benchmarked against. cvxpy is imported when a
-problem is built, so the planner itself does not need it.
+problem is built, so the planner itself does not need it. A tool of the tests
+(``tests/tools``), also used by ``bench/bench_planner.py``.
 """
 from __future__ import annotations
 
@@ -14,7 +15,11 @@ from typing import Any
 
 import numpy as np
 
-from base_controllers.components.obstacle_avoidance.convex_obstacles import BoxObstacle, ConvexObstacle, CylinderObstacle
+from base_controllers.components.obstacle_avoidance.convex_obstacles import (
+    BoxObstacle,
+    ConvexObstacle,
+    CylinderObstacle,
+)
 
 #: Clarabel settings for closest points off the surface accurate to ~1e-9 m
 #: (cvxpy's defaults give ~1e-9 .. 1e-4 m; much tighter ends "optimal_inaccurate").

@@ -6,6 +6,8 @@ Chromium with ``--remote-debugging-pipe`` (the protocol on file descriptors
 3 and 4: no debugging port is opened), opens the page, waits until a
 JavaScript condition holds (e.g. the meshcat scene holds the robot's meshes)
 and captures the viewport as PNG. WebGL runs on SwiftShader (CPU).
+
+A tool of the tests (``tests/tools``), also used by the bench and ``docs/make_viewer_media.py``.
 """
 from __future__ import annotations
 

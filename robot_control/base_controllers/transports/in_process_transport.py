@@ -8,9 +8,10 @@ import numpy as np
 
 from base_controllers.transports.robot_transport import JointStateSample, RobotTransport, TransportError, WrenchRequest
 from base_controllers.utils.robot_model import urdf_path
+from ros_impedance_controller.sim_config import SimConfig
 
 
-def simulator_config(robot_name: str, params: Mapping[str, Any], control_type: str, **sim_options: Any):
+def simulator_config(robot_name: str, params: Mapping[str, Any], control_type: str, **sim_options: Any) -> SimConfig:
     """The simulator core's ``SimConfig`` for the robot ``robot_name`` with the parameters ``params``.
 
     ``params`` holds ``params.robot_params`` keys (``joint_names``, ``spawn_x/y/z``
@@ -18,8 +19,6 @@ def simulator_config(robot_name: str, params: Mapping[str, Any], control_type: s
     "torque" or "position"; ``sim_options`` are further ``SimConfig`` fields
     (``world``, ``payload_mass``, ...). Raises ValueError naming a bad value.
     """
-    from ros_impedance_controller.simulator_core import SimConfig
-
     return SimConfig(
         urdf_path=str(urdf_path(robot_name)),
         joint_names=list(params["joint_names"]),
