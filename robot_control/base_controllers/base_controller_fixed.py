@@ -22,7 +22,6 @@ in Locosim.
 from __future__ import annotations
 
 import logging
-import math
 from typing import Any
 
 import numpy as np
@@ -32,10 +31,13 @@ import base_controllers.params as conf
 from base_controllers.transports.robot_transport import JointStateSample, RobotTransport, TransportError
 from base_controllers.utils.log_buffer import LogBuffer
 from base_controllers.utils.progress import ProgressReport
-from base_controllers.utils.robot_model import getRobotModel, urdf_path
+from base_controllers.utils.robot_model import getRobotModel
 from base_controllers.utils.set_point_limiter import SetPointLimiter, feasible_acceleration
+from ros_impedance_controller.finite import all_finite
 
 logger = logging.getLogger(__name__)
+#: rospy's log function of each logging level.
+_ROSPY_LOG = {logging.INFO: "loginfo", logging.WARNING: "logwarn", logging.ERROR: "logerr"}
 
 #: Name of the simulator node; Locosim's controller checks for it.
 SIMULATOR_NODE = "/{robot}/ros_impedance_controller"
@@ -61,19 +63,12 @@ PAUSE_TIMEOUT = 5.0
 
 
 def _valid_command(command: tuple[np.ndarray, np.ndarray, np.ndarray], n: int) -> bool:
-    """True when every vector of ``command`` has ``n`` finite values.
-
-    The sum (on Python floats: an overflow gives inf, not a warning) is
-    finite exactly when every value is finite, unless it overflows (values
-    near 1e308): only then is each value looked at.
-    """
+    """True when every vector of ``command`` has ``n`` finite values."""
     q, qd, tau = command
     shape = (n,)
     if q.shape != shape or qd.shape != shape or tau.shape != shape:
         return False
-    if math.isfinite(sum(q.tolist()) + sum(qd.tolist()) + sum(tau.tolist())):
-        return True
-    return all(bool(np.isfinite(c).all()) for c in command)
+    return all_finite([*q.tolist(), *qd.tolist(), *tau.tolist()])
 
 
 class StateRate:
@@ -96,6 +91,9 @@ class BaseControllerFixed:
         sim_options: extra keyword arguments of the simulator core's ``SimConfig``
             (world, payload_mass, ...), used by ``startSimulator`` in process.
     """
+
+    #: Python logger of the messages in process (over ROS they go to rospy's log).
+    LOGGER: logging.Logger = logger
 
     def __init__(
         self,
@@ -121,7 +119,7 @@ class BaseControllerFixed:
         self._launch = None
         #: Logs a progress line every few wall seconds (``phase``: what runs, ``phase_start``,
         #: ``phase_duration``: its start and length in simulated s, 0 = open-ended).
-        self.progress = ProgressReport(self._log_info)
+        self.progress = ProgressReport(self._info)
         self.phase, self.phase_start, self.phase_duration = "start", 0.0, 0.0
         self.initVars()
 
@@ -147,23 +145,10 @@ class BaseControllerFixed:
             rospy.loginfo("real robot: no simulator is started (ur_robot_driver must be running)")
             return
         if self.transport_kind == "in_process":
-            from ros_impedance_controller.simulator_core import PyBulletSimulator, SimConfig
-
-            options = {"world": world_name or "empty", **self.sim_options}
-            config = SimConfig(
-                urdf_path=str(urdf_path(self.robot_name)),
-                joint_names=self.joint_names,
-                spawn=self.base_offset,
-                dt=self.dt,
-                control_type=control_type,
-                kp=np.asarray(self.params["kp"], dtype=float),
-                kd=np.asarray(self.params["kd"], dtype=float),
-                ki=np.asarray(self.params["ki"], dtype=float),
-                **options,
-            )
             from base_controllers.transports.in_process_transport import InProcessTransport
 
-            self.transport = InProcessTransport(PyBulletSimulator(config))
+            options = {"world": world_name or "empty", **self.sim_options}
+            self.transport = InProcessTransport.for_robot(self.robot_name, self.params, control_type, **options)
             return
         self._start_ros_simulator(world_name, control_type, additional_args or [])
 
@@ -311,7 +296,7 @@ class BaseControllerFixed:
     def setPdGains(self, kp: np.ndarray, kd: np.ndarray, ki: np.ndarray | None = None) -> None:
         """Joint gains of the simulator's torque loop (Locosim's PidManager), TransportError if refused."""
         ki = np.zeros(len(self.joint_names)) if ki is None else ki
-        if not self.transport.set_pids(np.asarray(kp, float), np.asarray(kd, float), np.asarray(ki, float)):
+        if not self.transport.set_pids(kp=np.asarray(kp, float), kd=np.asarray(kd, float), ki=np.asarray(ki, float)):
             raise TransportError("the simulator refused the PD gains (/set_pids ack false)")
         tracking = bool(np.any(np.asarray(kp, float) > 0.0) or np.any(np.asarray(kd, float) > 0.0))
         self._motion_feedforward = self.params["control_type"] == "torque" and tracking
@@ -397,22 +382,29 @@ class BaseControllerFixed:
         return feasible_acceleration(mass, self.h, self._effort_limits, self._nominal_acceleration,
                                      SET_POINT_EFFORT_SHARE, SET_POINT_ACCELERATION_FLOOR)
 
-    def _log_info(self, message: str) -> None:
-        if self.use_ros:
-            import rospy
+    def _log(self, level: int, message: str, throttle: float = 0.0) -> None:
+        """``message`` at ``level`` (``logging.INFO``, ``WARNING``, ``ERROR``): to rospy's log over ROS,
+        else to the Python logger ``LOGGER``; over ROS at most once every ``throttle`` s when positive."""
+        if not self.use_ros:
+            self.LOGGER.log(level, message)
+            return
+        import rospy
 
-            rospy.loginfo(message)
+        name = _ROSPY_LOG[level]
+        if throttle > 0.0:
+            getattr(rospy, f"{name}_throttle")(throttle, message)
         else:
-            logger.info(message)
+            getattr(rospy, name)(message)
+
+    def _info(self, message: str) -> None:
+        self._log(logging.INFO, message)
+
+    def _warn(self, message: str) -> None:
+        self._log(logging.WARNING, message)
 
     def _warn_bad_command(self, command: tuple[np.ndarray, ...]) -> None:
         message = f"refusing a non-finite or malformed command: {[c.tolist() for c in command]}"
-        if self.use_ros:
-            import rospy
-
-            rospy.logerr_throttle(1.0, message)
-        else:
-            logger.error(message)
+        self._log(logging.ERROR, message, throttle=1.0)
 
     def is_shutdown(self) -> bool:
         return self.transport is not None and self.transport.is_shutdown()

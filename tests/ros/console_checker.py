@@ -18,6 +18,7 @@ from __future__ import annotations
 import json
 import socket
 import subprocess
+import sys
 import threading
 import time
 import unittest
@@ -36,26 +37,21 @@ from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
 
 from base_controllers.params import base_offset, robot_params
-from base_controllers.utils.console import ControlRequest
-from base_controllers.utils.console_ros import SimulatorControls
-from base_controllers.utils.headless_browser import HeadlessBrowser
 from base_controllers.utils.robot_model import getRobotModel
 from lab_exercises.L8_conf import lab_params
+from viewer.console import ControlRequest
+from viewer.console_ros import SimulatorControls
+
+# rostest puts only this script's folder on sys.path; the test tools are in tests/tools.
+sys.path.append(str(Path(__file__).resolve().parents[1] / "tools"))
+from headless_browser import HeadlessBrowser  # noqa: E402
+from ros_params import wait_for_param  # noqa: E402
 
 WAIT = 120.0
 FORCE_SPEC = "/ur5/contact_force/wrench/force/z"
 PUSH = 20.0
 PUSH_DURATION = 1.0
 BAD_FIELD = "/ur5/contact_force/wrench/force/w"
-
-
-def _param(name: str, timeout: float) -> object:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if rospy.has_param(name):
-            return rospy.get_param(name)
-        time.sleep(0.2)
-    raise AssertionError(f"{name} not set within {timeout} s: the viewer did not start")
 
 
 class Recorder:
@@ -120,7 +116,7 @@ class ConsoleLabTest(unittest.TestCase):
     def setUpClass(cls) -> None:
         rospy.init_node("console_checker", disable_rostime=True)
         cls.recorder = Recorder()
-        cls.url = str(_param("/web_viewer/console_url", WAIT))
+        cls.url = str(wait_for_param("/web_viewer/console_url", WAIT))
         cls.browser = HeadlessBrowser(1280, 720)
         cls.browser.goto(cls.url)
         cls.browser.wait_for(

@@ -1,9 +1,35 @@
 """Transport that drives the PyBullet simulator core directly, without ROS."""
 from __future__ import annotations
 
+from collections.abc import Mapping
+from typing import Any
+
 import numpy as np
 
-from base_controllers.transports.robot_transport import JointStateSample, RobotTransport, TransportError
+from base_controllers.transports.robot_transport import JointStateSample, RobotTransport, TransportError, WrenchRequest
+from base_controllers.utils.robot_model import urdf_path
+from ros_impedance_controller.sim_config import SimConfig
+
+
+def simulator_config(robot_name: str, params: Mapping[str, Any], control_type: str, **sim_options: Any) -> SimConfig:
+    """The simulator core's ``SimConfig`` for the robot ``robot_name`` with the parameters ``params``.
+
+    ``params`` holds ``params.robot_params`` keys (``joint_names``, ``spawn_x/y/z``
+    in m, ``dt`` in s, the gains ``kp``, ``kd``, ``ki``); ``control_type`` is
+    "torque" or "position"; ``sim_options`` are further ``SimConfig`` fields
+    (``world``, ``payload_mass``, ...). Raises ValueError naming a bad value.
+    """
+    return SimConfig(
+        urdf_path=str(urdf_path(robot_name)),
+        joint_names=list(params["joint_names"]),
+        spawn=(float(params["spawn_x"]), float(params["spawn_y"]), float(params["spawn_z"])),
+        dt=float(params["dt"]),
+        control_type=control_type,
+        kp=np.asarray(params["kp"], dtype=float),
+        kd=np.asarray(params["kd"], dtype=float),
+        ki=np.asarray(params["ki"], dtype=float),
+        **sim_options,
+    )
 
 
 class InProcessTransport(RobotTransport):
@@ -20,6 +46,14 @@ class InProcessTransport(RobotTransport):
         self.joint_names = list(simulator.joint_names)
         self._state = self._sample(simulator.get_state())
         self._fresh = True
+
+    @classmethod
+    def for_robot(cls, robot_name: str, params: Mapping[str, Any], control_type: str,
+                  **sim_options: Any) -> InProcessTransport:
+        """A transport to a new PyBullet simulator core built from the robot parameters (``simulator_config``)."""
+        from ros_impedance_controller.simulator_core import PyBulletSimulator
+
+        return cls(PyBulletSimulator(simulator_config(robot_name, params, control_type, **sim_options)))
 
     @staticmethod
     def _sample(state) -> JointStateSample:
@@ -45,30 +79,22 @@ class InProcessTransport(RobotTransport):
         self._state = self._sample(self.simulator.step(q_des, qd_des, tau_ffwd))
         self._fresh = True
 
-    def set_pids(self, kp: np.ndarray, kd: np.ndarray, ki: np.ndarray) -> bool:
+    def set_pids(self, *, kp: np.ndarray, kd: np.ndarray, ki: np.ndarray) -> bool:
         try:
-            self.simulator.set_pids(self.joint_names, kp, ki, kd)
+            self.simulator.set_pids(self.joint_names, kp=kp, kd=kd, ki=ki)
         except ValueError:
             return False
         return True
 
-    def apply_body_wrench(
-        self,
-        body_name: str,
-        force: np.ndarray,
-        torque: np.ndarray,
-        duration: float,
-        start_time: float = 0.0,
-        reference_frame: str = "world",
-    ) -> bool:
+    def push(self, request: WrenchRequest) -> bool:
         try:
             self.simulator.apply_body_wrench(
-                body_name,
-                np.asarray(force, dtype=float),
-                np.asarray(torque, dtype=float),
-                reference_frame=reference_frame,
-                start_time=start_time if start_time > 0.0 else None,
-                duration=duration,
+                request.body_name,
+                request.force,
+                request.torque,
+                reference_frame=request.reference_frame,
+                start_time=request.start_time if request.start_time > 0.0 else None,
+                duration=request.duration,
             )
         except ValueError:
             return False

@@ -12,7 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
-#: Joint order of the UR5 (Locosim's).
+from .finite import all_finite
+
+#: Joint order of the UR5 (Locosim's) everywhere in this project: commands, states, gains.
 UR5_JOINT_NAMES: tuple[str, ...] = (
     "shoulder_pan_joint",
     "shoulder_lift_joint",
@@ -21,6 +23,9 @@ UR5_JOINT_NAMES: tuple[str, ...] = (
     "wrist_2_joint",
     "wrist_3_joint",
 )
+
+#: Standard gravity, m/s^2 (along -z of the world frame).
+GRAVITY: float = 9.81
 
 
 class ControlType(str, Enum):
@@ -45,7 +50,7 @@ def _vector(name: str, value: object, size: int) -> np.ndarray:
     array = np.asarray(value, dtype=float).reshape(-1)
     if array.shape != (size,):
         raise ValueError(f"{name} must have {size} values, got {array.size}: {value!r}")
-    if not np.all(np.isfinite(array)):
+    if not all_finite(array.tolist()):
         raise ValueError(f"{name} must be finite, got {array.tolist()}")
     return array
 
@@ -79,7 +84,7 @@ class SimConfig:
     world: str | None = None
     gui: bool = False
     payload_mass: float = 0.0
-    gravity: float = 9.81
+    gravity: float = GRAVITY
     position_gain: float = 0.1
     velocity_gain: float = 1.0
     joint_damping: np.ndarray | None = None
