@@ -60,7 +60,6 @@
   <arg name="kd" default=""/>
   <arg name="ki" default=""/>
   <arg name="q_0" default=""/>
-  <arg name="control_mode" default=""/>
   <arg name="real_robot" default="" doc="true: a real UR5e through ur_robot_driver at /robot_name (no simulator)"/>
   <arg name="sim_driver" default="" doc="ur (with real_robot:=true): start the simulator as ur_robot_driver instead of a real arm"/>
   <arg name="driver_timeout" default=""/>
@@ -79,7 +78,7 @@
   <arg name="_results_dir" value="$(eval (arg('results_dir') if arg('results_dir').startswith('/') else env('PWD') + '/' + arg('results_dir')) if arg('results_dir') else arg('_default_results'))"/>
 
   <!-- Checked before any node starts: a bad value makes roslaunch exit non-zero with the reason. -->
-  <param name="L8_admittance/checked_config" command="python3 -m lab_exercises.L8_check_config 'exercise=$(arg exercise)' 'control_type=$(arg _control_type)' 'payload_mass=$(arg _payload_mass)' 'duration=$(arg duration)' 'homing_velocity=$(arg homing_velocity)' 'amplitude=$(arg amplitude)' 'frequency=$(arg frequency)' 'ee_reference=$(arg ee_reference)' 'ee_orient_reference=$(arg ee_orient_reference)' 'poly_type=$(arg poly_type)' 'poly_duration=$(arg poly_duration)' 'poly_orientation=$(arg poly_orientation)' 'Kx=$(arg Kx)' 'Dx=$(arg Dx)' 'max_displacement=$(arg max_displacement)' 'push_force=$(arg push_force)' 'push_time=$(arg push_time)' 'push_duration=$(arg push_duration)' 'payload_process_noise=$(arg payload_process_noise)' 'payload_measurement_noise=$(arg payload_measurement_noise)' 'payload_settle_time=$(arg payload_settle_time)' 'des_ee_goal=$(arg des_ee_goal)' 'k_a=$(arg k_a)' 'd_attr=$(arg d_attr)' 'k_r=$(arg k_r)' 'd_0=$(arg d_0)' 'planner_damping=$(arg planner_damping)' 'publish_decimation=$(arg publish_decimation)' 'dt=$(arg dt)' 'kp=$(arg kp)' 'kd=$(arg kd)' 'ki=$(arg ki)' 'q_0=$(arg q_0)' 'control_mode=$(arg control_mode)' 'real_robot=$(arg real_robot)' 'buffer_size=$(arg buffer_size)' 'driver_timeout=$(arg driver_timeout)' 'zero_ftsensor=$(arg zero_ftsensor)' 'real_robot_max_joint_speed=$(arg real_robot_max_joint_speed)' 'real_robot_homing_velocity=$(arg real_robot_homing_velocity)'"/>
+  <param name="L8_admittance/checked_config" command="python3 -m lab_exercises.L8_check_config 'exercise=$(arg exercise)' 'control_type=$(arg _control_type)' 'payload_mass=$(arg _payload_mass)' 'duration=$(arg duration)' 'homing_velocity=$(arg homing_velocity)' 'amplitude=$(arg amplitude)' 'frequency=$(arg frequency)' 'ee_reference=$(arg ee_reference)' 'ee_orient_reference=$(arg ee_orient_reference)' 'poly_type=$(arg poly_type)' 'poly_duration=$(arg poly_duration)' 'poly_orientation=$(arg poly_orientation)' 'Kx=$(arg Kx)' 'Dx=$(arg Dx)' 'max_displacement=$(arg max_displacement)' 'push_force=$(arg push_force)' 'push_time=$(arg push_time)' 'push_duration=$(arg push_duration)' 'payload_process_noise=$(arg payload_process_noise)' 'payload_measurement_noise=$(arg payload_measurement_noise)' 'payload_settle_time=$(arg payload_settle_time)' 'des_ee_goal=$(arg des_ee_goal)' 'k_a=$(arg k_a)' 'd_attr=$(arg d_attr)' 'k_r=$(arg k_r)' 'd_0=$(arg d_0)' 'planner_damping=$(arg planner_damping)' 'publish_decimation=$(arg publish_decimation)' 'dt=$(arg dt)' 'kp=$(arg kp)' 'kd=$(arg kd)' 'ki=$(arg ki)' 'q_0=$(arg q_0)' 'real_robot=$(arg real_robot)' 'buffer_size=$(arg buffer_size)' 'driver_timeout=$(arg driver_timeout)' 'zero_ftsensor=$(arg zero_ftsensor)' 'real_robot_max_joint_speed=$(arg real_robot_max_joint_speed)' 'real_robot_homing_velocity=$(arg real_robot_homing_velocity)'"/>
 
   <!-- real_robot: a real arm's driver stamps with the wall clock; the emulated one (sim_driver:=ur) publishes /clock -->
   <arg name="_real" value="$(eval arg('real_robot') in (True, 1, 'true', 'True'))"/>
@@ -131,6 +130,7 @@
     <param name="exercise" type="str" value="$(arg exercise)"/>
     <param name="control_type" value="$(arg _control_type)"/>
     <param name="payload_mass" value="$(arg _payload_mass)"/>
+    <param name="world" value="$(arg _world)"/>
     <param name="results_dir" value="$(arg _results_dir)"/>
     <param if="$(eval arg('duration') != '')" name="duration" value="$(arg duration)"/>
     <param if="$(eval arg('homing_velocity') != '')" name="homing_velocity" value="$(arg homing_velocity)"/>
@@ -162,7 +162,6 @@
     <param if="$(eval arg('kd') != '')" name="kd" value="$(arg kd)"/>
     <param if="$(eval arg('ki') != '')" name="ki" value="$(arg ki)"/>
     <param if="$(eval arg('q_0') != '')" name="q_0" value="$(arg q_0)"/>
-    <param if="$(eval arg('control_mode') != '')" name="control_mode" value="$(arg control_mode)"/>
     <param if="$(eval arg('real_robot') != '')" name="real_robot" value="$(arg real_robot)"/>
     <param if="$(eval arg('driver_timeout') != '')" name="driver_timeout" value="$(arg driver_timeout)"/>
     <param if="$(eval arg('zero_ftsensor') != '')" name="zero_ftsensor" value="$(arg zero_ftsensor)"/>

@@ -35,8 +35,6 @@ robot_params["ur5"] = {
     "q_0": np.array([0.5, -1.0, 1.0, -1.7, -1.7, 0.0]),
     "joint_names": list(UR5_JOINT_NAMES),
     "ee_frame": "tool0",
-    # 'point' (set-points) or 'trajectory'.
-    "control_mode": "point",
     # True: drive a real UR5e through ur_robot_driver (position set-points, wrist F/T sensor; no simulator).
     "real_robot": False,
     # Real robot: how long to wait for the driver at start-up, s (wall).
@@ -49,7 +47,6 @@ robot_params["ur5"] = {
     "real_robot_homing_velocity": 0.3,
     # 'position' (stiff internal position loop, industrial-arm style) or 'torque'.
     "control_type": "position",
-    "gripper_sim": False,
     # Position of base_link in the world frame, m.
     "spawn_x": 0.5,
     "spawn_y": 0.35,
@@ -78,7 +75,6 @@ def robot_constraints():
         "kd": Constraint(minimum=0.0),
         "ki": Constraint(minimum=0.0),
         "q_0": Constraint(minimum=-6.283185307179586, maximum=6.283185307179586),
-        "control_mode": Constraint(choices=("point", "trajectory")),
         "control_type": Constraint(choices=("position", "torque")),
         "buffer_size": Constraint(minimum=1.0),
         "driver_timeout": Constraint(minimum=0.0, strict_minimum=True),

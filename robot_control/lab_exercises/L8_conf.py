@@ -13,10 +13,15 @@ from __future__ import annotations
 
 import numpy as np
 
+from base_controllers.components.obstacle_avoidance.obstacle_avoidance import DEFAULT_DAMPING
+from base_controllers.components.obstacle_avoidance.potential_fields import FieldGains
 from base_controllers.utils.parameters import Constraint
+from lab_exercises.L8_exercises.registry import REGISTRY
 
-#: Exercises of the lab text this node implements.
-EXERCISES: tuple[str, ...] = ("1.1", "1.2", "1.3", "1.4", "1.5", "2.3", "2.4", "2.5", "3")
+#: Exercises of the lab text this node implements (``L8_exercises/registry.py``).
+EXERCISES: tuple[str, ...] = tuple(REGISTRY)
+#: The planner's defaults (Locosim's gains), the lab's defaults too.
+_FIELD_GAINS = FieldGains()
 
 lab_params: dict = {
     # Which exercise runs ("1.1" ... "3").
@@ -60,13 +65,13 @@ lab_params: dict = {
     # --- 3 potential fields: goal of tool0 in the world frame, m.
     "des_ee_goal": np.array([0.7, 1.1, 1.2]),
     # Attractive gain k_a (N/m) and switch distance d (m); k_b = d k_a.
-    "k_a": 8.0,
-    "d_attr": 0.2,
+    "k_a": _FIELD_GAINS.k_a,
+    "d_attr": _FIELD_GAINS.d,
     # Repulsive gain k_r and influence distance d_0 (m) (Locosim's values).
-    "k_r": 0.1,
-    "d_0": 0.3,
-    # Joint damping B of the planner, N m s/rad.
-    "planner_damping": np.array([2.0, 2.0, 2.0, 0.5, 0.5, 0.05]),
+    "k_r": _FIELD_GAINS.k_r,
+    "d_0": _FIELD_GAINS.d_0,
+    # Joint damping B of the planner, N m s/rad (its default, obstacle_avoidance.DEFAULT_DAMPING).
+    "planner_damping": DEFAULT_DAMPING.copy(),
     # --- Output: results folder ('' = results/L8_<exercise>) and publishing decimation (ticks).
     "results_dir": "",
     "publish_decimation": 10,

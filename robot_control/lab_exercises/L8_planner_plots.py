@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import matplotlib
 
@@ -12,9 +11,6 @@ import numpy as np  # noqa: E402
 
 from base_controllers.components.obstacle_avoidance.convex_obstacles import BoxObstacle, CylinderObstacle  # noqa: E402
 from base_controllers.utils.plot_utils import _save  # noqa: E402
-
-if TYPE_CHECKING:
-    from lab_exercises.L8_admittance import LabAdmittanceController
 
 
 def _draw_box(ax, box: BoxObstacle) -> None:
@@ -62,16 +58,16 @@ def plot_tool_path(path: np.ndarray, goal: np.ndarray, planner, file: Path) -> P
     return _save(fig, file)
 
 
-def plot_distances(t: np.ndarray, lab: LabAdmittanceController, file: Path) -> Path:
-    """Distance of every control point to every obstacle vs time, m."""
-    distances = lab.log["obstacle_distances"]
-    frames = lab.planner.control_point_frames
-    names = lab.planner.obstacle_names
+def plot_distances(t: np.ndarray, distances: np.ndarray, planner, d_0: float, file: Path) -> Path:
+    """Distance (m) of every control point to every obstacle of ``planner`` vs time ``t`` (s); ``distances``:
+    (ticks, control points, obstacles), ``d_0``: the influence distance, m."""
+    frames = planner.control_point_frames
+    names = planner.obstacle_names
     fig, ax = plt.subplots(figsize=(9, 4.5))
     for i, frame in enumerate(frames):
         for j, name in enumerate(names):
             ax.plot(t, distances[:, i, j], lw=1.0, label=f"{frame} - {name}")
-    ax.axhline(lab.lab["d_0"], color="k", ls="--", lw=0.8, label="d_0 (field vanishes)")
+    ax.axhline(d_0, color="k", ls="--", lw=0.8, label="d_0 (field vanishes)")
     ax.set_xlabel("time [s]")
     ax.set_ylabel("distance [m]")
     ax.grid(True, alpha=0.3)

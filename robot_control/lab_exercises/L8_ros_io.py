@@ -2,7 +2,9 @@
 
 Topics: tool pose, its reference, contact force, payload, markers, published
 every ``publish_decimation`` ticks (10 = 100 Hz at 1 kHz), markers at 10 Hz:
-the 1 kHz loop pays for serialisation only when someone listens.
+the 1 kHz loop pays for serialisation only when someone listens. The
+exercise's class gives the reference shown and its own markers
+(``reference_position``, ``markers``).
 """
 from __future__ import annotations
 
@@ -50,27 +52,13 @@ class LabPublishers:
         self.contact_force = rospy.Publisher(f"/{robot}/contact_force", WrenchStamped, queue_size=10)
         self.payload = rospy.Publisher(f"/{robot}/payload_estimate", Float64, queue_size=10)
         self.markers = rospy.Publisher("/vis", MarkerArray, queue_size=1, latch=True)
-        if lab.exercise == "3":
-            from lab_exercises.L8_admittance import (
-                CUBE_CENTER,
-                CUBE_SIDE,
-                CYLINDER_CENTER,
-                CYLINDER_HEIGHT,
-                CYLINDER_RADIUS,
-            )
-
-            self._obstacles = [
-                rm.box("obstacles", 0, CUBE_CENTER, np.full(3, CUBE_SIDE), GREY),
-                rm.cylinder("obstacles", 1, CYLINDER_CENTER, CYLINDER_RADIUS, CYLINDER_HEIGHT, GREY),
-            ]
 
     def publish(self, tick: int) -> None:
         if tick % self.decimation:
             return
         lab = self.lab
         self.ee_pose.publish(_pose(lab.world(lab.x_ee), lab.w_R_e))
-        self.ee_pose_des.publish(_pose(lab.world(lab.p_reference if lab.exercise in ("2.3", "2.4") else lab.p_nominal),
-                                       getattr(lab, "R_target", lab.w_R_e)))
+        self.ee_pose_des.publish(_pose(lab.world(lab.family.reference_position()), getattr(lab, "R_target", lab.w_R_e)))
         # A new message each time: a queued publisher serialises it later, from its own thread.
         msg = WrenchStamped()
         msg.header.frame_id = "world"
@@ -91,22 +79,7 @@ class LabPublishers:
             rm.sphere("reference", 0, lab.world(lab.p_reference), 0.03, BLUE),
             rm.arrow("contact_force", 0, tool, 0.01 * lab.contact_force, RED),
         ]
-        if lab.exercise == "3":
-            markers.extend(self._planner_markers())
-        return markers
-
-    def _planner_markers(self) -> list:
-        """Obstacles, goal, control-point-to-obstacle segments and repulsive forces of the last tick."""
-        lab = self.lab
-        markers = [*self._obstacles, rm.sphere("goal", 0, lab.lab["des_ee_goal"], 0.05, GREEN)]
-        evaluation = lab.planner.last_evaluation
-        if evaluation is None:
-            return markers
-        segments = [(evaluation.positions[k], evaluation.closest_points[k, i])
-                    for k in range(evaluation.positions.shape[0]) for i in range(evaluation.closest_points.shape[1])]
-        markers.append(rm.line_list("closest_points", 0, segments, ORANGE))
-        for k, force in enumerate(evaluation.control_point_forces):
-            markers.append(rm.arrow("repulsive_forces", k, evaluation.positions[k], 0.2 * force, RED))
+        markers.extend(lab.family.markers())
         return markers
 
 

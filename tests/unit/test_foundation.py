@@ -100,9 +100,11 @@ def test_lab_target_is_reachable(robot: pin.RobotWrapper) -> None:
 
 def test_params_values() -> None:
     p = conf.robot_params["ur5"]
-    for key in ("dt", "kp", "kd", "ki", "q_0", "joint_names", "ee_frame", "control_mode", "real_robot",
-                "control_type", "gripper_sim", "spawn_x", "spawn_y", "spawn_z", "buffer_size"):
+    for key in ("dt", "kp", "kd", "ki", "q_0", "joint_names", "ee_frame", "real_robot",
+                "control_type", "spawn_x", "spawn_y", "spawn_z", "buffer_size"):
         assert key in p, key
+    # Locosim keys that would do nothing here are not offered (the lab refuses them by name).
+    assert not {"control_mode", "gripper_sim", "w_postural"} & set(p)
     assert p["dt"] == 0.001
     np.testing.assert_array_equal(p["q_0"], LAB_Q0)
     np.testing.assert_array_equal(p["kp"], [300, 300, 300, 30, 30, 1])
