@@ -27,9 +27,9 @@ import logging
 import math
 import sys
 import time as wallclock
-from pathlib import Path
-from typing import Any
 from collections.abc import Callable
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -42,6 +42,9 @@ from lab_exercises import L8_conf as lab_conf
 from lab_exercises import L8_results
 from lab_exercises.L8_exercises.registry import exercise_class
 from lab_exercises.L8_results import PLOT_SAMPLES, StridedLog, headline  # noqa: F401  (the lab's public names)
+
+if TYPE_CHECKING:
+    from lab_exercises.L8_ros_io import LabPublishers
 
 logger = logging.getLogger("L8_admittance")
 
@@ -120,7 +123,7 @@ class LabAdmittanceController(BaseControllerFixed):
         self.world_name: str = world or family.default_world
         super().__init__(ROBOT, robot_params, transport, sim_options)
         self.family = family(self)
-        self.publishers = None
+        self.publishers: LabPublishers | None = None
 
     # ------------------------------------------------------------------ set-up
     def initVars(self) -> None:
@@ -340,7 +343,7 @@ def run_lab(overrides: dict | None = None, transport: str = "in_process", sim_op
     """
     overrides = dict(overrides or {})
     lab, robot = load_parameters(lambda name: overrides.get(name), set(overrides))
-    options = {"world": exercise_class(lab["exercise"]).default_world, "q_init": SIMULATOR_START.copy()}
+    options: dict[str, Any] = {"world": exercise_class(lab["exercise"]).default_world, "q_init": SIMULATOR_START.copy()}
     if lab["payload_mass"] > 0.0:
         options["payload_mass"] = lab["payload_mass"]
     options.update(sim_options or {})

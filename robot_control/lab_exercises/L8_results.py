@@ -6,6 +6,7 @@ first, atomically, then the plots, then the summary again with the list of
 plots. The common figures are computed here; each exercise's own come from
 its class (``L8_exercises``).
 """
+
 from __future__ import annotations
 
 import copy
@@ -55,8 +56,9 @@ def results_dir(lab: LabAdmittanceController) -> Path:
     return (repository_root() / "results" / f"L8_{lab.exercise}").resolve()
 
 
-def run_summary(lab: LabAdmittanceController, wall_time: float, error: str | None,
-                cpu_time: float | None = None) -> dict:
+def run_summary(
+    lab: LabAdmittanceController, wall_time: float, error: str | None, cpu_time: float | None = None
+) -> dict:
     """Figures of the run, SI units (see README: what summary.json holds).
 
     ``cpu_time``: CPU seconds of this process over ``wall_time`` (every
@@ -94,8 +96,10 @@ def headline(summary: dict) -> list[str]:
     ex = summary["exercise"]
     rtf = summary.get("real_time_factor")
     pace = f" ({rtf:.2f}x real time)" if rtf else ""
-    lines = [f"{ex}: {summary['sim_time']:.2f} s simulated in {summary['wall_time']:.1f} s{pace}, "
-             f"{summary['ticks']} ticks, {summary['missed_ticks']} missed"]
+    lines = [
+        f"{ex}: {summary['sim_time']:.2f} s simulated in {summary['wall_time']:.1f} s{pace}, "
+        f"{summary['ticks']} ticks, {summary['missed_ticks']} missed"
+    ]
     if summary.get("error"):
         return lines + [f"{ex}: stopped: {summary['error']}"]
     return lines + exercise_class(ex).headline(summary)
@@ -104,7 +108,8 @@ def headline(summary: dict) -> list[str]:
 def plot_view(lab: LabAdmittanceController) -> LabAdmittanceController:
     """The controller as the plots see it: the same, with its log thinned to ``PLOT_SAMPLES`` rows."""
     view = copy.copy(lab)
-    view.log = StridedLog(lab.log, math.ceil(len(lab.log) / PLOT_SAMPLES))
+    # StridedLog reads as a LogBuffer does (rows by name, len); the plots only read.
+    view.log = StridedLog(lab.log, math.ceil(len(lab.log) / PLOT_SAMPLES))  # type: ignore[assignment]
     return view
 
 

@@ -26,6 +26,7 @@ import yaml
 from geometry_msgs.msg import Pose, WrenchStamped
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
+from visualization_msgs.msg import Marker, MarkerArray
 
 from base_controllers.utils.math_tools import computeOrientationError, eul2Rot
 from base_controllers.utils.robot_model import getRobotModel
@@ -51,6 +52,9 @@ class Recorder:
         self.force: list[list[float]] = []
         self.pose_des: list[list[float]] = []
         self.payload: list[float] = []
+        #: Latest rviz marker of each (namespace, id) on /vis.
+        self.markers: dict[tuple[str, int], Marker] = {}
+        rospy.Subscriber("/vis", MarkerArray, self._on_markers, queue_size=10)
         rospy.Subscriber("/ur5/joint_states", JointState, self._on_state, queue_size=1000)
         rospy.Subscriber("/ur5/contact_force", WrenchStamped, self._on_force, queue_size=1000)
         rospy.Subscriber("/ur5/ee_pose_des", Pose, self._on_pose_des, queue_size=1000)
@@ -66,6 +70,10 @@ class Recorder:
         p = msg.position
         with self._lock:
             self.pose_des.append([p.x, p.y, p.z])
+
+    def _on_markers(self, msg: MarkerArray) -> None:
+        with self._lock:
+            self.markers.update({(m.ns, m.id): m for m in msg.markers})
 
     def _on_payload(self, msg: Float64) -> None:
         with self._lock:
@@ -288,6 +296,23 @@ class ExerciseCheck(unittest.TestCase):
                     closest = min(closest, distance(p))
         self.assertGreater(closest, 0.02, f"a control point came {closest * 100:.2f} cm from an obstacle")
         rospy.loginfo(f"3: goal error {error * 100:.2f} cm, closest control point {closest * 100:.2f} cm")
+        self.check_planner_markers(goal)
+
+    def check_planner_markers(self, goal: np.ndarray) -> None:
+        """/vis shows the lab text's obstacles (the world file's) and the goal, world frame."""
+        with self.recorder_lock():
+            markers = dict(self.rec.markers)
+        expected = {("obstacles", 0): (Marker.CUBE, (0.125, 0.75, 0.975), (0.25, 0.25, 0.25)),
+                    ("obstacles", 1): (Marker.CYLINDER, (0.6, 0.25, 1.0), (0.25, 0.25, 0.3)),
+                    ("goal", 0): (Marker.SPHERE, tuple(goal), (0.05, 0.05, 0.05))}
+        for key, (kind, position, scale) in expected.items():
+            self.assertIn(key, markers, f"no marker {key} on /vis (got {sorted(markers)})")
+            marker = markers[key]
+            p, sc = marker.pose.position, marker.scale
+            self.assertEqual(marker.type, kind, f"marker {key}")
+            np.testing.assert_allclose([p.x, p.y, p.z], position, atol=1e-12, err_msg=f"marker {key}")
+            np.testing.assert_allclose([sc.x, sc.y, sc.z], scale, atol=1e-12, err_msg=f"marker {key}")
+        self.assertNotIn(("obstacles", 2), markers, "a third obstacle marker")
 
     def recorder_lock(self):
         return self.rec._lock

@@ -3,6 +3,7 @@
 No ROS master: the in-process transport. The whole runs of every exercise are
 in test_lab_whole_runs.py; here the seams between the loop and the classes.
 """
+
 from __future__ import annotations
 
 import math
@@ -85,8 +86,15 @@ def test_exercise_3_needs_torque_and_no_real_robot() -> None:
 
 
 def test_headline_lines_come_from_the_exercise_class() -> None:
-    base = {"sim_time": 2.0, "wall_time": 1.0, "real_time_factor": 2.0, "ticks": 2000, "missed_ticks": 0,
-            "error": None, "final_joint_error": 2.5e-5}
+    base = {
+        "sim_time": 2.0,
+        "wall_time": 1.0,
+        "real_time_factor": 2.0,
+        "ticks": 2000,
+        "missed_ticks": 0,
+        "error": None,
+        "final_joint_error": 2.5e-5,
+    }
     assert headline({**base, "exercise": "1.2"})[1] == "1.2: final joint error 2.50e-05 rad"
     pose = headline({**base, "exercise": "1.4", "final_position_error": 1.2e-5, "final_orientation_error": 3e-6})
     assert pose[1] == "1.4: tool0 0.0120 mm from the reference, orientation error 3.00e-06 rad"
@@ -120,10 +128,12 @@ def test_the_planners_obstacles_are_the_simulated_worlds() -> None:
         assert (cylinder.radius, cylinder.height) == (LAB_CYLINDER["radius"], LAB_CYLINDER["height"])
         simulator = controller.transport.simulator
         for obstacle in planner.obstacles:
-            low, high = (np.array(v) for v in pb.getAABB(simulator.world_bodies[obstacle.name],
-                                                          physicsClientId=simulator.client))
-            half = (cube.size / 2 if obstacle is cube else
-                    np.array([cylinder.radius, cylinder.radius, cylinder.height / 2]))
+            low, high = (
+                np.array(v) for v in pb.getAABB(simulator.world_bodies[obstacle.name], physicsClientId=simulator.client)
+            )
+            half = (
+                cube.size / 2 if obstacle is cube else np.array([cylinder.radius, cylinder.radius, cylinder.height / 2])
+            )
             np.testing.assert_allclose((low + high) / 2, obstacle.center, atol=1e-6)
             assert np.all((high - low) / 2 >= half - 1e-6) and np.all((high - low) / 2 <= half + AABB_MARGIN)
         np.testing.assert_array_equal(planner.damping, [1, 2, 3, 4, 5, 6])
@@ -141,7 +151,8 @@ def test_the_planner_follows_another_world_file(tmp_path: Path) -> None:
         "  - {name: cube, shape: box, size: [0.2, 0.3, 0.1], position: [0.1, 0.8, 0.95], obstacle: true}\n"
         "  - {name: post, shape: cylinder, radius: 0.05, height: 0.5, position: [0.9, 0.1, 1.1], obstacle: true}\n"
         "  - {name: shelf, shape: box, size: [0.1, 0.1, 0.1], position: [0.0, 0.0, 2.5]}\n"
-        "  - {name: crate, shape: box, size: [0.1, 0.1, 0.1], position: [0.2, 0.2, 0.9], obstacle: true}\n")
+        "  - {name: crate, shape: box, size: [0.1, 0.1, 0.1], position: [0.2, 0.2, 0.9], obstacle: true}\n"
+    )
     controller = _controller({"exercise": "3", "control_type": "torque"}, world=str(world))
     try:
         planner = controller.family.planner

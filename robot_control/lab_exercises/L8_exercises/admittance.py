@@ -5,6 +5,7 @@ F (N/m, N s/m, base frame = world axes), and the IK follows p_nominal + dp.
 The push (``push_force``, world frame, N) is scheduled in simulated time
 once, at the start of the exercise.
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -61,11 +62,11 @@ class AdmittancePush(Exercise):
         self.push_applied = True
         force = c.lab["push_force"]
         start = c.exercise_start + c.lab["push_time"]
-        ok = c.transport.apply_body_wrench(f"{c.robot_name}::tool0", force, np.zeros(3), c.lab["push_duration"],
-                                           start_time=start)
+        ok = c.transport.apply_body_wrench(
+            f"{c.robot_name}::tool0", force, np.zeros(3), c.lab["push_duration"], start_time=start
+        )
         if ok:
-            c.info(f"push of {force.tolist()} N on tool0 at t = {c.lab['push_time']} s for "
-                   f"{c.lab['push_duration']} s")
+            c.info(f"push of {force.tolist()} N on tool0 at t = {c.lab['push_time']} s for {c.lab['push_duration']} s")
         else:
             c.warn("no simulated push: the simulator refused it (on the real robot: push by hand)")
 
@@ -124,19 +125,31 @@ class AdmittancePush(Exercise):
         ex = summary["exercise"]
         lines = []
         if "admittance_shift" in summary:
-            lines.append(f"{ex}: over the last second of the push: contact force {_vector(summary['contact_force'])} N, "
-                         f"admittance shift {_vector(summary['admittance_shift'], 1000)} mm, "
-                         f"deflection {_vector(summary['deflection'], 1000)} mm")
+            lines.append(
+                f"{ex}: over the last second of the push: contact force {_vector(summary['contact_force'])} N, "
+                f"admittance shift {_vector(summary['admittance_shift'], 1000)} mm, "
+                f"deflection {_vector(summary['deflection'], 1000)} mm"
+            )
         if "return_error" in summary:
-            lines.append(f"{ex}: 2 s after the push the tool is {summary['return_error'] * 1e6:.2f} um from the set-point")
+            lines.append(
+                f"{ex}: 2 s after the push the tool is {summary['return_error'] * 1e6:.2f} um from the set-point"
+            )
         return lines
 
     def plots(self, view: LabAdmittanceController, t: np.ndarray, folder: Path) -> list[Path]:
         from base_controllers.utils.plot_utils import plotAdmittanceTracking
 
         log = view.log
-        return [plotAdmittanceTracking(t, log["p_nominal"], log["p_reference"], log["x_ee"], log["contact_force"],
-                                       folder / "admittance_tracking.png")]
+        return [
+            plotAdmittanceTracking(
+                t,
+                log["p_nominal"],
+                log["p_reference"],
+                log["x_ee"],
+                log["contact_force"],
+                folder / "admittance_tracking.png",
+            )
+        ]
 
     def reference_position(self) -> np.ndarray:
         """The shifted set-point p_nominal + dp, base frame, m."""

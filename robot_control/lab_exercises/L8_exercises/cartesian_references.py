@@ -3,6 +3,7 @@
 ``ee_reference`` is in the base frame (``base_link``), m; ``ee_orient_reference``
 is roll-pitch-yaw (``eul2Rot``), rad.
 """
+
 from __future__ import annotations
 
 from typing import TYPE_CHECKING
@@ -37,8 +38,7 @@ class CartesianPosition(Exercise):
     def figures(self) -> dict:
         c = self.controller
         x_ee, R_e = c.fk(c.q)
-        figures = {"final_position_error": float(np.linalg.norm(x_ee - c.lab["ee_reference"])),
-                   "final_position": x_ee}
+        figures = {"final_position_error": float(np.linalg.norm(x_ee - c.lab["ee_reference"])), "final_position": x_ee}
         if self.has_orientation():
             R_des = eul2Rot(c.lab["ee_orient_reference"])
             figures["final_orientation_error"] = float(np.linalg.norm(computeOrientationError(R_e, R_des)))

@@ -20,6 +20,7 @@ names and frames: Cartesian positions of sections 1-2 in the base frame
 (``base_link``), the goal and obstacles of section 3 in the world frame.
 The registry (``L8_exercises/registry.py``) maps each exercise id to its family.
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -56,11 +57,15 @@ class Exercise:
     def check_config(cls, exercise: str, lab: dict, robot: dict) -> None:
         """Refuse values this family cannot run with. Raises ConfigError naming the parameter."""
         if robot["real_robot"] and cls.real_robot_refusal:
-            raise ConfigError(f"parameter 'exercise': exercise {exercise} ({cls.title}) is refused with real_robot "
-                              f"true: {cls.real_robot_refusal}")
+            raise ConfigError(
+                f"parameter 'exercise': exercise {exercise} ({cls.title}) is refused with real_robot "
+                f"true: {cls.real_robot_refusal}"
+            )
         if robot["control_type"] not in cls.control_types:
-            raise ConfigError(f"parameter 'control_type': exercise {exercise} ({cls.title}) needs control_type "
-                              f"{' or '.join(cls.control_types)}")
+            raise ConfigError(
+                f"parameter 'control_type': exercise {exercise} ({cls.title}) needs control_type "
+                f"{' or '.join(cls.control_types)}"
+            )
 
     def load(self) -> None:
         """Build the components the family needs (``loadModelAndPublishers``, after the robot model)."""

@@ -1,4 +1,5 @@
 """Exercises 1.1 and 1.2: joint-space references (homing to q_0 and holding it; a sinusoid about q_0)."""
+
 from __future__ import annotations
 
 import math

@@ -1,4 +1,5 @@
 """Exercise 2.5: payload estimation at q_0 (the contact force from the joint torques, a Kalman filter of the mass)."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -58,11 +59,21 @@ class PayloadEstimation(JointHoming):
     @classmethod
     def headline(cls, summary: dict) -> list[str]:
         ex = summary["exercise"]
-        return [*super().headline(summary),
-                f"{ex}: payload estimate {summary['payload_estimate']:.3f} kg (attached {summary['payload_mass']} kg)"]
+        return [
+            *super().headline(summary),
+            f"{ex}: payload estimate {summary['payload_estimate']:.3f} kg (attached {summary['payload_mass']} kg)",
+        ]
 
     def plots(self, view: LabAdmittanceController, t: np.ndarray, folder: Path) -> list[Path]:
         from base_controllers.utils.plot_utils import plotSignals
 
-        return [plotSignals("payload estimate (Kalman filter)", t, {"estimate": view.log["payload_estimate"]},
-                            "mass [kg]", folder / "payload_estimate.png", {"attached mass": self.attached_mass()})]
+        return [
+            plotSignals(
+                "payload estimate (Kalman filter)",
+                t,
+                {"estimate": view.log["payload_estimate"]},
+                "mass [kg]",
+                folder / "payload_estimate.png",
+                {"attached mass": self.attached_mass()},
+            )
+        ]

@@ -6,6 +6,7 @@ default): the planner reads the same file. The goal and the obstacles are in
 the world frame, m; the planner's joint torques go out as ``tau_ffwd`` with
 the PD gains zeroed.
 """
+
 from __future__ import annotations
 
 import math
@@ -36,11 +37,14 @@ def planner_obstacles(world: World) -> list[ConvexObstacle]:
         if obj.shape == "box":
             obstacles.append(BoxObstacle(center=np.array(obj.position), size=np.array(obj.size), name=obj.name))
         elif obj.shape == "cylinder":
-            obstacles.append(CylinderObstacle(center=np.array(obj.position), radius=obj.radius, height=obj.height,
-                                              name=obj.name))
+            obstacles.append(
+                CylinderObstacle(center=np.array(obj.position), radius=obj.radius, height=obj.height, name=obj.name)
+            )
         else:
-            raise WorldError(f"world {world.name!r}, object {obj.name!r}: a {obj.shape} cannot be an obstacle of "
-                             "the planner (box or cylinder only)")
+            raise WorldError(
+                f"world {world.name!r}, object {obj.name!r}: a {obj.shape} cannot be an obstacle of "
+                "the planner (box or cylinder only)"
+            )
     return obstacles
 
 
@@ -79,8 +83,7 @@ class PotentialFields(Exercise):
         )
         for obstacle in planner_obstacles(self.world):
             self.planner.setObstacle(obstacle)
-        c.obstacle_distances = np.full((len(self.planner.control_point_frames), len(self.planner.obstacles)),
-                                       math.nan)
+        c.obstacle_distances = np.full((len(self.planner.control_point_frames), len(self.planner.obstacles)), math.nan)
 
     def setup(self) -> None:
         """The goal's distance to the obstacles (m); a warning when it lies in one (unreachable)."""
@@ -89,8 +92,10 @@ class PotentialFields(Exercise):
         self.goal_clearance = min(clearances.values(), default=math.inf)
         inside = [name for name, distance in clearances.items() if distance <= 0.0]
         if inside:
-            self.controller.warn(f"des_ee_goal {goal.tolist()} is inside obstacle {', '.join(inside)}: tool0 cannot "
-                                 "reach it, the fields hold it outside (goal_error stays > 0)")
+            self.controller.warn(
+                f"des_ee_goal {goal.tolist()} is inside obstacle {', '.join(inside)}: tool0 cannot "
+                "reach it, the fields hold it outside (goal_error stays > 0)"
+            )
 
     def prepare(self) -> None:
         zeros = np.zeros(len(self.controller.joint_names))
@@ -123,8 +128,10 @@ class PotentialFields(Exercise):
 
     @classmethod
     def headline(cls, summary: dict) -> list[str]:
-        return [f"{summary['exercise']}: tool0 {summary['goal_error'] * 1000:.1f} mm from the goal, never closer "
-                f"than {summary['min_obstacle_distance'] * 1000:.1f} mm to an obstacle"]
+        return [
+            f"{summary['exercise']}: tool0 {summary['goal_error'] * 1000:.1f} mm from the goal, never closer "
+            f"than {summary['min_obstacle_distance'] * 1000:.1f} mm to an obstacle"
+        ]
 
     def plots(self, view: LabAdmittanceController, t: np.ndarray, folder: Path) -> list[Path]:
         from base_controllers.utils.plot_utils import plotSignals
@@ -132,11 +139,17 @@ class PotentialFields(Exercise):
 
         log = view.log
         return [
-            plotSignals("distance of tool0 to the goal", t, {"goal error": log["goal_error"]}, "distance [m]",
-                        folder / "goal_error.png"),
+            plotSignals(
+                "distance of tool0 to the goal",
+                t,
+                {"goal error": log["goal_error"]},
+                "distance [m]",
+                folder / "goal_error.png",
+            ),
             plot_tool_path(view.world(log["x_ee"]), view.lab["des_ee_goal"], self.planner, folder / "tool_path_3d.png"),
-            plot_distances(t, log["obstacle_distances"], self.planner, view.lab["d_0"],
-                           folder / "obstacle_distances.png"),
+            plot_distances(
+                t, log["obstacle_distances"], self.planner, view.lab["d_0"], folder / "obstacle_distances.png"
+            ),
         ]
 
     # ------------------------------------------------------------------ ROS topics
@@ -150,8 +163,11 @@ class PotentialFields(Exercise):
         evaluation = self.planner.last_evaluation
         if evaluation is None:
             return markers
-        segments = [(evaluation.positions[k], evaluation.closest_points[k, i])
-                    for k in range(evaluation.positions.shape[0]) for i in range(evaluation.closest_points.shape[1])]
+        segments = [
+            (evaluation.positions[k], evaluation.closest_points[k, i])
+            for k in range(evaluation.positions.shape[0])
+            for i in range(evaluation.closest_points.shape[1])
+        ]
         markers.append(rm.line_list("closest_points", 0, segments, ORANGE))
         for k, force in enumerate(evaluation.control_point_forces):
             markers.append(rm.arrow("repulsive_forces", k, evaluation.positions[k], 0.2 * force, RED))

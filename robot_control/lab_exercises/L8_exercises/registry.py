@@ -4,6 +4,7 @@ Adding an exercise: write its class (an ``Exercise`` subclass, see
 ``exercise.py``) in a new file of this folder, and add one line below. Its
 id then becomes a valid value of the ``exercise`` parameter.
 """
+
 from __future__ import annotations
 
 from base_controllers.utils.parameters import ConfigError
