@@ -214,3 +214,17 @@ def test_an_added_exercise_needs_its_class_and_one_registry_line(tmp_path: Path,
     assert math.isclose(summary["final_q"][-1], q_0[-1] + HoldPose.OFFSET, abs_tol=1e-3)
     assert headline(summary)[-1].startswith("9.9: wrist 3 ")
     assert (tmp_path / "summary.json").is_file() and (tmp_path / "joint_position.png").is_file()
+
+
+def test_exercise_3_in_a_world_without_obstacles_runs_on_the_attraction_alone(tmp_path: Path) -> None:
+    """world tavolo: no obstacle for the planner either (no distances, no repulsion), the results still written."""
+    from lab_exercises.L8_admittance import run_lab
+
+    summary = run_lab(
+        {"exercise": "3", "control_type": "torque", "duration": 0.5, "results_dir": str(tmp_path)},
+        sim_options={"world": "tavolo"},
+    )
+    assert summary["error"] is None and summary["missed_ticks"] == 0
+    assert math.isnan(summary["min_obstacle_distance"]) and summary["goal_clearance"] == math.inf
+    assert "obstacle_distances.png" in summary["plots"] and "tool_path_3d.png" in summary["plots"]
+    assert headline(summary)[-1].endswith(" mm from the goal, no obstacle in the world")

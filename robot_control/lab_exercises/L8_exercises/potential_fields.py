@@ -128,10 +128,12 @@ class PotentialFields(Exercise):
 
     @classmethod
     def headline(cls, summary: dict) -> list[str]:
-        return [
-            f"{summary['exercise']}: tool0 {summary['goal_error'] * 1000:.1f} mm from the goal, never closer "
-            f"than {summary['min_obstacle_distance'] * 1000:.1f} mm to an obstacle"
-        ]
+        distance = summary["min_obstacle_distance"]
+        if distance is None or math.isnan(distance):
+            obstacles = "no obstacle in the world"
+        else:
+            obstacles = f"never closer than {distance * 1000:.1f} mm to an obstacle"
+        return [f"{summary['exercise']}: tool0 {summary['goal_error'] * 1000:.1f} mm from the goal, {obstacles}"]
 
     def plots(self, view: LabAdmittanceController, t: np.ndarray, folder: Path) -> list[Path]:
         from base_controllers.utils.plot_utils import plotSignals
