@@ -1,11 +1,12 @@
-"""What every exercise family of lab 8 provides to the lab node (``LabAdmittanceController``).
+"""What every exercise of lab 8 provides to the lab node (``LabAdmittanceController``).
 
 The lab node runs one loop for every exercise (homing to q_0, then one
 reference per tick); an :class:`Exercise` subclass says what is particular to
-its family of exercises, at each stage of a run:
+its exercise, at each stage of a run (one file per family of exercises, e.g.
+``admittance.py`` for 2.3 and 2.4, the second a subclass of the first):
 
 1. ``check_config`` (class method, at start-up, before any node moves):
-   refuse values the family cannot run with (``ConfigError``);
+   refuse values the exercise cannot run with (``ConfigError``);
 2. ``load`` (``loadModelAndPublishers``): build the components it needs
    (imported here, never in the 1 kHz loop);
 3. ``setup`` (``setupExercise``, before homing): targets, IK, polynomials;
@@ -18,7 +19,7 @@ its family of exercises, at each stage of a run:
 The controller's state (``q``, ``x_ee``, ``p_nominal``, ...) keeps Locosim's
 names and frames: Cartesian positions of sections 1-2 in the base frame
 (``base_link``), the goal and obstacles of section 3 in the world frame.
-The registry (``L8_exercises/registry.py``) maps each exercise id to its family.
+The registry (``L8_exercises/registry.py``) maps each exercise id to its class.
 """
 
 from __future__ import annotations
@@ -35,13 +36,13 @@ if TYPE_CHECKING:
 
 
 class Exercise:
-    """One family of exercises; ``controller.exercise`` is the id being run (e.g. ``"1.3"``).
+    """One exercise; ``controller.exercise`` is the id being run (e.g. ``"1.3"``).
 
     Class attributes:
-        title: what the family does, for messages.
+        title: what the exercise does, for messages.
         default_world: the simulator's world for these exercises unless the ``world`` parameter says otherwise.
-        control_types: the control types the family can run with.
-        real_robot_refusal: why the family cannot run with ``real_robot`` true ('' = it can).
+        control_types: the control types the exercise can run with.
+        real_robot_refusal: why the exercise cannot run with ``real_robot`` true ('' = it can).
     """
 
     title: str = ""
@@ -55,7 +56,7 @@ class Exercise:
     # ------------------------------------------------------------------ start-up
     @classmethod
     def check_config(cls, exercise: str, lab: dict, robot: dict) -> None:
-        """Refuse values this family cannot run with. Raises ConfigError naming the parameter."""
+        """Refuse values this exercise cannot run with. Raises ConfigError naming the parameter."""
         if robot["real_robot"] and cls.real_robot_refusal:
             raise ConfigError(
                 f"parameter 'exercise': exercise {exercise} ({cls.title}) is refused with real_robot "
@@ -68,7 +69,7 @@ class Exercise:
             )
 
     def load(self) -> None:
-        """Build the components the family needs (``loadModelAndPublishers``, after the robot model)."""
+        """Build the components the exercise needs (``loadModelAndPublishers``, after the robot model)."""
 
     def setup(self) -> None:
         """Compute once what the references need (after ``controller.p0, R0 = FK(q_0)``), before homing."""
@@ -83,16 +84,16 @@ class Exercise:
 
     # ------------------------------------------------------------------ results
     def figures(self) -> dict[str, Any]:
-        """The family's own figures of ``summary.json`` (SI units), after the run."""
+        """The exercise's own figures of ``summary.json`` (SI units), after the run."""
         return {}
 
     @classmethod
     def headline(cls, summary: dict) -> list[str]:
-        """The family's own log lines of a finished run, from its summary alone (mm, N, kg)."""
+        """The exercise's own log lines of a finished run, from its summary alone (mm, N, kg)."""
         return []
 
     def plots(self, view: LabAdmittanceController, t: np.ndarray, folder: Path) -> list[Path]:
-        """The family's own plots of ``view.log`` (thinned) against ``t`` (s) into ``folder``; the files."""
+        """The exercise's own plots of ``view.log`` (thinned) against ``t`` (s) into ``folder``; the files."""
         return []
 
     # ------------------------------------------------------------------ ROS topics
@@ -101,5 +102,5 @@ class Exercise:
         return self.controller.p_nominal
 
     def markers(self) -> list:
-        """The family's own rviz markers (visualization_msgs), world frame, published at 10 Hz."""
+        """The exercise's own rviz markers (visualization_msgs), world frame, published at 10 Hz."""
         return []
