@@ -119,7 +119,7 @@ class BaseControllerFixed:
         self._launch = None
         #: Logs a progress line every few wall seconds (``phase``: what runs, ``phase_start``,
         #: ``phase_duration``: its start and length in simulated s, 0 = open-ended).
-        self.progress = ProgressReport(self._info)
+        self.progress = ProgressReport(self.info)
         self.phase, self.phase_start, self.phase_duration = "start", 0.0, 0.0
         self.initVars()
 
@@ -396,10 +396,12 @@ class BaseControllerFixed:
         else:
             getattr(rospy, name)(message)
 
-    def _info(self, message: str) -> None:
+    def info(self, message: str) -> None:
+        """An information line in the node's log (rospy over ROS, ``LOGGER`` in process)."""
         self._log(logging.INFO, message)
 
-    def _warn(self, message: str) -> None:
+    def warn(self, message: str) -> None:
+        """A warning in the node's log (rospy over ROS, ``LOGGER`` in process)."""
         self._log(logging.WARNING, message)
 
     def _warn_bad_command(self, command: tuple[np.ndarray, ...]) -> None:
