@@ -51,6 +51,7 @@ from std_msgs.msg import Float64
 from std_srvs.srv import Empty, EmptyResponse, Trigger, TriggerResponse
 
 from ros_impedance_controller.joint_command import CommandError, CommandSource, JointCommand
+from ros_impedance_controller.lockstep import answers_an_earlier_step, stamp_ns
 from ros_impedance_controller.node_config import NodeOptions, ParameterError, parse_parameters
 from ros_impedance_controller.pacing import RealTimePacer
 from ros_impedance_controller.sim_state import SimState
@@ -158,6 +159,8 @@ class StatePublisher:
         self._lock = lock
         self._topics = ("/clock", f"/{robot}/wrench", f"/{robot}/joint_states")
         self._stamp = rospy.Time()
+        #: The stamp of the last state published, ns.
+        self.stamp_ns = 0
         self._clock = Clock(clock=self._stamp)
         self._wrench = WrenchStamped()
         self._wrench.header.stamp = self._stamp
@@ -200,7 +203,8 @@ class StatePublisher:
 
     def publish(self, state: SimState) -> None:
         """Publish the three messages of ``state``, stamped with its simulated time (rounded to the ns)."""
-        self._stamp.secs, self._stamp.nsecs = divmod(round(state.time * 1e9), 1_000_000_000)
+        self.stamp_ns = round(state.time * 1e9)
+        self._stamp.secs, self._stamp.nsecs = divmod(self.stamp_ns, 1_000_000_000)
         force, torque = self._wrench.wrench.force, self._wrench.wrench.torque
         force.x, force.y, force.z, torque.x, torque.y, torque.z = state.wrench.tolist()
         self._wrench_pub.publish(self._wrench)
@@ -240,6 +244,8 @@ class SimulatorNode:
         #: The connection header of the last /command (None before the first): the controller's connection.
         self._controller: dict | None = None
         self._commands = 0
+        #: Commands that answered an earlier step than the current one (lockstep): not stepped with.
+        self._late_answers = 0
         self._reports = KeyedThrottle(_WARN_PERIOD)
         robot = options.robot_name
         self._publisher = StatePublisher(robot, simulator.joint_names, self._lock)
@@ -377,6 +383,8 @@ class SimulatorNode:
         """Merge a /command; in lockstep without pacing, step right here (subscriber thread)."""
         with self._lock:
             self._controller = getattr(message, "_connection_header", None)
+            if self._options.lockstep and self._answers_an_earlier_step(message):
+                return
             self._commands += 1
             try:
                 resumed = self._source.accept(message.name, message.position, message.velocity, message.effort)
@@ -392,6 +400,26 @@ class SimulatorNode:
                 self._step_and_publish()
             else:
                 self._lock.notify_all()
+
+    def _answers_an_earlier_step(self, message: JointState) -> bool:
+        """True (and logged, throttled) when ``message`` answers a step before the current one (lockstep).
+
+        That happens to a controller that connects while the simulator steps
+        without one (a restart after a crash): its answer to step k arrives
+        after the lockstep timeout made step k + 1. Its answer to k + 1 drives
+        the next step instead; from then on its connection is the controller's.
+        """
+        stamp = message.header.stamp
+        if not answers_an_earlier_step(stamp_ns(stamp.secs, stamp.nsecs), self._publisher.stamp_ns):
+            return False
+        self._late_answers += 1
+        rospy.loginfo_throttle(
+            _WARN_PERIOD,
+            f"lockstep: a command answering t = {stamp.to_sec():.3f} s came after step t = "
+            f"{self._publisher.stamp_ns * 1e-9:.3f} s: waiting for the answer to that step "
+            f"({self._late_answers} such command(s) so far)",
+        )
+        return True
 
     def _report_refused(self, error: CommandError) -> None:
         held = self._reports.allow((error.reason, error.field))

@@ -25,6 +25,7 @@ from geometry_msgs.msg import Point, Vector3, Wrench, WrenchStamped
 from sensor_msgs.msg import JointState
 
 from base_controllers.transports.robot_transport import JointStateSample, RobotTransport, TransportError
+from base_controllers.transports.ros_connections import is_connected_to, publisher_node
 
 
 def _direct_publisher(topic: str, message_class: type) -> rospy.Publisher:
@@ -39,8 +40,8 @@ def _direct_publisher(topic: str, message_class: type) -> rospy.Publisher:
         return rospy.Publisher(topic, message_class, queue_size=None, tcp_nodelay=True)
 
 
-#: Longest wait, before the first command, for the simulator to connect to /command, s (wall).
-CONNECT_WAIT = 10.0
+#: Longest wait, before the first command, for the simulator to connect to /command, s (wall; a hang, not load).
+CONNECT_WAIT = 30.0
 #: Longest wait for the wrench of a step after its joint state, s (wall).
 WRENCH_WAIT = 0.002
 #: The same wait once the wrenches have come with the stamps of the states (the simulator), s (wall):
@@ -76,6 +77,8 @@ class RosTransport(RobotTransport):
         self._stopping = False
         self._released = False
         self._connected = False
+        #: The node that publishes the joint states (the simulator): the first command waits for its connection.
+        self._robot_node: str | None = None
         self._pub = _direct_publisher("/command", JointState)
         self._sub_wrench = rospy.Subscriber(
             f"/{robot_name}/wrench", WrenchStamped, self._on_wrench, queue_size=1, tcp_nodelay=True
@@ -118,6 +121,8 @@ class RosTransport(RobotTransport):
         stamp = msg.header.stamp
         if self._seq and stamp == self._stamp:
             return  # the same step again: a simulator repeats its state until the first command
+        if self._robot_node is None:
+            self._robot_node = publisher_node(msg)
         sample = JointStateSample(time=stamp.to_sec(), q=q, qd=qd, tau=tau)
         with self._cond:
             self._state = sample
@@ -162,15 +167,26 @@ class RosTransport(RobotTransport):
         self._pub.publish(msg)
 
     def _wait_for_subscriber(self) -> None:
-        """Before the first command: wait until someone (the simulator) is connected to /command.
+        """Before the first command: wait until the simulator is connected to /command.
 
-        A command published before the connection is up is lost, and in
-        lockstep the simulator would then wait for it.
+        A command published before that connection is up is lost, and in
+        lockstep the simulator would then wait for it. The simulator is the
+        node that publishes the joint states: another subscriber of /command
+        (rosbag, a test's recorder) may connect first and does not count.
+        Before any joint state (the simulator's name unknown) any subscriber
+        counts, and the check is made again at the next command.
+
+        Raises:
+            TransportError: the simulator did not connect within ``CONNECT_WAIT`` s.
         """
+        node = self._robot_node
         deadline = time.monotonic() + CONNECT_WAIT
-        while not self._pub.get_num_connections() and time.monotonic() < deadline and not self.is_shutdown():
+        while not is_connected_to(self._pub, node) and not self.is_shutdown():
+            if time.monotonic() > deadline:
+                raise TransportError(f"{node or 'the simulator'} did not connect to /command within {CONNECT_WAIT:g} s: "
+                                     "is the simulator running?")
             time.sleep(0.001)
-        self._connected = True
+        self._connected = node is not None
 
     def set_pids(self, kp: np.ndarray, kd: np.ndarray, ki: np.ndarray) -> bool:
         from ros_impedance_controller.msg import pid

@@ -40,6 +40,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64MultiArray
 
 from base_controllers.transports.robot_transport import JointStateSample, RobotTransport, TransportError
+from base_controllers.transports.ros_connections import is_connected_to, publisher_node
 
 #: The position controller Locosim adds to the driver's controllers file, and its type.
 POSITION_CONTROLLER = "joint_group_pos_controller"
@@ -100,6 +101,8 @@ class UrDriverTransport(RobotTransport):
         self._released = False
         #: The emulated driver's push service exists (``sim_driver:=ur``); a real driver has none.
         self._push_service = False
+        #: The node that publishes the joint states (the driver): the stream starts once it is connected.
+        self._driver_node: str | None = None
         self._command = Float64MultiArray()
         self._pub = _direct_publisher(f"{self._ns}/{POSITION_CONTROLLER}/command", Float64MultiArray)
         self._sub_program = rospy.Subscriber(f"{self._ns}/ur_hardware_interface/robot_program_running", Bool,
@@ -139,6 +142,8 @@ class UrDriverTransport(RobotTransport):
                                            f"got {list(msg.name)}")
                 return
             self._names = msg.name
+        if self._driver_node is None:
+            self._driver_node = publisher_node(msg)
         order = self._order
         effort = np.array(msg.effort, dtype=float)[order] if len(msg.effort) else np.zeros(len(order))
         sample = JointStateSample(time=msg.header.stamp.to_sec(), q=np.array(msg.position, dtype=float)[order],
@@ -210,11 +215,13 @@ class UrDriverTransport(RobotTransport):
     def _wait_for_command_subscriber(self) -> None:
         """Wait (at most ``driver_timeout``) until the started controller subscribes to the command topic:
         a command published before that connection exists is lost (rospy drops it), and the stream's
-        first command must arrive."""
+        first command must arrive. The controller runs in the driver, the node that publishes the joint
+        states: another subscriber of the topic (a recorder) connected before it does not count."""
         deadline = time.monotonic() + self._driver_timeout
-        while self._pub.get_num_connections() == 0 and not self.is_shutdown():
+        while not is_connected_to(self._pub, self._driver_node) and not self.is_shutdown():
             if time.monotonic() > deadline:
-                raise TransportError(f"{self._pub.resolved_name} has no subscriber within {self._driver_timeout:g} s: "
+                raise TransportError(f"{self._driver_node or 'the driver'} did not subscribe {self._pub.resolved_name} "
+                                     f"within {self._driver_timeout:g} s: "
                                      f"{POSITION_CONTROLLER} started but does not listen")
             time.sleep(0.005)
 
