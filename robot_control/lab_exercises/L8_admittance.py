@@ -37,7 +37,7 @@ from base_controllers.components.inverse_kinematics.inv_kinematics_pinocchio imp
 from base_controllers.transports.robot_transport import TransportError
 from base_controllers.utils.math_tools import computeOrientationError, eul2Rot, rot2eul
 from base_controllers.utils.parameters import ConfigError, apply_overrides, refuse_unknown
-from base_controllers.utils.results import write_json_atomic
+from base_controllers.utils.results import SigtermWatch, Terminated, write_json_atomic, write_signals_atomic
 from base_controllers.utils.robot_model import repository_root
 from lab_exercises import L8_conf as lab_conf
 from lab_exercises.L8_plots import write_plots
@@ -61,6 +61,8 @@ NODE_OPTIONS = {"start_simulator", "world", "robot_name", "checked_config", "end
 #: and after Ctrl-C roslaunch allows 15 s before SIGTERM: a 12-minute run took 15.4 s in full.
 #: 20 s at 1 kHz are drawn in full; longer runs every k-th sample.
 PLOT_SAMPLES = 20000
+#: The logged signals of a run, in its results folder (numpy ``.npz``: one array per signal, ticks along axis 0).
+SIGNALS_FILE = "signals.npz"
 #: Where the simulator starts the arm in process: the default ``q_init`` of
 #: ros_impedance_controller_ur5.launch, away from q_0 so that homing (1.1) has work to do, rad.
 SIMULATOR_START = np.array([0.0, -0.8, 1.0, -1.8, -1.57, 0.0])
@@ -493,9 +495,11 @@ class LabAdmittanceController(BaseControllerFixed):
         cpu_time = wallclock.process_time() - cpu_start
         self.endRun(error)
         summary = self.summary(wall_time, error, cpu_time)
-        folder = self.writeResults(summary)
-        for line in headline(summary):
-            self._info(line)
+        with SigtermWatch() as sigterm:  # roslaunch's SIGTERM, 15 s after Ctrl-C: the record first, plots after
+            folder = self.writeResults(summary)
+            for line in headline(summary):
+                self._info(line)
+            self.writePlots(summary, folder, sigterm)
         self._info(f"results: {folder}")
         return summary
 
@@ -605,26 +609,44 @@ class LabAdmittanceController(BaseControllerFixed):
         return view
 
     def writeResults(self, summary: dict) -> Path:
-        """summary.json, then the plots (PNG), into ``results_dir()``.
+        """The record of the run into ``results_dir()``: summary.json and the logged signals (``SIGNALS_FILE``).
 
-        The summary is written first, atomically, so that a failing plot or a
-        second Ctrl-C never loses the figures; it is rewritten with the list
-        of plots once they exist. The plots draw at most ``PLOT_SAMPLES``
-        samples per signal, so that writing takes seconds whatever the run's
-        length (Ctrl-C: roslaunch sends SIGTERM 15 s after SIGINT).
+        Both are written atomically, in well under a second, before the
+        plots: Ctrl-C followed by roslaunch's SIGTERM, a failing plot or a
+        second Ctrl-C never loses them. ``writePlots`` adds the plots.
         """
         started = wallclock.perf_counter()
         folder = self.results_dir()
-        folder.mkdir(parents=True, exist_ok=True)
         summary["plots"] = []
+        summary["signals"] = SIGNALS_FILE
         write_json_atomic(folder / "summary.json", summary)
-        try:
-            summary["plots"] = [p.name for p in write_plots(self.plot_view(), folder)]
-        except (ImportError, ValueError, RuntimeError, KeyError, OSError) as exc:
-            self._warn(f"plots not written: {exc}")
-        write_json_atomic(folder / "summary.json", summary)
+        write_signals_atomic(folder / SIGNALS_FILE, {name: self.log[name] for name in self.log.names()})
         self._info(f"results written to {folder} in {wallclock.perf_counter() - started:.1f} s")
         return folder
+
+    def writePlots(self, summary: dict, folder: Path, sigterm: SigtermWatch | None = None) -> list[str]:
+        """The plots (PNG) into ``folder``, then summary.json again, listing them; their names.
+
+        The plots draw at most ``PLOT_SAMPLES`` samples per signal. A SIGTERM
+        (roslaunch's, 15 s after Ctrl-C) noted by ``sigterm`` since the record
+        was written, or a second Ctrl-C, ends them at once: the plots complete
+        by then are kept and listed, the one being drawn leaves no file.
+        """
+        started = wallclock.perf_counter()
+        sigterm = sigterm or SigtermWatch()
+        written: list[Path] = []
+        try:
+            with sigterm.interruptible():
+                write_plots(self.plot_view(), folder, written)
+        except (Terminated, KeyboardInterrupt) as exc:
+            self._warn(f"plots interrupted ({exc or 'Ctrl-C'}) after {len(written)}: the record is complete")
+        except (ImportError, ValueError, RuntimeError, KeyError, OSError) as exc:
+            reason = "SIGTERM" if sigterm.received else "plots not written"
+            self._warn(f"{reason}: {exc}; {len(written)} plots written, the record is complete")
+        summary["plots"] = [p.name for p in written]
+        write_json_atomic(folder / "summary.json", summary)
+        self._info(f"{len(written)} plots written in {wallclock.perf_counter() - started:.1f} s")
+        return summary["plots"]
 
 
 def _vector(values: Any, scale: float = 1.0, digits: int = 1) -> str:
@@ -705,6 +727,7 @@ def main() -> int:
         rospy.logfatal(f"L8_admittance: refusing to start: {exc}")
         return 2
     controller = LabAdmittanceController(lab, robot, "ros")
+    end_launch_at_the_end = bool(rospy.get_param("~end_launch", False))
     if rospy.get_param("~start_simulator", True):
         world = rospy.get_param("~world", "tavolo_obstacles" if lab["exercise"] == PLANNER_EXERCISE else "tavolo")
         controller.startSimulator(world, use_torque_control=robot["control_type"] == "torque")
@@ -721,7 +744,7 @@ def main() -> int:
     if summary.get("error"):
         rospy.logerr(f"L8_admittance: {summary['error']}")
         return 1
-    if rospy.get_param("~end_launch", False):
+    if end_launch_at_the_end and not rospy.is_shutdown():  # after Ctrl-C roslaunch is ending already
         from lab_exercises.L8_ros_io import end_launch
 
         end_launch()

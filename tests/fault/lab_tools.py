@@ -116,6 +116,18 @@ def wait_sim_time(env: dict[str, str], sim_time: float, timeout: float = 120.0) 
     return float(result.stdout.split()[-1])
 
 
+def node_pid(env: dict[str, str], node: str) -> int:
+    """Process id of the ROS node ``node`` on the master of ``env`` (asked through the node's XML-RPC API)."""
+    import xmlrpc.client
+
+    import rosgraph
+
+    uri = rosgraph.Master("/lab_tools", master_uri=env["ROS_MASTER_URI"]).lookupNode(node)
+    code, message, pid = xmlrpc.client.ServerProxy(uri).getPid("/lab_tools")
+    assert code == 1, f"getPid of {node} failed: {message}"
+    return int(pid)
+
+
 def assert_png(path: Path) -> None:
     """``path`` is a complete PNG image (decoded in full)."""
     from PIL import Image

@@ -17,12 +17,16 @@ AXES = ("x", "y", "z")
 
 
 def _save(fig: plt.Figure, path: Path) -> Path:
+    """``fig`` into ``path``: a temporary file renamed into place, removed if anything (a signal) interrupts."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.tight_layout()
     tmp = path.with_name(path.stem + ".tmp.png")
-    fig.savefig(tmp, dpi=90)
-    plt.close(fig)
-    tmp.replace(path)
+    try:
+        fig.tight_layout()
+        fig.savefig(tmp, dpi=90)
+        tmp.replace(path)
+    finally:
+        plt.close(fig)
+        tmp.unlink(missing_ok=True)
     return path
 
 

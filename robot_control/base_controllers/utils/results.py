@@ -1,9 +1,20 @@
-"""Writing a run's results: ``summary.json`` (SI units) next to the plots, atomically."""
+"""Writing a run's results: ``summary.json`` (SI units) and the logged signals next to the plots, atomically.
+
+After Ctrl-C roslaunch sends SIGTERM to a node still running 15 s later, and
+SIGKILL 2 s after that. The record of a run (summary, signals) is written
+first, in well under a second; the plots, which take seconds (more on a busy
+machine), after it, under a ``SigtermWatch`` so that a SIGTERM ends them at
+once and cleanly instead of a SIGKILL in the middle of a file.
+"""
 from __future__ import annotations
 
 import json
 import math
 import os
+import signal
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -37,3 +48,66 @@ def write_json_atomic(path: Path, data: dict[str, Any]) -> Path:
     tmp.write_text(json.dumps(_jsonable(data), indent=2, sort_keys=True) + "\n")
     tmp.replace(path)
     return path
+
+
+def write_signals_atomic(path: Path, signals: dict[str, np.ndarray]) -> Path:
+    """Write ``signals`` (name -> array, ticks along axis 0) as an uncompressed ``.npz``, renamed into place."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        with tmp.open("wb") as file:
+            np.savez(file, **signals)
+        tmp.replace(path)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return path
+
+
+class Terminated(BaseException):
+    """SIGTERM during ``SigtermWatch.interruptible`` (a BaseException, as KeyboardInterrupt: nothing swallows it)."""
+
+
+class SigtermWatch:
+    """Notes a SIGTERM (after the handler in force, e.g. rospy's, ran) and turns it into ``Terminated`` where asked.
+
+    ``received`` tells whether one came while the watch was on; inside
+    ``interruptible()`` a SIGTERM raises ``Terminated`` at once, and entering
+    it after one came raises it too. Only the main thread gets signals: in
+    another thread the watch does nothing.
+    """
+
+    def __init__(self) -> None:
+        self.received = False
+        self._raise = False
+        self._previous: Any = None
+        self._installed = False
+
+    def _on_sigterm(self, signum: int, frame: Any) -> None:
+        if callable(self._previous):
+            self._previous(signum, frame)
+        self.received = True
+        if self._raise:
+            raise Terminated(f"signal {signum}")
+
+    def __enter__(self) -> SigtermWatch:
+        if threading.current_thread() is threading.main_thread():
+            self._previous = signal.getsignal(signal.SIGTERM)
+            signal.signal(signal.SIGTERM, self._on_sigterm)
+            self._installed = True
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        if self._installed:
+            signal.signal(signal.SIGTERM, self._previous if self._previous is not None else signal.SIG_DFL)
+            self._installed = False
+
+    @contextmanager
+    def interruptible(self) -> Iterator[None]:
+        """A block that a SIGTERM ends at once (``Terminated``); one that came before ends it before it starts."""
+        if self.received:
+            raise Terminated("SIGTERM before")
+        self._raise = True
+        try:
+            yield
+        finally:
+            self._raise = False
