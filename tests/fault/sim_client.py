@@ -135,6 +135,13 @@ class SimClient:
                 raise AssertionError(f"no joint state after #{after} within {timeout} s")
             return self.states[after]
 
+    def wait_stamp(self, stamp: float, timeout: float = WAIT) -> JointState:
+        """The first state received stamped ``stamp`` s or later."""
+        with self._cond:
+            if not self._cond.wait_for(lambda: self.states and self.states[-1].header.stamp.to_sec() >= stamp, timeout):
+                raise AssertionError(f"no joint state stamped {stamp:.3f} s or later within {timeout} s")
+            return next(s for s in self.states if s.header.stamp.to_sec() >= stamp)
+
     def wait_wrench(self, stamp_ns: int, timeout: float = WAIT) -> None:
         """Wait until the wrench stamped ``stamp_ns`` has arrived (it travels on its own connection)."""
         with self._cond:

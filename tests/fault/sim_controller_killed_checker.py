@@ -9,8 +9,11 @@ measured joint positions:
 
 - the simulator keeps publishing after the kill (lockstep: one step per
   lockstep timeout; free-run: every step) and warns that it holds the arm;
-- over the 3 s of wall time after the kill the tool stays within 1 cm of
-  where it was at the kill (free-run: and the arm is at rest by then);
+- the tool stays within 1 cm of where it was in the state that the killed
+  controller's last command answers (the arm when that controller last
+  acted): over the 3 s of wall time after the kill in lockstep, over 3 s of
+  simulated time in free-run (and the arm is at rest by then), however long
+  this node takes to receive them;
 - a controller started again takes the measured state as its start (a
   command of its initial hold asks for exactly the position of a state
   published after its start, within 0.01 rad of the held one) and the arm
@@ -115,7 +118,8 @@ class TestControllerKilled(SimulatorTestCase):
         raise AssertionError(f"the arm never reached {speed} rad/s")
 
     def state_stamped(self, command: JointState) -> JointState:
-        """The joint state a command answers (it carries that state's stamp)."""
+        """The joint state a command answers (it carries that state's stamp), once this node has received it."""
+        self.client.wait_stamp(command.header.stamp.to_sec(), STARTUP)
         state = next((s for s in self.client.states_since(0) if s.header.stamp == command.header.stamp), None)
         self.assertIsNotNone(state, f"no joint state stamped {command.header.stamp.to_sec()} s")
         return state
@@ -126,18 +130,29 @@ class TestControllerKilled(SimulatorTestCase):
         self.wait_for_speed(first, 0.9 * peak)
         first.send_signal(signal.SIGKILL)
         first.wait(timeout=10)
-        killed_at = self.client.count() - 1
-        at_kill = self.client.wait_state(killed_at)
-        tool_at_kill = self.model.tool_position(q_of(at_kill))
+        received_at_kill = self.client.count()
         time.sleep(WATCH)
-        after = self.client.states_since(killed_at + 1)
         lockstep = rospy.get_param("/ur5/ros_impedance_controller/lockstep")
-        timeout = rospy.get_param("/ur5/ros_impedance_controller/lockstep_timeout")
-        expected = WATCH / timeout - 2 if lockstep else 0.5 * WATCH / 1e-3
-        self.assertGreater(len(after), expected, "the simulator must keep stepping and publishing")
-        drift = max(np.linalg.norm(self.model.tool_position(q_of(s)) - tool_at_kill) for s in after)
-        rospy.loginfo(f"after the kill: {len(after)} states in {WATCH} s, tool drift {drift * 100:.3f} cm")
-        self.assertLess(drift, DRIFT, f"the tool drifted {drift * 100:.2f} cm in {WATCH} s")
+        # The arm when the controller last acted: the state its last command answers. (The last state this
+        # node had received at the kill is older by however far it lags behind, more on a busy machine.)
+        last = self.commands.last_from("/sim_moving_controller_first")
+        reference = self.state_stamped(last)
+        t_ref = reference.header.stamp.to_sec()
+        if lockstep:  # one step per lockstep timeout of wall time
+            timeout = rospy.get_param("/ur5/ros_impedance_controller/lockstep_timeout")
+            after = self.client.states_since(received_at_kill)
+            self.assertGreater(len(after), WATCH / timeout - 2, "the simulator must keep stepping and publishing")
+        else:  # free-running: WATCH s of simulated time, as many wall seconds as this node needs to get them
+            self.client.wait_stamp(t_ref + WATCH, STARTUP)
+        states = self.client.states_since(0)
+        end = math.inf if lockstep else t_ref + WATCH
+        after = [s for s in states if t_ref < s.header.stamp.to_sec() <= end]
+        tool_ref = self.model.tool_position(q_of(reference))
+        drift = max(np.linalg.norm(self.model.tool_position(q_of(s)) - tool_ref) for s in after)
+        rospy.loginfo(f"after the controller's last command (t = {t_ref:.3f} s): {len(after)} states, tool drift "
+                      f"{drift * 100:.3f} cm; this node had the state of t = "
+                      f"{states[received_at_kill - 1].header.stamp.to_sec():.3f} s at the kill")
+        self.assertLess(drift, DRIFT, f"the tool drifted {drift * 100:.2f} cm after the controller's last command")
         self.rosout.wait_for(Log.WARN, "no valid /command", "holding q")
         if not lockstep:
             self.assertLess(np.abs(after[-1].velocity).max(), 1e-3, "the arm must come to rest")
@@ -151,6 +166,7 @@ class TestControllerKilled(SimulatorTestCase):
         # time (this node may connect to the controller late) asks for its start exactly,
         # and that start must be a measured state, published after the restart.
         start = np.asarray(first_command.position)
+        self.client.wait_stamp(first_command.header.stamp.to_sec(), STARTUP)  # the states up to it are in
         measured = [s for s in self.client.states_since(restarted_at) if np.array_equal(q_of(s), start)]
         self.assertTrue(measured, f"a new controller must start from a measured state, it asks for {start.tolist()}")
         np.testing.assert_allclose(start, held, atol=0.01, err_msg="the arm stays where it was held")
