@@ -8,11 +8,11 @@ with its own master on its own port.
 (``--dist loadscope``, with the scopes below): the tests of a unit-test
 module stay on one worker (they share module fixtures, some costly: a lab
 run, a browser), each rostest suite and each lab launch of ``tests/fault``
-is a unit of its own, and the launches whose outcome depends on the wall
-clock (Ctrl-C must be answered before roslaunch's SIGTERM) run one after the
-other with the determinism runs and their busy processes, never beside
-them. The longest units are handed out first, so that the workers finish
-together.
+is a unit of its own, and the determinism runs (with their busy processes)
+run one after the other. No test depends on the wall clock: a Ctrl-C launch
+may run beside the busy processes (its record is written before the plots,
+whatever a SIGTERM does to them). The longest units are handed out first,
+so that the workers finish together.
 """
 from __future__ import annotations
 
@@ -27,7 +27,6 @@ TESTS = Path(__file__).resolve().parent
 #: Modules whose tests run one after the other on one worker, as one unit of this name.
 SERIAL_GROUPS = {
     "fault/test_lab_determinism.py": "lab_launches_under_load",
-    "fault/test_lab_ctrl_c.py": "lab_launches_under_load",
 }
 #: Modules each of whose tests is a unit of its own (a suite, a lab launch).
 ONE_BY_ONE = ("test_rostest_suites.py", "fault/")
