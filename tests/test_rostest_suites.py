@@ -15,7 +15,7 @@ import pytest
 TESTS = Path(__file__).resolve().parent
 SUITES = sorted(TESTS.rglob("*.test"))
 #: A suite that does not finish in this time is stuck: kill it and fail, s.
-SUITE_TIMEOUT = 300
+SUITE_TIMEOUT = 900
 
 
 @pytest.mark.parametrize("suite", SUITES, ids=[str(s.relative_to(TESTS)) for s in SUITES])

@@ -111,7 +111,7 @@ class LabPublishers:
 
 
 #: Wall time the lab waits, after asking its roslaunch to end, for roslaunch to stop it, s.
-END_LAUNCH_WAIT = 10.0
+END_LAUNCH_WAIT = 60.0
 
 
 def _roslaunch_pids() -> set[int]:

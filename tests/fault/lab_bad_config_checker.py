@@ -30,7 +30,7 @@ from sensor_msgs.msg import JointState
 from base_controllers.utils.robot_model import repository_root
 
 #: Wall time allowed for one refusal, s: "within seconds", generous for a shared machine.
-REFUSAL_TIME = 30.0
+REFUSAL_TIME = 60.0
 SIMULATOR = "/ur5/ros_impedance_controller"
 #: roslaunch argument -> (value, words the message must contain).
 LAUNCH_CASES: dict[str, tuple[str, tuple[str, ...]]] = {

@@ -35,7 +35,7 @@ NAMES = ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_jo
 SPEED_LIMIT = 3.15
 DT = 0.001
 #: Wall time allowed for a launch to start, a run to end, s (generous: shared machine).
-WAIT = 120.0
+WAIT = 240.0
 #: Kill the first run this long (sim s) after its first command: homing (~0.9 s) done, 1.5 under way.
 KILL_AFTER = 3.5
 

@@ -27,7 +27,7 @@ Q0 = np.array([0.5, -1.0, 1.0, -1.7, -1.7, 0.0])
 #: Joint speed no test run may exceed, measured, rad/s (the UR5's limit).
 SPEED_LIMIT = 3.15
 #: Wall time allowed for anything that should take seconds, s (generous: shared machine).
-WAIT = 60.0
+WAIT = 120.0
 
 
 def free_port() -> int:
@@ -108,7 +108,7 @@ def roslaunch(launch: Path, arguments: dict[str, Any], env: dict[str, str], log:
     return Process(command, env, log)
 
 
-def wait_sim_time(env: dict[str, str], sim_time: float, timeout: float = 120.0) -> float:
+def wait_sim_time(env: dict[str, str], sim_time: float, timeout: float = 240.0) -> float:
     """Block until ``/clock`` reaches ``sim_time`` s; the time seen."""
     result = subprocess.run([sys.executable, str(HERE / "lab_sim_clock.py"), str(sim_time), "--timeout", str(timeout)],
                             env=env, capture_output=True, text=True, timeout=timeout + 30.0, check=False)

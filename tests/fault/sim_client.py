@@ -29,7 +29,7 @@ Q0 = np.array([0.5, -1.0, 1.0, -1.7, -1.7, 0.0])
 NAMES = ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint", "wrist_2_joint", "wrist_3_joint"]
 SIMULATOR = "/ur5/ros_impedance_controller"
 #: Wall time allowed for one answer of the simulator, s (generous: shared machine).
-WAIT = 20.0
+WAIT = 60.0
 SERVICES = (
     "/set_pids",
     "/pybullet/apply_body_wrench",

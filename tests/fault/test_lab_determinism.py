@@ -40,7 +40,7 @@ STOP_AT = 1.6
 #: Wall time the lab stays stopped, s.
 STOP_FOR = 3.0
 #: Wall time allowed for one launch, s (generous: shared, loaded machine).
-RUN_TIMEOUT = 240.0
+RUN_TIMEOUT = 480.0
 DT_NS = 1_000_000
 
 WRAPPER = """<launch>

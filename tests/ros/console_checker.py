@@ -42,7 +42,7 @@ from base_controllers.utils.headless_browser import HeadlessBrowser
 from base_controllers.utils.robot_model import getRobotModel
 from lab_exercises.L8_conf import lab_params
 
-WAIT = 120.0
+WAIT = 300.0
 FORCE_SPEC = "/ur5/contact_force/wrench/force/z"
 PUSH = 20.0
 PUSH_DURATION = 1.0

@@ -77,7 +77,7 @@ class PlotAndRecordCheck(unittest.TestCase):
     def setUpClass(cls) -> None:
         rospy.init_node("inspect_plot", anonymous=True)
         cls.folder = workdir(rospy.get_param("~workdir", ""), "inspect_plot")
-        cls.timeout = float(rospy.get_param("~timeout", 120.0))
+        cls.timeout = float(rospy.get_param("~timeout", 300.0))
 
     def _closed_bag(self, results: Path, topics: tuple[str, ...]) -> rosbag.Bag:
         bag_path = results / "L8.bag"

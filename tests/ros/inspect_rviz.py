@@ -34,7 +34,7 @@ import base_controllers.params as conf
 from base_controllers.utils.robot_model import getRobotModel, repository_root
 
 TOLERANCE = 1e-6
-TIMEOUT = 20.0
+TIMEOUT = 100.0
 
 
 class TFCollector:

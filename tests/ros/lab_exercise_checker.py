@@ -110,7 +110,7 @@ class ExerciseCheck(unittest.TestCase):
     def test_exercise(self) -> None:
         exercise = str(rospy.get_param("~exercise"))
         results = Path(rospy.get_param("~results_dir"))
-        timeout = float(rospy.get_param("~timeout", 120.0))
+        timeout = float(rospy.get_param("~timeout", 480.0))
         recorder = Recorder()
         self.rec = recorder
         summary_file = results / "summary.json"

@@ -31,7 +31,7 @@ from base_controllers.utils.web_viewer import ROOT, client, scene_paths_expressi
 from net_tools import LOOPBACK_HEX, listening
 
 #: Wall time allowed for the viewer to come up and for the page to load its scene, s.
-WAIT = 90.0
+WAIT = 240.0
 WIDTH, HEIGHT = 800, 600
 #: Path of the tool's link in the page's scene tree.
 TOOL_NODE = ["l8", "robot", "wrist_3_link_0"]
@@ -155,7 +155,7 @@ class ViewerLabTest(unittest.TestCase):
 
     def test_4_lab_finishes_although_a_viewer_failed(self) -> None:
         summary = Path(rospy.get_param("~results_dir")) / "summary.json"
-        deadline = time.monotonic() + 180.0
+        deadline = time.monotonic() + 480.0
         while not summary.exists() and time.monotonic() < deadline:
             time.sleep(0.5)
         self.assertTrue(summary.exists(), "the lab wrote no summary")

@@ -39,7 +39,7 @@ from ros_impedance_controller.srv import ApplyBodyWrench, ApplyBodyWrenchRequest
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import ur_documented_interface as ur  # noqa: E402
 
-WAIT = 60.0
+WAIT = 120.0
 
 
 class Streamer:

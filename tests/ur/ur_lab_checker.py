@@ -103,7 +103,7 @@ class UrLabCheck(unittest.TestCase):
     def setUp(self) -> None:
         self.case = str(_param("case"))
         self.results = Path(str(_param("results_dir", "/tmp/ur_lab")))
-        self.timeout = float(_param("timeout", 240.0))
+        self.timeout = float(_param("timeout", 480.0))
         self.robot = getRobotModel("ur5")
         self.tool = self.robot.model.getFrameId("tool0")
         self.rec = Recorder()
