@@ -205,7 +205,7 @@ class RosoutRecorder:
                 raise AssertionError("/rosout of the simulator did not connect")
             time.sleep(0.05)
 
-    def wait_for(self, level: int, *fragments: str, timeout: float = 10.0) -> Log:
+    def wait_for(self, level: int, *fragments: str, timeout: float = WAIT) -> Log:
         """The first message at ``level`` whose text holds every fragment; AssertionError after ``timeout`` s."""
 
         def match() -> Log | None:

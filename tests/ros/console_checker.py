@@ -80,6 +80,17 @@ class Recorder:
         with self._lock:
             return self.states[-1][0] if self.states else 0.0
 
+    def settled(self, quiet: float, timeout: float) -> float:
+        """The latest stamp once no joint state has come for ``quiet`` s of wall time (those in flight are in)."""
+        deadline = time.monotonic() + timeout
+        while True:
+            before = self.now()
+            time.sleep(quiet)
+            if self.now() == before:
+                return before
+            if time.monotonic() > deadline:
+                raise AssertionError(f"simulated time still runs ({self.now():.3f} s) after {timeout} s")
+
     def wait_until(self, sim_time: float, timeout: float) -> None:
         deadline = time.monotonic() + timeout
         while self.now() < sim_time:
@@ -205,7 +216,8 @@ class ConsoleLabTest(unittest.TestCase):
 
     def test_2a_pause_freezes_the_charts_and_csv_exports_what_they_show(self) -> None:
         self.browser.evaluate("document.getElementById('pause-chart').click(); true")
-        time.sleep(0.5)
+        self.browser.wait_for("document.getElementById('pause-chart').textContent === 'Resume chart'", 30.0)
+        time.sleep(0.5)  # a frame drawn before the pause
         draws = self.browser.evaluate("l8console.state.draws")
         shown_before = self.browser.evaluate("JSON.stringify(l8console.shown())")
         time.sleep(1.5)
@@ -252,8 +264,7 @@ class ConsoleLabTest(unittest.TestCase):
 
     def test_3_controls_pause_resume_home_payload_and_refusals(self) -> None:
         self.assertIn("physics paused", self._click("pause-physics"))
-        time.sleep(0.5)
-        paused_at = self.recorder.now()
+        paused_at = self.recorder.settled(0.5, WAIT)  # states published before the pause may still be on their way
         time.sleep(1.0)
         self.assertAlmostEqual(self.recorder.now(), paused_at, delta=0.002, msg="the clock ran while paused")
         self.assertEqual(self._click("resume-physics"), "physics running")
