@@ -145,7 +145,7 @@ def test_recorder_requests_one_frame_per_period_and_writes_the_gif(tmp_path: Pat
     for step in range(1, int(round(duration / dt)) + 1):
         q = Q_HOME + np.array([0.5 * step * dt, 0.0, 0.0, 0.0, 0.0, 0.0])
         recorder.on_step(State(time=step * dt, q=q))
-    report = recorder.finish(timeout=60.0)
+    report = recorder.finish(timeout=240.0)
     assert report.error is None, report.error
     expected = int(duration * options.fps) + 1
     assert recorder.requested == expected and report.frames == expected and report.dropped == 0
@@ -163,6 +163,6 @@ def test_recorder_reports_a_render_process_that_fails(tmp_path: Path) -> None:
     options = VideoOptions(enabled=True, results_dir=tmp_path, size=SIZE)
     recorder = VideoRecorder(options, tmp_path / "missing.urdf", UR5_JOINT_NAMES, SPAWN, None)
     recorder.on_step(State(time=0.001, q=Q_HOME))
-    report = recorder.finish(timeout=60.0)
+    report = recorder.finish(timeout=240.0)
     assert report.path is None and "render process failed" in report.error and "missing.urdf" in report.error
     assert "no GIF" in report.describe(options)

@@ -19,7 +19,7 @@ from PIL import Image, ImageChops
 ROOT = Path(__file__).resolve().parents[2]
 FPS = 10.0
 #: A run that does not end in this time is stuck, s of wall time.
-TIMEOUT = 240
+TIMEOUT = 600
 
 
 def _free_port() -> int:

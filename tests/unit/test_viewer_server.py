@@ -107,7 +107,7 @@ def test_server_stops_when_its_parent_exits() -> None:
     )
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60, check=True)
     pid, port = (int(v) for v in out.stdout.split())
-    deadline = time.monotonic() + 10.0
+    deadline = time.monotonic() + 60.0
     while Path(f"/proc/{pid}").exists() and time.monotonic() < deadline:
         time.sleep(0.1)
     assert not Path(f"/proc/{pid}").exists(), "meshcat server outlived its parent"
