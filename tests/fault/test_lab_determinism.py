@@ -31,7 +31,7 @@ import numpy as np
 import pytest
 import rosgraph
 
-from lab_tools import LAB_LAUNCH, WAIT, Process, free_port, read_summary, ros_env, roslaunch, wait_for, wait_sim_time
+from lab_tools import LAB_LAUNCH, Process, free_port, read_summary, ros_env, roslaunch, wait_for, wait_sim_time
 
 #: The run: short, the push early (the exercise starts after about 0.9 s of homing).
 EXERCISE = {"exercise": "2.3", "duration": 2.5, "push_time": 0.5, "push_duration": 1.0}
@@ -78,7 +78,7 @@ def lab_pid(env: dict[str, str]) -> int:
             return False
         return True
 
-    wait_for(registered, WAIT, "the lab node registered")
+    wait_for(registered, RUN_TIMEOUT, "the lab node registered")
     _code, _message, pid = xmlrpc.client.ServerProxy(uri[-1]).getPid("/determinism_test")
     return int(pid)
 
