@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import random
 import signal
 import socket
 import subprocess
@@ -30,11 +31,33 @@ SPEED_LIMIT = 3.15
 WAIT = 120.0
 
 
+#: Where ``free_port`` looks: below the kernel's ephemeral range, if it can be read (Linux's default starts at 32768).
+_EPHEMERAL_RANGE = Path("/proc/sys/net/ipv4/ip_local_port_range")
+
+
 def free_port() -> int:
-    """A TCP port on loopback that nothing listens on now."""
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
-        sock.bind(("127.0.0.1", 0))
-        return int(sock.getsockname()[1])
+    """A TCP port on loopback that nothing listens on now, outside the kernel's ephemeral range.
+
+    A master is started on it seconds later (more on a busy machine). A port
+    the kernel handed out (port 0) goes back to its ephemeral pool, and every
+    ROS node of any test on the machine binds its XML-RPC and TCPROS servers
+    from that pool: one of them could take it first (seen at load 24: the
+    "master" answered "lookupNode is not supported"). Below the pool only
+    another test's ``free_port`` can pick the same port.
+    """
+    try:
+        low = int(_EPHEMERAL_RANGE.read_text().split()[0])
+    except (OSError, ValueError, IndexError):
+        low = 32768
+    candidates = random.Random().sample(range(max(1024, low - 12000), low), 200)
+    for port in candidates:
+        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+            try:
+                sock.bind(("127.0.0.1", port))
+            except OSError:
+                continue
+            return port
+    raise AssertionError(f"no free TCP port below {low} on 127.0.0.1")
 
 
 def ros_env(port: int, home: Path) -> dict[str, str]:

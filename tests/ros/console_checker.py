@@ -168,7 +168,7 @@ class ConsoleLabTest(unittest.TestCase):
                               f" set('fx', 0); set('fy', 0); set('fz', {PUSH}); set('push-duration', {PUSH_DURATION});"
                               " document.getElementById('push').click(); return true; })()")
         status = self.browser.wait_for("(() => { const t = document.getElementById('control-status').textContent;"
-                                       " return t.endsWith('...') ? '' : t; })()", 30.0)
+                                       " return t.endsWith('...') ? '' : t; })()", WAIT)
         self.assertIn("scheduled", status)
         self.assertNotIn("refused", status)
         deadline = time.monotonic() + WAIT
@@ -216,7 +216,7 @@ class ConsoleLabTest(unittest.TestCase):
 
     def test_2a_pause_freezes_the_charts_and_csv_exports_what_they_show(self) -> None:
         self.browser.evaluate("document.getElementById('pause-chart').click(); true")
-        self.browser.wait_for("document.getElementById('pause-chart').textContent === 'Resume chart'", 30.0)
+        self.browser.wait_for("document.getElementById('pause-chart').textContent === 'Resume chart'", WAIT)
         time.sleep(0.5)  # a frame drawn before the pause
         draws = self.browser.evaluate("l8console.state.draws")
         shown_before = self.browser.evaluate("JSON.stringify(l8console.shown())")
@@ -226,7 +226,7 @@ class ConsoleLabTest(unittest.TestCase):
         csv_lines = self.browser.evaluate("l8console.csv()").strip().splitlines()
         self.assertEqual(self.browser.evaluate("document.getElementById('pause-chart').textContent"), "Resume chart")
         self.browser.evaluate("document.getElementById('pause-chart').click(); true")
-        self.browser.wait_for(f"l8console.state.draws > {draws}", 30.0)
+        self.browser.wait_for(f"l8console.state.draws > {draws}", WAIT)
         header = csv_lines[0].split(",")
         self.assertEqual(header, ["time", FORCE_SPEC, "/ur5/ee_pose/position/z", "/ur5/ee_pose_des/position/z"])
         shown = json.loads(shown_before)
@@ -242,7 +242,7 @@ class ConsoleLabTest(unittest.TestCase):
         expected = _plot_topics_error(BAD_FIELD)
         self.browser.evaluate(f"(() => {{ document.getElementById('fields').value = {json.dumps(BAD_FIELD)};"
                               " document.getElementById('plot').click(); return true; })()")
-        shown = self.browser.wait_for("document.getElementById('plot-error').textContent", 30.0)
+        shown = self.browser.wait_for("document.getElementById('plot-error').textContent", WAIT)
         self.assertEqual(shown, expected)
         self.assertIn("does not exist", shown)
         # The charts keep the fields they had.
@@ -250,7 +250,7 @@ class ConsoleLabTest(unittest.TestCase):
         self.browser.evaluate("(() => { document.getElementById('fields').value = '/ur5/joint_states/position';"
                               " document.getElementById('plot').click(); return true; })()")
         shown = self.browser.wait_for("(() => { const t = document.getElementById('plot-error').textContent;"
-                                      " return t.includes('/ur5/joint_states/position') ? t : ''; })()", 30.0)
+                                      " return t.includes('/ur5/joint_states/position') ? t : ''; })()", WAIT)
         self.assertIn("is an array (float64[]), not a number", shown)
 
     def _click(self, button: str, **values: object) -> str:
@@ -260,7 +260,7 @@ class ConsoleLabTest(unittest.TestCase):
         self.browser.evaluate(f"(() => {{ {sets} document.getElementById('control-status').textContent = '';"
                               f" document.getElementById({json.dumps(button)}).click(); return true; }})()")
         return self.browser.wait_for("(() => { const t = document.getElementById('control-status').textContent;"
-                                     " return t.endsWith('...') ? '' : t; })()", 30.0)
+                                     " return t.endsWith('...') ? '' : t; })()", WAIT)
 
     def test_3_controls_pause_resume_home_payload_and_refusals(self) -> None:
         self.assertIn("physics paused", self._click("pause-physics"))
@@ -307,7 +307,7 @@ class ConsoleLabTest(unittest.TestCase):
         thread.start()
         try:
             self.browser.goto(f"http://127.0.0.1:{port}/")
-            self.browser.wait_for("document.readyState === 'complete'", 30.0)
+            self.browser.wait_for("document.readyState === 'complete'", WAIT)
             verdict = self.browser.evaluate(
                 "(async () => { await fetch(" + json.dumps(api) + ", {method: 'POST', mode: 'no-cors',"
                 " headers: {'Content-Type': 'text/plain'}, body: " + json.dumps(json.dumps(push)) + "});"

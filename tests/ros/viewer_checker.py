@@ -103,7 +103,7 @@ class ViewerLabTest(unittest.TestCase):
         for part in parts:
             vis[f"{ROOT}/{part}"].set_property("visible", visible)
         for part in parts:
-            browser.wait_for(_visible_js(["l8", *part.split("/")], visible), 20.0)
+            browser.wait_for(_visible_js(["l8", *part.split("/")], visible), WAIT)
         browser.evaluate(TWO_FRAMES_JS)
 
     def _shot(self, browser: HeadlessBrowser, name: str) -> np.ndarray:

@@ -42,6 +42,8 @@ FLAGS: tuple[str, ...] = (
 )
 #: How often a wait condition is evaluated, s.
 _POLL = 0.1
+#: Longest wait for the browser's answer to one command, s: a hang, not a busy machine (seen: over 30 s at load 24).
+CALL_TIMEOUT = 120.0
 
 
 class BrowserError(RuntimeError):
@@ -94,7 +96,7 @@ class _Pipe:
         return json.loads(raw)
 
     def call(self, method: str, params: dict[str, Any] | None = None, session: str | None = None,
-             timeout: float = 30.0) -> dict[str, Any]:
+             timeout: float = CALL_TIMEOUT) -> dict[str, Any]:
         """Send a command and return its result; BrowserError on a protocol error."""
         request = self.send(method, params, session)
         deadline = time.monotonic() + timeout
