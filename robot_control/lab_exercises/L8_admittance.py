@@ -38,6 +38,7 @@ from base_controllers.base_controller_fixed import BaseControllerFixed
 from base_controllers.components.inverse_kinematics.inv_kinematics_pinocchio import robotKinematics
 from base_controllers.transports.robot_transport import TransportError
 from base_controllers.utils.parameters import ConfigError, apply_overrides, refuse_unknown
+from base_controllers.utils.results import SigtermWatch
 from lab_exercises import L8_conf as lab_conf
 from lab_exercises import L8_results
 from lab_exercises.L8_exercises.registry import exercise_class
@@ -284,9 +285,11 @@ class LabAdmittanceController(BaseControllerFixed):
         cpu_time = wallclock.process_time() - cpu_start
         self.endRun(error)
         summary = self.summary(wall_time, error, cpu_time)
-        folder = self.writeResults(summary)
-        for line in headline(summary):
-            self.info(line)
+        with SigtermWatch() as sigterm:  # roslaunch's SIGTERM, 15 s after Ctrl-C: the record first, plots after
+            folder = self.writeResults(summary)
+            for line in headline(summary):
+                self.info(line)
+            self.writePlots(summary, folder, sigterm)
         self.info(f"results: {folder}")
         return summary
 
@@ -315,8 +318,12 @@ class LabAdmittanceController(BaseControllerFixed):
         return L8_results.run_summary(self, wall_time, error, cpu_time)
 
     def writeResults(self, summary: dict) -> Path:
-        """summary.json, then the plots (PNG), into ``results_dir()`` (``L8_results.write_results``)."""
-        return L8_results.write_results(self, summary)
+        """The record of the run into ``results_dir()``: summary.json and the logged signals (``L8_results.write_record``)."""
+        return L8_results.write_record(self, summary)
+
+    def writePlots(self, summary: dict, folder: Path, sigterm: SigtermWatch | None = None) -> list[str]:
+        """The plots (PNG) into ``folder``, then summary.json again listing them (``L8_results.write_plot_files``)."""
+        return L8_results.write_plot_files(self, summary, folder, sigterm)
 
 
 def run_lab(overrides: dict | None = None, transport: str = "in_process", sim_options: dict | None = None) -> dict:
@@ -365,6 +372,7 @@ def main() -> int:
         return 2
     world = rospy.get_param("~world", "") or None
     controller = LabAdmittanceController(lab, robot, "ros", world=world)
+    end_launch_at_the_end = bool(rospy.get_param("~end_launch", False))
     if rospy.get_param("~start_simulator", True):
         controller.startSimulator(controller.world_name, use_torque_control=robot["control_type"] == "torque")
     try:
@@ -384,7 +392,7 @@ def main() -> int:
     if summary.get("error"):
         rospy.logerr(f"L8_admittance: {summary['error']}")
         return 1
-    if rospy.get_param("~end_launch", False):
+    if end_launch_at_the_end and not rospy.is_shutdown():  # after Ctrl-C roslaunch is ending already
         from lab_exercises.L8_ros_io import end_launch
 
         end_launch()

@@ -1,10 +1,11 @@
 """The results of a lab 8 run: ``summary.json`` (SI units), the headline log lines and the plots.
 
 Written at the end of every run (duration reached, Ctrl-C, or a transport
-error) into ``results_dir`` (default ``results/L8_<exercise>/``): the summary
-first, atomically, then the plots, then the summary again with the list of
-plots. The common figures are computed here; each exercise's own come from
-its class (``L8_exercises``).
+error) into ``results_dir`` (default ``results/L8_<exercise>/``): the record
+first (summary.json and signals.npz, atomically), the headline figures,
+then the plots, then the summary again with the list of plots. The
+common figures are computed here; each exercise's own come from its class
+(``L8_exercises``).
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from base_controllers.utils.results import write_json_atomic
+from base_controllers.utils.results import SigtermWatch, Terminated, write_json_atomic, write_signals_atomic
 from base_controllers.utils.robot_model import repository_root
 from lab_exercises.L8_exercises.registry import exercise_class
 from lab_exercises.L8_plots import write_plots
@@ -29,6 +30,8 @@ if TYPE_CHECKING:
 #: and after Ctrl-C roslaunch allows 15 s before SIGTERM: a 12-minute run took 15.4 s in full.
 #: 20 s at 1 kHz are drawn in full; longer runs every k-th sample.
 PLOT_SAMPLES = 20000
+#: The logged signals of a run, in its results folder (numpy ``.npz``: one array per signal, ticks along axis 0).
+SIGNALS_FILE = "signals.npz"
 
 
 class StridedLog:
@@ -113,24 +116,45 @@ def plot_view(lab: LabAdmittanceController) -> LabAdmittanceController:
     return view
 
 
-def write_results(lab: LabAdmittanceController, summary: dict) -> Path:
-    """summary.json, then the plots (PNG), into ``results_dir``; the folder.
+def write_record(lab: LabAdmittanceController, summary: dict) -> Path:
+    """The record of the run into ``results_dir``: summary.json and the logged signals (``SIGNALS_FILE``); the folder.
 
-    The summary is written first, atomically, so that a failing plot or a
-    second Ctrl-C never loses the figures; it is rewritten with the list
-    of plots once they exist. The plots draw at most ``PLOT_SAMPLES``
-    samples per signal, so that writing takes seconds whatever the run's
-    length (Ctrl-C: roslaunch sends SIGTERM 15 s after SIGINT).
+    Both are written atomically, in well under a second, before the plots:
+    Ctrl-C followed by roslaunch's SIGTERM, a failing plot or a second
+    Ctrl-C never loses them. ``write_plot_files`` adds the plots.
     """
     started = wallclock.perf_counter()
     folder = results_dir(lab)
-    folder.mkdir(parents=True, exist_ok=True)
     summary["plots"] = []
+    summary["signals"] = SIGNALS_FILE
     write_json_atomic(folder / "summary.json", summary)
-    try:
-        summary["plots"] = [p.name for p in write_plots(plot_view(lab), folder)]
-    except (ImportError, ValueError, RuntimeError, KeyError, OSError) as exc:
-        lab.warn(f"plots not written: {exc}")
-    write_json_atomic(folder / "summary.json", summary)
+    write_signals_atomic(folder / SIGNALS_FILE, {name: lab.log[name] for name in lab.log.names()})
     lab.info(f"results written to {folder} in {wallclock.perf_counter() - started:.1f} s")
     return folder
+
+
+def write_plot_files(
+    lab: LabAdmittanceController, summary: dict, folder: Path, sigterm: SigtermWatch | None = None
+) -> list[str]:
+    """The plots (PNG) into ``folder``, then summary.json again, listing them; their names.
+
+    The plots draw at most ``PLOT_SAMPLES`` samples per signal. A SIGTERM
+    (roslaunch's, 15 s after Ctrl-C) noted by ``sigterm`` since the record
+    was written, or a second Ctrl-C, ends them at once: the plots complete
+    by then are kept and listed, the one being drawn leaves no file.
+    """
+    started = wallclock.perf_counter()
+    sigterm = sigterm or SigtermWatch()
+    written: list[Path] = []
+    try:
+        with sigterm.interruptible():
+            write_plots(plot_view(lab), folder, written)
+    except (Terminated, KeyboardInterrupt) as exc:
+        lab.warn(f"plots interrupted ({exc or 'Ctrl-C'}) after {len(written)}: the record is complete")
+    except (ImportError, ValueError, RuntimeError, KeyError, OSError) as exc:
+        reason = "SIGTERM" if sigterm.received else "plots not written"
+        lab.warn(f"{reason}: {exc}; {len(written)} plots written, the record is complete")
+    summary["plots"] = [p.name for p in written]
+    write_json_atomic(folder / "summary.json", summary)
+    lab.info(f"{len(written)} plots written in {wallclock.perf_counter() - started:.1f} s")
+    return summary["plots"]

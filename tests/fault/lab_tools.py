@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import random
 import signal
 import socket
 import subprocess
@@ -27,14 +28,36 @@ Q0 = np.array([0.5, -1.0, 1.0, -1.7, -1.7, 0.0])
 #: Joint speed no test run may exceed, measured, rad/s (the UR5's limit).
 SPEED_LIMIT = 3.15
 #: Wall time allowed for anything that should take seconds, s (generous: shared machine).
-WAIT = 60.0
+WAIT = 120.0
+
+
+#: Where ``free_port`` looks: below the kernel's ephemeral range, if it can be read (Linux's default starts at 32768).
+_EPHEMERAL_RANGE = Path("/proc/sys/net/ipv4/ip_local_port_range")
 
 
 def free_port() -> int:
-    """A TCP port on loopback that nothing listens on now."""
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
-        sock.bind(("127.0.0.1", 0))
-        return int(sock.getsockname()[1])
+    """A TCP port on loopback that nothing listens on now, outside the kernel's ephemeral range.
+
+    A master is started on it seconds later (more on a busy machine). A port
+    the kernel handed out (port 0) goes back to its ephemeral pool, and every
+    ROS node of any test on the machine binds its XML-RPC and TCPROS servers
+    from that pool: one of them could take it first (seen at load 24: the
+    "master" answered "lookupNode is not supported"). Below the pool only
+    another test's ``free_port`` can pick the same port.
+    """
+    try:
+        low = int(_EPHEMERAL_RANGE.read_text().split()[0])
+    except (OSError, ValueError, IndexError):
+        low = 32768
+    candidates = random.Random().sample(range(max(1024, low - 12000), low), 200)
+    for port in candidates:
+        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+            try:
+                sock.bind(("127.0.0.1", port))
+            except OSError:
+                continue
+            return port
+    raise AssertionError(f"no free TCP port below {low} on 127.0.0.1")
 
 
 def ros_env(port: int, home: Path) -> dict[str, str]:
@@ -108,12 +131,24 @@ def roslaunch(launch: Path, arguments: dict[str, Any], env: dict[str, str], log:
     return Process(command, env, log)
 
 
-def wait_sim_time(env: dict[str, str], sim_time: float, timeout: float = 120.0) -> float:
+def wait_sim_time(env: dict[str, str], sim_time: float, timeout: float = 240.0) -> float:
     """Block until ``/clock`` reaches ``sim_time`` s; the time seen."""
     result = subprocess.run([sys.executable, str(HERE / "lab_sim_clock.py"), str(sim_time), "--timeout", str(timeout)],
                             env=env, capture_output=True, text=True, timeout=timeout + 30.0, check=False)
     assert result.returncode == 0, f"/clock did not reach {sim_time} s: {result.stderr}"
     return float(result.stdout.split()[-1])
+
+
+def node_pid(env: dict[str, str], node: str) -> int:
+    """Process id of the ROS node ``node`` on the master of ``env`` (asked through the node's XML-RPC API)."""
+    import xmlrpc.client
+
+    import rosgraph
+
+    uri = rosgraph.Master("/lab_tools", master_uri=env["ROS_MASTER_URI"]).lookupNode(node)
+    code, message, pid = xmlrpc.client.ServerProxy(uri).getPid("/lab_tools")
+    assert code == 1, f"getPid of {node} failed: {message}"
+    return int(pid)
 
 
 def assert_png(path: Path) -> None:

@@ -29,7 +29,7 @@ Q0 = np.array([0.5, -1.0, 1.0, -1.7, -1.7, 0.0])
 NAMES = ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint", "wrist_2_joint", "wrist_3_joint"]
 SIMULATOR = "/ur5/ros_impedance_controller"
 #: Wall time allowed for one answer of the simulator, s (generous: shared machine).
-WAIT = 20.0
+WAIT = 60.0
 SERVICES = (
     "/set_pids",
     "/pybullet/apply_body_wrench",
@@ -135,6 +135,13 @@ class SimClient:
                 raise AssertionError(f"no joint state after #{after} within {timeout} s")
             return self.states[after]
 
+    def wait_stamp(self, stamp: float, timeout: float = WAIT) -> JointState:
+        """The first state received stamped ``stamp`` s or later."""
+        with self._cond:
+            if not self._cond.wait_for(lambda: self.states and self.states[-1].header.stamp.to_sec() >= stamp, timeout):
+                raise AssertionError(f"no joint state stamped {stamp:.3f} s or later within {timeout} s")
+            return next(s for s in self.states if s.header.stamp.to_sec() >= stamp)
+
     def wait_wrench(self, stamp_ns: int, timeout: float = WAIT) -> None:
         """Wait until the wrench stamped ``stamp_ns`` has arrived (it travels on its own connection)."""
         with self._cond:
@@ -229,7 +236,7 @@ class RosoutRecorder:
                 raise AssertionError("/rosout of the simulator did not connect")
             time.sleep(0.05)
 
-    def wait_for(self, level: int, *fragments: str, timeout: float = 10.0) -> Log:
+    def wait_for(self, level: int, *fragments: str, timeout: float = WAIT) -> Log:
         """The first message at ``level`` whose text holds every fragment; AssertionError after ``timeout`` s."""
 
         def match() -> Log | None:

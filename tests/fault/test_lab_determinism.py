@@ -31,7 +31,7 @@ import numpy as np
 import pytest
 import rosgraph
 
-from lab_tools import LAB_LAUNCH, WAIT, Process, free_port, read_summary, ros_env, roslaunch, wait_for, wait_sim_time
+from lab_tools import LAB_LAUNCH, Process, free_port, read_summary, ros_env, roslaunch, wait_for, wait_sim_time
 
 #: The run: short, the push early (the exercise starts after about 0.9 s of homing).
 EXERCISE = {"exercise": "2.3", "duration": 2.5, "push_time": 0.5, "push_duration": 1.0}
@@ -40,7 +40,7 @@ STOP_AT = 1.6
 #: Wall time the lab stays stopped, s.
 STOP_FOR = 3.0
 #: Wall time allowed for one launch, s (generous: shared, loaded machine).
-RUN_TIMEOUT = 240.0
+RUN_TIMEOUT = 480.0
 DT_NS = 1_000_000
 
 WRAPPER = """<launch>
@@ -78,7 +78,7 @@ def lab_pid(env: dict[str, str]) -> int:
             return False
         return True
 
-    wait_for(registered, WAIT, "the lab node registered")
+    wait_for(registered, RUN_TIMEOUT, "the lab node registered")
     _code, _message, pid = xmlrpc.client.ServerProxy(uri[-1]).getPid("/determinism_test")
     return int(pid)
 

@@ -47,7 +47,7 @@ sys.path.append(str(Path(__file__).resolve().parents[1] / "tools"))
 from headless_browser import HeadlessBrowser  # noqa: E402
 from ros_params import wait_for_param  # noqa: E402
 
-WAIT = 120.0
+WAIT = 300.0
 FORCE_SPEC = "/ur5/contact_force/wrench/force/z"
 PUSH = 20.0
 PUSH_DURATION = 1.0
@@ -75,6 +75,17 @@ class Recorder:
     def now(self) -> float:
         with self._lock:
             return self.states[-1][0] if self.states else 0.0
+
+    def settled(self, quiet: float, timeout: float) -> float:
+        """The latest stamp once no joint state has come for ``quiet`` s of wall time (those in flight are in)."""
+        deadline = time.monotonic() + timeout
+        while True:
+            before = self.now()
+            time.sleep(quiet)
+            if self.now() == before:
+                return before
+            if time.monotonic() > deadline:
+                raise AssertionError(f"simulated time still runs ({self.now():.3f} s) after {timeout} s")
 
     def wait_until(self, sim_time: float, timeout: float) -> None:
         deadline = time.monotonic() + timeout
@@ -153,7 +164,7 @@ class ConsoleLabTest(unittest.TestCase):
                               f" set('fx', 0); set('fy', 0); set('fz', {PUSH}); set('push-duration', {PUSH_DURATION});"
                               " document.getElementById('push').click(); return true; })()")
         status = self.browser.wait_for("(() => { const t = document.getElementById('control-status').textContent;"
-                                       " return t.endsWith('...') ? '' : t; })()", 30.0)
+                                       " return t.endsWith('...') ? '' : t; })()", WAIT)
         self.assertIn("scheduled", status)
         self.assertNotIn("refused", status)
         deadline = time.monotonic() + WAIT
@@ -201,7 +212,8 @@ class ConsoleLabTest(unittest.TestCase):
 
     def test_2a_pause_freezes_the_charts_and_csv_exports_what_they_show(self) -> None:
         self.browser.evaluate("document.getElementById('pause-chart').click(); true")
-        time.sleep(0.5)
+        self.browser.wait_for("document.getElementById('pause-chart').textContent === 'Resume chart'", WAIT)
+        time.sleep(0.5)  # a frame drawn before the pause
         draws = self.browser.evaluate("l8console.state.draws")
         shown_before = self.browser.evaluate("JSON.stringify(l8console.shown())")
         time.sleep(1.5)
@@ -210,7 +222,7 @@ class ConsoleLabTest(unittest.TestCase):
         csv_lines = self.browser.evaluate("l8console.csv()").strip().splitlines()
         self.assertEqual(self.browser.evaluate("document.getElementById('pause-chart').textContent"), "Resume chart")
         self.browser.evaluate("document.getElementById('pause-chart').click(); true")
-        self.browser.wait_for(f"l8console.state.draws > {draws}", 30.0)
+        self.browser.wait_for(f"l8console.state.draws > {draws}", WAIT)
         header = csv_lines[0].split(",")
         self.assertEqual(header, ["time", FORCE_SPEC, "/ur5/ee_pose/position/z", "/ur5/ee_pose_des/position/z"])
         shown = json.loads(shown_before)
@@ -226,7 +238,7 @@ class ConsoleLabTest(unittest.TestCase):
         expected = _plot_topics_error(BAD_FIELD)
         self.browser.evaluate(f"(() => {{ document.getElementById('fields').value = {json.dumps(BAD_FIELD)};"
                               " document.getElementById('plot').click(); return true; })()")
-        shown = self.browser.wait_for("document.getElementById('plot-error').textContent", 30.0)
+        shown = self.browser.wait_for("document.getElementById('plot-error').textContent", WAIT)
         self.assertEqual(shown, expected)
         self.assertIn("does not exist", shown)
         # The charts keep the fields they had.
@@ -234,7 +246,7 @@ class ConsoleLabTest(unittest.TestCase):
         self.browser.evaluate("(() => { document.getElementById('fields').value = '/ur5/joint_states/position';"
                               " document.getElementById('plot').click(); return true; })()")
         shown = self.browser.wait_for("(() => { const t = document.getElementById('plot-error').textContent;"
-                                      " return t.includes('/ur5/joint_states/position') ? t : ''; })()", 30.0)
+                                      " return t.includes('/ur5/joint_states/position') ? t : ''; })()", WAIT)
         self.assertIn("is an array (float64[]), not a number", shown)
 
     def _click(self, button: str, **values: object) -> str:
@@ -244,12 +256,11 @@ class ConsoleLabTest(unittest.TestCase):
         self.browser.evaluate(f"(() => {{ {sets} document.getElementById('control-status').textContent = '';"
                               f" document.getElementById({json.dumps(button)}).click(); return true; }})()")
         return self.browser.wait_for("(() => { const t = document.getElementById('control-status').textContent;"
-                                     " return t.endsWith('...') ? '' : t; })()", 30.0)
+                                     " return t.endsWith('...') ? '' : t; })()", WAIT)
 
     def test_3_controls_pause_resume_home_payload_and_refusals(self) -> None:
         self.assertIn("physics paused", self._click("pause-physics"))
-        time.sleep(0.5)
-        paused_at = self.recorder.now()
+        paused_at = self.recorder.settled(0.5, WAIT)  # states published before the pause may still be on their way
         time.sleep(1.0)
         self.assertAlmostEqual(self.recorder.now(), paused_at, delta=0.002, msg="the clock ran while paused")
         self.assertEqual(self._click("resume-physics"), "physics running")
@@ -292,7 +303,7 @@ class ConsoleLabTest(unittest.TestCase):
         thread.start()
         try:
             self.browser.goto(f"http://127.0.0.1:{port}/")
-            self.browser.wait_for("document.readyState === 'complete'", 30.0)
+            self.browser.wait_for("document.readyState === 'complete'", WAIT)
             verdict = self.browser.evaluate(
                 "(async () => { await fetch(" + json.dumps(api) + ", {method: 'POST', mode: 'no-cors',"
                 " headers: {'Content-Type': 'text/plain'}, body: " + json.dumps(json.dumps(push)) + "});"

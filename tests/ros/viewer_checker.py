@@ -36,7 +36,7 @@ from headless_browser import HeadlessBrowser  # noqa: E402
 from ros_params import wait_for_param  # noqa: E402
 
 #: Wall time allowed for the viewer to come up and for the page to load its scene, s.
-WAIT = 90.0
+WAIT = 240.0
 WIDTH, HEIGHT = 800, 600
 #: Path of the tool's link in the page's scene tree.
 TOOL_NODE = ["l8", "robot", "wrist_3_link_0"]
@@ -99,7 +99,7 @@ class ViewerLabTest(unittest.TestCase):
         for part in parts:
             vis[f"{ROOT}/{part}"].set_property("visible", visible)
         for part in parts:
-            browser.wait_for(_visible_js(["l8", *part.split("/")], visible), 20.0)
+            browser.wait_for(_visible_js(["l8", *part.split("/")], visible), WAIT)
         browser.evaluate(TWO_FRAMES_JS)
 
     def _shot(self, browser: HeadlessBrowser, name: str) -> np.ndarray:
@@ -151,7 +151,7 @@ class ViewerLabTest(unittest.TestCase):
 
     def test_4_lab_finishes_although_a_viewer_failed(self) -> None:
         summary = Path(rospy.get_param("~results_dir")) / "summary.json"
-        deadline = time.monotonic() + 180.0
+        deadline = time.monotonic() + 480.0
         while not summary.exists() and time.monotonic() < deadline:
             time.sleep(0.5)
         self.assertTrue(summary.exists(), "the lab wrote no summary")

@@ -18,6 +18,7 @@ from lab_exercises.L8_exercises.joint_references import sinusoid
 
 if TYPE_CHECKING:
     from lab_exercises.L8_admittance import LabAdmittanceController
+    from lab_exercises.L8_plots import Plot
 
 
 class AdmittancePush(Exercise):
@@ -136,12 +137,12 @@ class AdmittancePush(Exercise):
             )
         return lines
 
-    def plots(self, view: LabAdmittanceController, t: np.ndarray, folder: Path) -> list[Path]:
+    def plots(self, view: LabAdmittanceController, t: np.ndarray, folder: Path) -> list[Plot]:
         from base_controllers.utils.plot_utils import plotAdmittanceTracking
 
         log = view.log
         return [
-            plotAdmittanceTracking(
+            lambda: plotAdmittanceTracking(
                 t,
                 log["p_nominal"],
                 log["p_reference"],

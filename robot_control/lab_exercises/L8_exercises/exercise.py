@@ -33,6 +33,7 @@ from base_controllers.utils.parameters import ConfigError
 
 if TYPE_CHECKING:
     from lab_exercises.L8_admittance import LabAdmittanceController
+    from lab_exercises.L8_plots import Plot
 
 
 class Exercise:
@@ -92,8 +93,12 @@ class Exercise:
         """The exercise's own log lines of a finished run, from its summary alone (mm, N, kg)."""
         return []
 
-    def plots(self, view: LabAdmittanceController, t: np.ndarray, folder: Path) -> list[Path]:
-        """The exercise's own plots of ``view.log`` (thinned) against ``t`` (s) into ``folder``; the files."""
+    def plots(self, view: LabAdmittanceController, t: np.ndarray, folder: Path) -> list[Plot]:
+        """The exercise's own plots of ``view.log`` (thinned) against ``t`` (s) into ``folder``.
+
+        Each is drawn when called (``L8_plots.write_plots`` draws them one
+        after the other, so that an interrupted run knows which exist).
+        """
         return []
 
     # ------------------------------------------------------------------ ROS topics

@@ -11,6 +11,7 @@ from lab_exercises.L8_exercises.joint_references import JointHoming
 
 if TYPE_CHECKING:
     from lab_exercises.L8_admittance import LabAdmittanceController
+    from lab_exercises.L8_plots import Plot
 
 
 class PayloadEstimation(JointHoming):
@@ -64,11 +65,11 @@ class PayloadEstimation(JointHoming):
             f"{ex}: payload estimate {summary['payload_estimate']:.3f} kg (attached {summary['payload_mass']} kg)",
         ]
 
-    def plots(self, view: LabAdmittanceController, t: np.ndarray, folder: Path) -> list[Path]:
+    def plots(self, view: LabAdmittanceController, t: np.ndarray, folder: Path) -> list[Plot]:
         from base_controllers.utils.plot_utils import plotSignals
 
         return [
-            plotSignals(
+            lambda: plotSignals(
                 "payload estimate (Kalman filter)",
                 t,
                 {"estimate": view.log["payload_estimate"]},

@@ -20,6 +20,7 @@ from lab_exercises.L8_exercises.exercise import Exercise
 if TYPE_CHECKING:
     from base_controllers.components.obstacle_avoidance.convex_obstacles import ConvexObstacle
     from lab_exercises.L8_admittance import LabAdmittanceController
+    from lab_exercises.L8_plots import Plot
     from ros_impedance_controller.world_description import World
 
 
@@ -135,21 +136,23 @@ class PotentialFields(Exercise):
             obstacles = f"never closer than {distance * 1000:.1f} mm to an obstacle"
         return [f"{summary['exercise']}: tool0 {summary['goal_error'] * 1000:.1f} mm from the goal, {obstacles}"]
 
-    def plots(self, view: LabAdmittanceController, t: np.ndarray, folder: Path) -> list[Path]:
+    def plots(self, view: LabAdmittanceController, t: np.ndarray, folder: Path) -> list[Plot]:
         from base_controllers.utils.plot_utils import plotSignals
         from lab_exercises.L8_planner_plots import plot_distances, plot_tool_path
 
         log = view.log
         return [
-            plotSignals(
+            lambda: plotSignals(
                 "distance of tool0 to the goal",
                 t,
                 {"goal error": log["goal_error"]},
                 "distance [m]",
                 folder / "goal_error.png",
             ),
-            plot_tool_path(view.world(log["x_ee"]), view.lab["des_ee_goal"], self.planner, folder / "tool_path_3d.png"),
-            plot_distances(
+            lambda: plot_tool_path(
+                view.world(log["x_ee"]), view.lab["des_ee_goal"], self.planner, folder / "tool_path_3d.png"
+            ),
+            lambda: plot_distances(
                 t, log["obstacle_distances"], self.planner, view.lab["d_0"], folder / "obstacle_distances.png"
             ),
         ]
