@@ -1,7 +1,8 @@
 """The lab node through the in-process transport (no ROS master): configuration and short runs.
 
 The full exercise checks run over ROS (tests/ros/lab_*.test); these are the
-fast ones: refusals of bad configuration, homing and the set-point limiter.
+fast ones: refusals of bad configuration and homing (the set-point limiter:
+test_set_point_limiter.py).
 """
 from __future__ import annotations
 
@@ -13,7 +14,6 @@ import numpy as np
 import pytest
 
 from base_controllers.utils.parameters import ConfigError
-from base_controllers.utils.set_point_limiter import SetPointLimiter, feasible_acceleration
 from lab_exercises.L8_admittance import load_parameters, run_lab
 
 Q0 = np.array([0.5, -1.0, 1.0, -1.7, -1.7, 0.0])
@@ -60,46 +60,6 @@ def test_check_config_command_exits_non_zero_with_the_reason() -> None:
     ok = subprocess.run([sys.executable, "-m", "lab_exercises.L8_check_config", "exercise=2.3", "Kx=", "Dx=200"],
                         capture_output=True, text=True, check=False)
     assert ok.returncode == 0, ok.stderr
-
-
-def test_limiter_passes_feasible_references_and_bounds_jumps() -> None:
-    dt = 0.001
-    limiter = SetPointLimiter(np.full(2, 2.0), 10.0, dt)
-    limiter.reset(np.zeros(2), np.array([0.1, 0.0]))
-    t = np.arange(1, 200) * dt
-    for ti in t:
-        q, qd = limiter(np.array([0.1 * np.sin(ti), 0.0]), np.array([0.1 * np.cos(ti), 0.0]))
-    np.testing.assert_allclose(q, [0.1 * np.sin(t[-1]), 0.0], atol=1e-15)
-    limiter.reset(np.zeros(2))
-    positions, speeds = [], []
-    for _ in range(3000):
-        q, qd = limiter(np.array([1.0, -0.5]), np.zeros(2))
-        positions.append(q)
-        speeds.append(qd)
-    positions, speeds = np.array(positions), np.array(speeds)
-    assert np.max(np.abs(speeds)) <= 2.0 + 1e-12
-    assert np.max(np.abs(np.diff(speeds, axis=0))) <= 10.0 * dt + 1e-12
-    assert np.max(positions[:, 0]) <= 1.0 + 1e-12 and np.min(positions[:, 1]) >= -0.5 - 1e-12
-    np.testing.assert_allclose(positions[-1], [1.0, -0.5], atol=1e-12)
-    # Rest to rest over 1 rad at 2 rad/s, 10 rad/s^2: 0.2 s accelerating, 0.3 s cruising, 0.2 s braking.
-    arrival = np.argmax(np.abs(positions[:, 0] - 1.0) < 1e-9) * dt
-    assert arrival == pytest.approx(0.7, abs=0.01)
-
-
-def test_feasible_acceleration_leaves_the_effort_share_to_any_acceleration_within_it() -> None:
-    """s a_nominal with sum_i |M_ji| s a_i + |b_j| = share tau_j on the tightest joint; the corners of the box fit."""
-    mass = np.array([[3.0, -1.0], [-1.0, 0.5]])
-    bias = np.array([40.0, -5.0])
-    effort = np.array([150.0, 28.0])
-    nominal = np.array([15.0, 15.0])
-    bounds = feasible_acceleration(mass, bias, effort, nominal, share=0.6, floor=0.05)
-    # Joint 0: (0.6 150 - 40) / (3 15 + 1 15) = 50 / 60; joint 1: (0.6 28 - 5) / (15 + 7.5) = 11.8 / 22.5.
-    np.testing.assert_allclose(bounds, nominal * 11.8 / 22.5)
-    corners = np.array([[sx, sy] for sx in (-1, 1) for sy in (-1, 1)]) * bounds
-    assert np.all(np.abs(corners @ mass.T + bias) <= 0.6 * effort + 1e-12)
-    np.testing.assert_allclose(feasible_acceleration(mass, np.zeros(2), effort, np.full(2, 0.1), 0.6, 0.05), 0.1)
-    np.testing.assert_allclose(feasible_acceleration(mass, np.array([200.0, 0.0]), effort, nominal, 0.6, 0.05),
-                               0.05 * nominal)
 
 
 def test_homing_then_constant_q0(tmp_path) -> None:

@@ -35,39 +35,78 @@ def feasible_acceleration(mass: np.ndarray, bias: np.ndarray, effort: np.ndarray
     return a_nominal * min(max(scale, floor), 1.0)
 
 
+def _positive(name: str, value: np.ndarray) -> None:
+    """Refuse a limit that is not finite and > 0, naming the setting."""
+    if not np.all(np.isfinite(value)) or not np.all(value > 0.0):
+        raise ValueError(f"{name} must be finite and > 0, got {value}")
+
+
+def _read_only(values: np.ndarray) -> np.ndarray:
+    """A read-only view of ``values``: a setting cannot change behind the constants derived from it."""
+    view = values.view()
+    view.flags.writeable = False
+    return view
+
+
 class SetPointLimiter:
     """Per-joint limiter of position set-points sent every ``dt`` s.
 
+    The settings are read-only (``dt``, ``v_max``, ``a_max``); only the
+    acceleration limits change, through ``set_acceleration``, which recomputes
+    the per-tick constants derived from them.
+
     Args:
-        v_max: joint speed limits, rad/s (> 0).
-        a_max: joint acceleration limits, rad/s^2 (> 0).
-        dt: command period, s.
+        v_max: joint speed limits, rad/s (> 0), one per joint (their number sets the joints').
+        a_max: joint acceleration limits, rad/s^2 (> 0), one per joint or one for all.
+        dt: command period, s (> 0).
+
+    Raises:
+        ValueError: a setting that is not finite and > 0, or of the wrong shape; the message names it.
     """
 
-    def __init__(self, v_max: np.ndarray, a_max: np.ndarray, dt: float) -> None:
-        self.v_max = np.asarray(v_max, dtype=float)
-        self.a_max = np.broadcast_to(np.asarray(a_max, dtype=float), self.v_max.shape).copy()
-        if np.any(self.v_max <= 0) or np.any(self.a_max <= 0) or dt <= 0:
-            raise ValueError(f"limits and dt must be > 0: v_max {self.v_max}, a_max {self.a_max}, dt {dt}")
-        self.dt = float(dt)
+    def __init__(self, v_max: np.ndarray, a_max: np.ndarray | float, dt: float) -> None:
+        v_max = np.array(v_max, dtype=float)
+        if v_max.ndim != 1 or v_max.size == 0:
+            raise ValueError(f"v_max must be one speed limit per joint (a non-empty vector), got {v_max}")
+        _positive("v_max", v_max)
+        _positive("dt", np.asarray(dt, dtype=float))
+        self._dt = float(dt)
+        self._v_max = _read_only(v_max)
+        self._v_min = _read_only(-v_max)
+        self._v_max_list: list[float] = v_max.tolist()
         self.q: np.ndarray | None = None
-        self.v = np.zeros_like(self.v_max)
-        self._v_min = -self.v_max
-        self._v_max_list: list[float] = self.v_max.tolist()
-        self.set_acceleration(self.a_max)
+        self.v = np.zeros_like(v_max)
+        self.set_acceleration(a_max)
 
-    def set_acceleration(self, a_max: np.ndarray) -> None:
+    @property
+    def dt(self) -> float:
+        """Command period, s (read-only)."""
+        return self._dt
+
+    @property
+    def v_max(self) -> np.ndarray:
+        """Joint speed limits, rad/s (read-only)."""
+        return self._v_max
+
+    @property
+    def a_max(self) -> np.ndarray:
+        """Joint acceleration limits of this tick, rad/s^2 (read-only: change them with ``set_acceleration``)."""
+        return self._a_max
+
+    def set_acceleration(self, a_max: np.ndarray | float) -> None:
         """Acceleration limits (rad/s^2, > 0, one per joint or one for all) from this tick on."""
-        a_max = np.broadcast_to(np.asarray(a_max, dtype=float), self.v_max.shape)
-        if not np.all(a_max > 0.0):
-            raise ValueError(f"acceleration limits must be > 0, got {a_max}")
-        self.a_max = a_max.copy()
+        values = np.asarray(a_max, dtype=float)
+        if values.ndim > 1 or values.size not in (1, self._v_max.size):
+            raise ValueError(f"a_max must be one acceleration limit for all joints or one per joint "
+                             f"({self._v_max.size}), got {values}")
+        _positive("a_max", values)
+        self._a_max = _read_only(np.broadcast_to(values, self._v_max.shape).copy())
         # Per-joint constants of a tick, as Python floats: a dt, (a dt)^2 and 8 a.
-        dt = self.dt
-        values = self.a_max.tolist()
-        self._dv_list: list[float] = [a * dt for a in values]
+        dt = self._dt
+        accelerations = self._a_max.tolist()
+        self._dv_list: list[float] = [a * dt for a in accelerations]
         self._dv2_list: list[float] = [dv * dv for dv in self._dv_list]
-        self._eight_a_list: list[float] = [8.0 * a for a in values]
+        self._eight_a_list: list[float] = [8.0 * a for a in accelerations]
 
     def reset(self, q: np.ndarray, v: np.ndarray | None = None) -> None:
         """Start from position ``q`` (rad) moving at ``v`` (rad/s, default 0)."""
@@ -85,7 +124,7 @@ class SetPointLimiter:
         ``e / dt`` if slower, within ``v_max``; its speed changes by at most
         ``a_max dt``. On Python floats: a dozen operations per joint.
         """
-        dt = self.dt
+        dt = self._dt
         positions, speeds = [], []
         reached = True
         for target, q, rate, v, v_max, dv, dv2, eight_a in zip(
@@ -122,7 +161,7 @@ class SetPointLimiter:
         positions, speeds, reached = self._step(q_target, qd_target)
         if reached:  # passed through exactly, the speed set-point within the limits
             self.q = q_target.copy()
-            self.v = np.minimum(np.maximum(qd_target, self._v_min), self.v_max)
+            self.v = np.minimum(np.maximum(qd_target, self._v_min), self._v_max)
         else:
             self.q, self.v = np.array(positions), np.array(speeds)
         return self.q.copy(), self.v.copy()
