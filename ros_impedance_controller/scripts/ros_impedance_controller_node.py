@@ -40,6 +40,7 @@ import time
 import warnings
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import rospkg
@@ -275,8 +276,8 @@ class SimulatorNode:
             with self._lock:
                 if not self._running:
                     self._lock.wait(_PAUSE_POLL)
-                    if self._running:
-                        pacer.restart(self._sim.time)
+                    if self._running:  # set by /unpause_physics while this thread waited
+                        pacer.restart(self._sim.time)  # type: ignore[unreachable]  # mypy: narrowed before wait()
                     continue
                 if self._options.lockstep and not self._pending and not self._lockstep_timed_out():
                     continue
@@ -408,7 +409,7 @@ class SimulatorNode:
         else:
             rospy.set_param("~payload_mass", float(message.data))
 
-    def _set_payload_mass(self, mass: object) -> str | None:
+    def _set_payload_mass(self, mass: Any) -> str | None:
         """Attach ``mass`` kg at the tool (a hold in force is re-computed); the refusal message, or None."""
         try:
             value = float(mass)

@@ -14,6 +14,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 #: The element types of the vectors ``_plain_command`` takes.
 _FLOAT_ONLY = {float}
@@ -28,13 +29,13 @@ class JointCommand:
     tau_ffwd: np.ndarray
 
     @classmethod
-    def hold(cls, q: Sequence[float], tau_ffwd: Sequence[float] | None = None) -> "JointCommand":
+    def hold(cls, q: ArrayLike, tau_ffwd: ArrayLike | None = None) -> "JointCommand":
         """Stay at ``q`` (rad) at rest, with feed-forward ``tau_ffwd`` (N m; default none)."""
-        q = np.array(q, dtype=float)
-        tau = np.zeros_like(q) if tau_ffwd is None else np.array(tau_ffwd, dtype=float)
-        if tau.shape != q.shape:
-            raise ValueError(f"hold: {q.size} positions but {tau.size} feed-forward torques")
-        return cls(q_des=q, qd_des=np.zeros_like(q), tau_ffwd=tau)
+        positions = np.array(q, dtype=float)
+        tau = np.zeros_like(positions) if tau_ffwd is None else np.array(tau_ffwd, dtype=float)
+        if tau.shape != positions.shape:
+            raise ValueError(f"hold: {positions.size} positions but {tau.size} feed-forward torques")
+        return cls(q_des=positions, qd_des=np.zeros_like(positions), tau_ffwd=tau)
 
 
 class CommandError(ValueError):

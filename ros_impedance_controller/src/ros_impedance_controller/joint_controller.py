@@ -13,6 +13,7 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 
 class JointPIDController:
@@ -59,7 +60,7 @@ class JointPIDController:
         """Saturation torque of each joint, N m."""
         return self._limits.copy()
 
-    def set_gains(self, joint_names: Sequence[str], kp: Sequence[float], ki: Sequence[float], kd: Sequence[float]) -> None:
+    def set_gains(self, joint_names: Sequence[str], kp: ArrayLike, ki: ArrayLike, kd: ArrayLike) -> None:
         """Set the gains of the named joints; all or nothing.
 
         Raises ValueError (gains unchanged) on an unknown joint, a repeated
@@ -156,7 +157,7 @@ class CascadePositionServo:
     velocity motor, clipped at the effort limits) follows ``v``.
     """
 
-    def __init__(self, position_gain: float, speed_limits: Sequence[float]) -> None:
+    def __init__(self, position_gain: float, speed_limits: ArrayLike) -> None:
         if not (np.isfinite(position_gain) and position_gain > 0.0):
             raise ValueError(f"position gain must be positive (1/s), got {position_gain!r}")
         limits = np.asarray(speed_limits, dtype=float).reshape(-1)

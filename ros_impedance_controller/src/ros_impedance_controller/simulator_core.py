@@ -34,9 +34,11 @@ from __future__ import annotations
 import math
 import tempfile
 from collections.abc import Sequence
+from typing import Any
 from pathlib import Path
 
 import numpy as np
+from numpy.typing import ArrayLike
 import pybullet as pb
 
 from .body_wrench import BodyWrench, WrenchSchedule
@@ -80,7 +82,7 @@ def _accumulate(mean: Sequence[float], sample: Sequence[float], k: int, count: i
     return [m + v / count for m, v in zip(mean, sample)]
 
 
-def _plain_float_list(value: object, size: int) -> list[float] | None:
+def _plain_float_list(value: Any, size: int) -> list[float] | None:
     """``value`` as a new list when it already holds ``size`` Python floats; else None.
 
     Taken as they are: a 1-D float64 array, a list or a tuple of floats. For
@@ -331,7 +333,7 @@ class PyBulletSimulator:
 
     # ------------------------------------------------------------------ stepping
 
-    def step(self, q_des: Sequence[float], qd_des: Sequence[float], tau_ffwd: Sequence[float]) -> SimState:
+    def step(self, q_des: ArrayLike, qd_des: ArrayLike, tau_ffwd: ArrayLike) -> SimState:
         """Advance one command period ``dt`` with the given joint references; return the new state.
 
         ``q_des`` (rad), ``qd_des`` (rad/s), ``tau_ffwd`` (N m) in
@@ -425,7 +427,7 @@ class PyBulletSimulator:
         pb.stepSimulation(physicsClientId=self._client)
         return self._read_joints_and_sensor()
 
-    def _command_vector(self, name: str, value: Sequence[float]) -> list[float]:
+    def _command_vector(self, name: str, value: ArrayLike) -> list[float]:
         """``value`` as a list of one finite float per joint, or ValueError naming ``name``."""
         count = len(self._joints)
         values = _plain_float_list(value, count)
@@ -472,7 +474,7 @@ class PyBulletSimulator:
             dof_positions[dof] = positions[i]
         return dof_positions
 
-    def gravity_torques(self, q: Sequence[float] | None = None) -> np.ndarray:
+    def gravity_torques(self, q: ArrayLike | None = None) -> np.ndarray:
         """Joint torques (N m, ``joint_names`` order) that hold the robot at rest at ``q`` against gravity.
 
         ``q`` in rad (default: the measured positions). PyBullet's inverse

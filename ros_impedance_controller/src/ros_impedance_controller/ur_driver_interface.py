@@ -126,10 +126,12 @@ class UrDriverNode:
         self._streaming = False
         self._program_running = True
         self._stop_reason = ""
-        self._stats = {"steps": 0, "lockstep_steps": 0, "free_steps": 0, "late_restarts": 0, "commands": 0,
-                       "commands_refused": 0, "commands_after_stop": 0, "stale_steps": 0, "zeroed": 0,
-                       "late_steps": 0, "missed_on_time": 0, "lockstep_backlog": 0, "streaming_free_steps": 0,
-                       "stopped": False, "stop_time": -1.0, "stop_reason": ""}
+        #: Counters and the protective stop, written together to STATS_PARAM.
+        self._stats: dict[str, int] = {"steps": 0, "lockstep_steps": 0, "free_steps": 0, "late_restarts": 0,
+                                       "commands": 0, "commands_refused": 0, "commands_after_stop": 0,
+                                       "stale_steps": 0, "zeroed": 0, "late_steps": 0, "missed_on_time": 0,
+                                       "lockstep_backlog": 0, "streaming_free_steps": 0}
+        self._stop_stats: dict[str, bool | float | str] = {"stopped": False, "stop_time": -1.0, "stop_reason": ""}
         self._fresh_command = False
         #: Free-running steps kept on schedule since the last command (a gap of more than one: missed steps).
         self._steps_since_command = 0
@@ -265,7 +267,7 @@ class UrDriverNode:
         self._streaming = False
         self._hold = self._sim.get_state().q.copy()
         self._stop_reason = reason
-        self._stats.update(stopped=True, stop_time=self._sim.time, stop_reason=reason)
+        self._stop_stats.update(stopped=True, stop_time=self._sim.time, stop_reason=reason)
         self._running_pub.publish(Bool(data=False))
         rospy.logwarn(f"PROTECTIVE STOP: {reason}; robot_program_running false, commands ignored")
         self._lock.notify_all()
@@ -276,7 +278,7 @@ class UrDriverNode:
 
     def _write_stats(self) -> None:
         with self._lock:
-            stats = dict(self._stats)
+            stats = {**self._stats, **self._stop_stats}
         try:
             rospy.set_param(STATS_PARAM, stats)
         except (ConnectionError, OSError):
