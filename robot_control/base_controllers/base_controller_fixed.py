@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import logging
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
@@ -34,6 +34,11 @@ from base_controllers.utils.log_buffer import LogBuffer
 from base_controllers.utils.progress import ProgressReport
 from base_controllers.utils.robot_model import getRobotModel, urdf_path
 from base_controllers.utils.set_point_limiter import SetPointLimiter, feasible_acceleration
+
+if TYPE_CHECKING:
+    from roslaunch.parent import ROSLaunchParent
+
+    from base_controllers.transports.ur_driver_transport import UrDriverTransport
 
 logger = logging.getLogger(__name__)
 
@@ -118,7 +123,8 @@ class BaseControllerFixed:
             raise ValueError(f"transport must be 'ros' or 'in_process', got {transport!r}")
         self.real_robot: bool = bool(self.params.get("real_robot", False)) and self.transport_kind == "ros"
         self.rate = StateRate(self)
-        self._launch = None
+        self._launch: ROSLaunchParent | None = None
+        self._ur_driver: UrDriverTransport | None = None
         #: Logs a progress line every few wall seconds (``phase``: what runs, ``phase_start``,
         #: ``phase_duration``: its start and length in simulated s, 0 = open-ended).
         self.progress = ProgressReport(self._log_info)
@@ -147,15 +153,17 @@ class BaseControllerFixed:
             rospy.loginfo("real robot: no simulator is started (ur_robot_driver must be running)")
             return
         if self.transport_kind == "in_process":
+            from ros_impedance_controller.sim_config import ControlType
             from ros_impedance_controller.simulator_core import PyBulletSimulator, SimConfig
 
             options = {"world": world_name or "empty", **self.sim_options}
+            x, y, z = self.base_offset.tolist()
             config = SimConfig(
-                urdf_path=str(urdf_path(self.robot_name)),
-                joint_names=self.joint_names,
-                spawn=self.base_offset,
+                urdf_path=urdf_path(self.robot_name),
+                joint_names=tuple(self.joint_names),
+                spawn=(x, y, z),
                 dt=self.dt,
-                control_type=control_type,
+                control_type=ControlType(control_type),
                 kp=np.asarray(self.params["kp"], dtype=float),
                 kd=np.asarray(self.params["kd"], dtype=float),
                 ki=np.asarray(self.params["ki"], dtype=float),
@@ -188,8 +196,9 @@ class BaseControllerFixed:
             args.append(f"world:={world_name}")
         uuid = roslaunch.rlutil.get_or_generate_uuid(None, False)
         roslaunch.configure_logging(uuid)
-        self._launch = roslaunch.parent.ROSLaunchParent(uuid, [(launch_file, args)])
-        self._launch.start()
+        launch = roslaunch.parent.ROSLaunchParent(uuid, [(launch_file, args)])
+        launch.start()
+        self._launch = launch
         rospy.loginfo(f"started the simulator: {launch_file} {' '.join(args)}")
 
     def loadModelAndPublishers(self) -> None:
@@ -223,7 +232,7 @@ class BaseControllerFixed:
 
         transport = UrDriverTransport(self.joint_names, self.robot_name, self._tool_rotation,
                                       float(self.params["driver_timeout"]))
-        self.transport = transport
+        self.transport = self._ur_driver = transport
         self.dt = transport.connect()
         rospy.loginfo(f"ur driver at /{self.robot_name}: control period measured {self.dt * 1e3:.3f} ms "
                       f"({1.0 / self.dt:.0f} Hz); set-points at most {self.params['real_robot_max_joint_speed']} rad/s")
@@ -292,14 +301,14 @@ class BaseControllerFixed:
         A ROS simulator paused by the controller that ran before is resumed first.
         """
         if self.real_robot:
-            if self.params["zero_ftsensor"]:
-                self.transport.zero_ftsensor()
+            if self.params["zero_ftsensor"] and self._ur_driver is not None:
+                self._ur_driver.zero_ftsensor()
             # Start the stream by holding where the arm is; the next state is the first control tick's.
-            first = self.transport.wait_for_state(FIRST_STATE_TIMEOUT)
-            self.transport.send_command(first.q, np.zeros_like(first.q), np.zeros_like(first.q))
+            first = self._robot_transport().wait_for_state(FIRST_STATE_TIMEOUT)
+            self._robot_transport().send_command(first.q, np.zeros_like(first.q), np.zeros_like(first.q))
         elif self.drives_ros_simulator:
             self._call_physics_service(UNPAUSE_SERVICE, FIRST_STATE_TIMEOUT)
-        self._receive_jstate(self.transport.wait_for_state(FIRST_STATE_TIMEOUT))
+        self._receive_jstate(self._robot_transport().wait_for_state(FIRST_STATE_TIMEOUT))
         self.updateKinematicsDynamics()
         self.start_time = self.time
         self.q_des = self.q.copy()
@@ -311,12 +320,18 @@ class BaseControllerFixed:
     def setPdGains(self, kp: np.ndarray, kd: np.ndarray, ki: np.ndarray | None = None) -> None:
         """Joint gains of the simulator's torque loop (Locosim's PidManager), TransportError if refused."""
         ki = np.zeros(len(self.joint_names)) if ki is None else ki
-        if not self.transport.set_pids(np.asarray(kp, float), np.asarray(kd, float), np.asarray(ki, float)):
+        if not self._robot_transport().set_pids(np.asarray(kp, float), np.asarray(kd, float), np.asarray(ki, float)):
             raise TransportError("the simulator refused the PD gains (/set_pids ack false)")
         tracking = bool(np.any(np.asarray(kp, float) > 0.0) or np.any(np.asarray(kd, float) > 0.0))
         self._motion_feedforward = self.params["control_type"] == "torque" and tracking
 
     # ------------------------------------------------------------------ I/O
+    def _robot_transport(self) -> RobotTransport:
+        """The transport, or TransportError before ``startSimulator``/``loadModelAndPublishers`` gave one."""
+        if self.transport is None:
+            raise TransportError("no transport: call startSimulator() and loadModelAndPublishers() first")
+        return self.transport
+
     def _receive_jstate(self, sample: JointStateSample) -> None:
         """Store one measurement (Locosim's joint-state callback) and count missed ticks."""
         if self._last_state_time is not None:
@@ -332,7 +347,7 @@ class BaseControllerFixed:
 
     def wait_next_state(self) -> None:
         """End of a tick: block until the joint state of the next tick arrives; a progress line now and then."""
-        self._receive_jstate(self.transport.wait_for_state(TICK_TIMEOUT))
+        self._receive_jstate(self._robot_transport().wait_for_state(TICK_TIMEOUT))
         self.ticks += 1
         self.progress.update(self.time, self.phase, self.phase_start, self.phase_duration)
 
@@ -365,7 +380,7 @@ class BaseControllerFixed:
             command = (q_limited, qd_limited, command[2] + self.motion_tau)
         self._last_valid_command = command
         self.q_des, self.qd_des, self.tau_ffwd = command
-        self.transport.send_command(*command)
+        self._robot_transport().send_command(*command)
 
     def motion_torques(self, qd_des: np.ndarray) -> np.ndarray:
         """Joint torques (N m) of a set-point moving at ``qd_des`` (rad/s) at the measured q, gravity left out.

@@ -26,7 +26,7 @@ import math
 import sys
 import time as wallclock
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 from collections.abc import Callable
 
 import numpy as np
@@ -41,6 +41,9 @@ from base_controllers.utils.results import write_json_atomic
 from base_controllers.utils.robot_model import repository_root
 from lab_exercises import L8_conf as lab_conf
 from lab_exercises.L8_plots import write_plots
+
+if TYPE_CHECKING:
+    from lab_exercises.L8_ros_io import LabPublishers
 
 logger = logging.getLogger("L8_admittance")
 
@@ -139,7 +142,7 @@ class LabAdmittanceController(BaseControllerFixed):
         self.lab = lab
         self.exercise: str = lab["exercise"]
         super().__init__(ROBOT, robot_params, transport, sim_options)
-        self.publishers = None
+        self.publishers: LabPublishers | None = None
 
     # ------------------------------------------------------------------ set-up
     def initVars(self) -> None:
@@ -401,8 +404,8 @@ class LabAdmittanceController(BaseControllerFixed):
         self.push_applied = True
         force = self.lab["push_force"]
         start = self.exercise_start + self.lab["push_time"]
-        ok = self.transport.apply_body_wrench(f"{ROBOT}::tool0", force, np.zeros(3), self.lab["push_duration"],
-                                              start_time=start)
+        ok = self._robot_transport().apply_body_wrench(f"{ROBOT}::tool0", force, np.zeros(3), self.lab["push_duration"],
+                                                        start_time=start)
         if ok:
             self._info(f"push of {force.tolist()} N on tool0 at t = {self.lab['push_time']} s for "
                        f"{self.lab['push_duration']} s")
@@ -601,7 +604,8 @@ class LabAdmittanceController(BaseControllerFixed):
     def plot_view(self) -> LabAdmittanceController:
         """This controller as the plots see it: the same, with its log thinned to ``PLOT_SAMPLES`` rows."""
         view = copy.copy(self)
-        view.log = StridedLog(self.log, math.ceil(len(self.log) / PLOT_SAMPLES))
+        # StridedLog reads as a LogBuffer does (rows by name, len); the plots only read.
+        view.log = StridedLog(self.log, math.ceil(len(self.log) / PLOT_SAMPLES))  # type: ignore[assignment]
         return view
 
     def writeResults(self, summary: dict) -> Path:
@@ -669,7 +673,7 @@ def run_lab(overrides: dict | None = None, transport: str = "in_process", sim_op
     """
     overrides = dict(overrides or {})
     lab, robot = load_parameters(lambda name: overrides.get(name), set(overrides))
-    options = {"world": "tavolo_obstacles" if lab["exercise"] == PLANNER_EXERCISE else "tavolo",
+    options: dict[str, Any] = {"world": "tavolo_obstacles" if lab["exercise"] == PLANNER_EXERCISE else "tavolo",
                "q_init": SIMULATOR_START.copy()}
     if lab["payload_mass"] > 0.0:
         options["payload_mass"] = lab["payload_mass"]

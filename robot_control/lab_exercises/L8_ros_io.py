@@ -11,7 +11,7 @@ import os
 import signal
 import time
 import xmlrpc.client
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
@@ -116,16 +116,17 @@ END_LAUNCH_WAIT = 10.0
 
 def _roslaunch_pids() -> set[int]:
     """Process ids of the roslaunch servers of this master (``/roslaunch/uris``, roslaunch's ``get_pid``)."""
-    pids = set()
+    pids: set[int] = set()
     try:
         uris = rospy.get_param("/roslaunch/uris", {})
     except (KeyError, OSError, rospy.ROSException):
         return pids
     for uri in uris.values() if isinstance(uris, dict) else ():
         try:
-            code, _message, pid = xmlrpc.client.ServerProxy(uri).get_pid()
+            reply: Any = xmlrpc.client.ServerProxy(uri).get_pid()  # XML-RPC: [code, message, pid]
         except (OSError, xmlrpc.client.Error):
             continue
+        code, _message, pid = reply
         if code == 1:
             pids.add(int(pid))
     return pids
