@@ -36,6 +36,7 @@ import os
 import sys
 import threading
 import time
+from typing import Generic, TypeVar
 from pathlib import Path
 
 import genpy
@@ -75,18 +76,22 @@ class ParameterError(ValueError):
     """A private parameter the node refuses."""
 
 
-class NewestOnly:
+#: What a NewestOnly holds.
+T = TypeVar("T")
+
+
+class NewestOnly(Generic[T]):
     """The newest value put, taken at most once (thread-safe): a slot, not a queue."""
 
     def __init__(self) -> None:
         self._lock = threading.Lock()
-        self._value: object | None = None
+        self._value: T | None = None
 
-    def put(self, value: object) -> None:
+    def put(self, value: T) -> None:
         with self._lock:
             self._value = value
 
-    def take(self) -> object | None:
+    def take(self) -> T | None:
         with self._lock:
             value, self._value = self._value, None
             return value
@@ -199,7 +204,7 @@ class ViewerNode:
         self._drawn: np.ndarray | None = None
         #: Frames actually sent (the others showed a robot that had not moved).
         self.drawn_frames = 0
-        self._states = NewestOnly()
+        self._states: NewestOnly[bytes] = NewestOnly()
         self._markers = MarkerBuffer()
         self._marker_problems: set[str] = set()
         self._rate = FrameRate()

@@ -140,7 +140,7 @@ class UrDriverTransport(RobotTransport):
                 return
             self._names = msg.name
         order = self._order
-        effort = np.array(msg.effort, dtype=float)[order] if len(msg.effort) else np.zeros(len(order))
+        effort = np.array(msg.effort, dtype=float)[order] if len(msg.effort) else np.zeros(len(self.joint_names))
         sample = JointStateSample(time=msg.header.stamp.to_sec(), q=np.array(msg.position, dtype=float)[order],
                                   qd=np.array(msg.velocity, dtype=float)[order], tau=effort)
         with self._cond:

@@ -152,7 +152,7 @@ class SampleBuffer:
             self._times.append(float(t))
             self._values.append(tuple(float(v) for v in values))
 
-    def take(self) -> dict[str, list[list[float | None]]]:
+    def take(self) -> dict[str, list[Sequence[float | None]]]:
         """spec -> [times, values] of the samples since the last take (non-finite values as None)."""
         with self._lock:
             times, values = self._times, self._values

@@ -88,7 +88,7 @@ class SimClock:
 class TopicTap:
     """The decimated samples of the plotted fields of one topic."""
 
-    def __init__(self, topic: str, message_class: type, fields: Sequence[Field], clock: Callable[[], float | None],
+    def __init__(self, topic: str, message_class: Any, fields: Sequence[Field], clock: Callable[[], float | None],
                  rate: float = POINTS_PER_SECOND) -> None:
         """``clock``: the newest /clock time (s, None before one), for messages without a stamp."""
         self.topic = topic
@@ -306,7 +306,7 @@ class Console:
     """The link to the console's web server: one thread owns the socket, one carries out requests."""
 
     def __init__(self, link_url: str, robot_name: str, plot_text: str) -> None:
-        self._socket = zmq.Context.instance().socket(zmq.PAIR)
+        self._socket: zmq.Socket[bytes] = zmq.Context.instance().socket(zmq.PAIR)
         self._socket.setsockopt(zmq.LINGER, 0)
         self._socket.connect(link_url)
         self._feed = PlotFeed()

@@ -58,11 +58,11 @@ class ConsoleHub:
     """The link to the viewer node and the pages' websockets (runs on the server's IOLoop)."""
 
     def __init__(self, host: str) -> None:
-        self._socket = zmq.Context.instance().socket(zmq.PAIR)
+        self._socket: zmq.Socket[bytes] = zmq.Context.instance().socket(zmq.PAIR)
         self._socket.setsockopt(zmq.LINGER, 0)
         self._socket.bind(f"tcp://{host}:*")
         #: Where the node connects.
-        self.url = self._socket.getsockopt(zmq.LAST_ENDPOINT).decode()
+        self.url: str = self._socket.getsockopt_string(zmq.LAST_ENDPOINT)
         self._stream = ZMQStream(self._socket)
         self._stream.on_recv(self._on_node)
         self._pages: set[tornado.websocket.WebSocketHandler] = set()

@@ -172,9 +172,10 @@ def _loopback_bridge_class() -> type:
     class LoopbackApplication(tornado.web.Application):
         """A tornado application whose ``listen`` binds 127.0.0.1 only and remembers the port it got."""
 
-        bound: list[tuple[str, int]] = []
+        #: (host, port) of each socket ``listen`` bound.
+        bound: list[tuple[str, int]]
 
-        def listen(self, port: int, address: str = "", **kwargs: Any) -> tornado.httpserver.HTTPServer:
+        def listen(self, port: int, address: str | None = None, **kwargs: Any) -> tornado.httpserver.HTTPServer:
             sockets = tornado.netutil.bind_sockets(port, address=LOOPBACK)
             server = tornado.httpserver.HTTPServer(self, **kwargs)
             server.add_sockets(sockets)

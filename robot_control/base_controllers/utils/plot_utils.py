@@ -30,15 +30,16 @@ def plotJoint(name: str, time: np.ndarray, actual: np.ndarray, desired: np.ndarr
               joint_names: list[str], unit: str, path: Path) -> Path:
     """One subplot per joint: actual (and desired) ``name`` vs time."""
     n = actual.shape[1]
-    fig, axes = plt.subplots(n, 1, figsize=(8, 1.6 * n), sharex=True)
-    for i, ax in enumerate(np.atleast_1d(axes)):
+    fig, grid = plt.subplots(n, 1, figsize=(8, 1.6 * n), sharex=True, squeeze=False)
+    axes = grid[:, 0]
+    for i, ax in enumerate(axes):
         if desired is not None:
             ax.plot(time, desired[:, i], "r--", lw=1.2, label="desired")
         ax.plot(time, actual[:, i], "b", lw=1.0, label="actual")
         ax.set_ylabel(f"{joint_names[i].replace('_joint', '')}\n[{unit}]", fontsize=8)
         ax.grid(True, alpha=0.3)
-    np.atleast_1d(axes)[0].legend(loc="upper right", fontsize=8)
-    np.atleast_1d(axes)[-1].set_xlabel("time [s]")
+    axes[0].legend(loc="upper right", fontsize=8)
+    axes[-1].set_xlabel("time [s]")
     fig.suptitle(name)
     return _save(fig, path)
 

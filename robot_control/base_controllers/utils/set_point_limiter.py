@@ -113,8 +113,10 @@ class SetPointLimiter:
         self.q = np.array(q, dtype=float)
         self.v = np.zeros_like(self.q) if v is None else np.array(v, dtype=float)
 
-    def _step(self, q_target: np.ndarray, qd_target: np.ndarray) -> tuple[list[float], list[float], bool]:
-        """Set-points and speeds (rad, rad/s) of one tick, joint by joint, and whether every joint reached.
+    def _step(
+        self, q_now: np.ndarray, q_target: np.ndarray, qd_target: np.ndarray
+    ) -> tuple[list[float], list[float], bool]:
+        """Set-points and speeds (rad, rad/s) of one tick from ``q_now`` (rad), joint by joint, and whether all reached.
 
         A joint reaches its request when ``|e / dt| <= v_max``,
         ``|e / dt - v| <= a_max dt`` and ``|qd_target - v| <= a_max dt``
@@ -128,7 +130,7 @@ class SetPointLimiter:
         positions, speeds = [], []
         reached = True
         for target, q, rate, v, v_max, dv, dv2, eight_a in zip(
-                q_target.tolist(), self.q.tolist(), qd_target.tolist(), self.v.tolist(),
+                q_target.tolist(), q_now.tolist(), qd_target.tolist(), self.v.tolist(),
                 self._v_max_list, self._dv_list, self._dv2_list, self._eight_a_list):
             error = target - q
             wanted = error / dt
@@ -155,10 +157,10 @@ class SetPointLimiter:
         """
         if self.q is None:
             self.reset(q_target, qd_target)
-            return self.q.copy(), self.v.copy()
+            return np.array(q_target, dtype=float), self.v.copy()
         q_target = np.asarray(q_target, dtype=float)
         qd_target = np.asarray(qd_target, dtype=float)
-        positions, speeds, reached = self._step(q_target, qd_target)
+        positions, speeds, reached = self._step(self.q, q_target, qd_target)
         if reached:  # passed through exactly, the speed set-point within the limits
             self.q = q_target.copy()
             self.v = np.minimum(np.maximum(qd_target, self._v_min), self._v_max)

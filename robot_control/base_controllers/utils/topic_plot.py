@@ -223,7 +223,7 @@ def _full_type(base: str) -> str:
     return "std_msgs/Header" if base == "Header" else base
 
 
-def _fields_of(message_class: type) -> dict[str, str]:
+def _fields_of(message_class: Any) -> dict[str, str]:  # a genpy message class (untyped)
     return dict(zip(message_class.__slots__, message_class._slot_types))
 
 

@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 import pinocchio as pin
 import zmq
 
@@ -132,7 +133,7 @@ class WebViewer:
         self,
         zmq_url: str,
         robot: pin.RobotWrapper,
-        base_offset: Sequence[float],
+        base_offset: ArrayLike,
         world: Any | None = None,
         camera: CameraView = CameraView(),
         trail: Trail | None = None,
@@ -149,7 +150,7 @@ class WebViewer:
         self._tool = self._model.getFrameId(TOOL_FRAME)
         self._camera = camera
         self._trail = trail or Trail()
-        self._markers: dict[tuple[str, int], list[tuple[str, tuple, np.ndarray | None]]] = {}
+        self._markers: dict[tuple[str, int], list[tuple[str, tuple[float, float, float, float], np.ndarray]]] = {}
         #: Problems met while building the scene (the caller logs them).
         self.warnings: list[str] = []
         #: Meshes sent for the robot and the world (a browser showing the whole scene holds at least these).

@@ -21,7 +21,10 @@ __all__ = ["BoxObstacle", "ConvexObstacle", "CylinderObstacle", "PrismObstacle",
 class ConvexObstacle(Protocol):
     """A closed convex obstacle that answers closest-point queries."""
 
-    name: str
+    @property
+    def name(self) -> str:
+        """The obstacle's name (unique in a collection)."""
+        ...
 
     def proximity(self, points: np.ndarray) -> Proximity:
         """Closest points of the obstacle to ``points`` ((n, 3), m)."""

@@ -234,13 +234,14 @@ class ObstacleAvoidance:
 
     def setCubeParameters(self, cube_side: float, cube_center_pos: Sequence[float] | np.ndarray) -> None:
         """Set the lab's cube: side (m) and centre (m, world); replaces the previous one."""
-        self.setObstacle(BoxObstacle.cube(cube_side, cube_center_pos, name=CUBE_NAME))
+        self.setObstacle(BoxObstacle.cube(cube_side, np.asarray(cube_center_pos, dtype=float), name=CUBE_NAME))
 
     def setCylinderParameters(
         self, cyl_radius: float, cyl_height: float, cyl_center_pos: Sequence[float] | np.ndarray
     ) -> None:
         """Set the lab's vertical cylinder: radius, height and centre (m, world); replaces the previous one."""
-        cylinder = CylinderObstacle(center=cyl_center_pos, radius=cyl_radius, height=cyl_height, name=CYLINDER_NAME)
+        center = np.asarray(cyl_center_pos, dtype=float)
+        cylinder = CylinderObstacle(center=center, radius=cyl_radius, height=cyl_height, name=CYLINDER_NAME)
         self.setObstacle(cylinder)
 
     # ----------------------------------------------------------------- single-point queries (world frame)

@@ -102,8 +102,9 @@ class ObstacleCollection:
     def _rebuild(self) -> None:
         """Names, the prism batch and the list of other obstacles after a change."""
         self._names = tuple(obstacle.name for obstacle in self._obstacles)
-        columns = [i for i, obstacle in enumerate(self._obstacles) if isinstance(obstacle, PrismObstacle)]
-        parameters = [self._obstacles[i].prism_parameters() for i in columns]
+        prisms = [(i, obstacle) for i, obstacle in enumerate(self._obstacles) if isinstance(obstacle, PrismObstacle)]
+        columns = [i for i, _ in prisms]
+        parameters = [obstacle.prism_parameters() for _, obstacle in prisms]
         self._prism_columns = np.array(columns, dtype=int)
         self._prisms = VerticalPrisms(
             np.array([p[0] for p in parameters]).reshape(-1, 3),

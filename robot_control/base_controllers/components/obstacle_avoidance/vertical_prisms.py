@@ -36,6 +36,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 #: Distances at or below this (m) count as "on the obstacle" (rounding of the closed forms).
 CONTACT_TOLERANCE: float = 1e-12
@@ -82,7 +83,7 @@ class VerticalPrisms:
     """
 
     def __init__(
-        self, centers: np.ndarray, half_widths: np.ndarray, radii: np.ndarray, half_heights: np.ndarray
+        self, centers: ArrayLike, half_widths: ArrayLike, radii: ArrayLike, half_heights: ArrayLike
     ) -> None:
         self._centers = np.asarray(centers, dtype=float).reshape(-1, 3)
         count = self._centers.shape[0]
