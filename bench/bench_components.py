@@ -69,7 +69,7 @@ class PlainLineSearchIK:
     def solve(self, p_des: np.ndarray, q0: np.ndarray, q_postural: np.ndarray) -> np.ndarray:
         q = q0.copy()
         w = self.w
-        for self.iterations in range(self.max_iter):
+        for self.iterations in range(self.max_iter):  # noqa: B020  (the count is kept on self)
             e_p = p_des - self._position(q)
             J = pin.computeFrameJacobian(self.model, self.data, q, self.fid,
                                          pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[:3, :]

@@ -180,7 +180,7 @@ def test_ctrl_c_writes_complete_results(tmp_path: Path, moment: str) -> None:
         sim_time, arguments = 1.0, {"homing_velocity": "0.1"}
     else:
         sim_time, arguments = 4.0, {"push_time": "1.0"}
-    results, summary, output, stop_time = _interrupted_run(tmp_path, sim_time, arguments)
+    results, summary, _output, _stop_time = _interrupted_run(tmp_path, sim_time, arguments)
     _check_complete(results, summary, sim_time)
     home_error = float(np.max(np.abs(np.array(summary["final_q"]) - Q0)))
     if moment == "homing":

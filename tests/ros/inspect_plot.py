@@ -155,7 +155,7 @@ class PlotAndRecordCheck(unittest.TestCase):
         self.assertEqual(live_header, bag_header)
         for index in range(1, len(live_header)):
             name = live_header[index]
-            live_rows = {t: v for t, v in live[~np.isnan(live[:, index])][:, [0, index]]}
+            live_rows = dict(live[~np.isnan(live[:, index])][:, [0, index]])
             bag_rows = bag[~np.isnan(bag[:, index])][:, [0, index]]
             start, end = max(min(live_rows), bag_rows[0, 0]), min(max(live_rows), bag_rows[-1, 0])
             common = bag_rows[(bag_rows[:, 0] >= start) & (bag_rows[:, 0] <= end)]

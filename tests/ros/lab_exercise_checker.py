@@ -87,7 +87,7 @@ def fit_sinusoid(t: np.ndarray, y: np.ndarray, frequencies: np.ndarray) -> tuple
     best = (np.inf, 0.0, 0.0)
     for f in frequencies:
         basis = np.column_stack([np.sin(2 * np.pi * f * t), np.cos(2 * np.pi * f * t), np.ones_like(t)])
-        coef, residual, *_ = np.linalg.lstsq(basis, y, rcond=None)
+        coef, *_ = np.linalg.lstsq(basis, y, rcond=None)
         err = float(np.sum((basis @ coef - y) ** 2))
         if err < best[0]:
             best = (err, float(f), float(np.hypot(coef[0], coef[1])))
@@ -217,7 +217,7 @@ class ExerciseCheck(unittest.TestCase):
         return np.tile(self.tool(Q0).translation, (len(t_abs), 1))
 
     def check_2_3(self, t, q, qd, start) -> None:
-        t_on, t_off, force, stiffness = self._push_window(start)
+        _t_on, t_off, force, stiffness = self._push_window(start)
         offset = np.array([0.5, 0.35, 1.75])
         saturate = float(_param("max_displacement", 0.1))
         with self.recorder_lock():

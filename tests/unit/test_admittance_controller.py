@@ -172,7 +172,7 @@ def test_reference_goes_through_the_postural_ik() -> None:
     ik = RecordingIK()
     ctrl = AdmittanceControl(ik, 1000.0, 300.0, CONF)
     p_des = np.array([-0.3, 0.5, -0.5])
-    q_des, target = ctrl.computeAdmittanceReference([0.0, 0.0, 30.0], p_des, LAB_Q0)
+    _q_des, target = ctrl.computeAdmittanceReference([0.0, 0.0, 30.0], p_des, LAB_Q0)
     np.testing.assert_allclose(target, p_des + ctrl.dp)
     np.testing.assert_allclose(ik.targets[-1], target)
     assert ik.kwargs[-1]["frame"] == "tool0" and ik.kwargs[-1]["postural_task"] is True

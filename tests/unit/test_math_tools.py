@@ -138,7 +138,7 @@ def test_angular_acceleration_matches_finite_differences() -> None:
     for rpy0, v, a in zip(_random_rpy(rng, 10), rng.normal(size=(10, 3)), rng.normal(size=(10, 3))):
 
         def omega(t: float) -> np.ndarray:
-            return eulerRatesToAngularVelocity(rpy0 + v * t + 0.5 * a * t * t, v + a * t)
+            return eulerRatesToAngularVelocity(rpy0 + v * t + 0.5 * a * t * t, v + a * t)  # noqa: B023  (used in this iteration)
 
         fd = (omega(h) - omega(-h)) / (2 * h)
         np.testing.assert_allclose(eulerAccelerationsToAngularAcceleration(rpy0, v, a), fd, atol=1e-7)

@@ -21,10 +21,10 @@ T0 = 1.2
 @pytest.mark.parametrize("poly_type", ["cubic", "quintic"])
 def test_boundary_conditions(poly_type: str) -> None:
     traj = PolynomialTrajectory(P0, P1, T, poly_type, t0=T0)
-    p, v, a = traj.evaluate(T0)
+    p, v, _a = traj.evaluate(T0)
     np.testing.assert_allclose(p, P0, atol=1e-15)
     np.testing.assert_allclose(v, 0.0, atol=1e-15)
-    p, v, a_end = traj.evaluate(T0 + T)
+    p, v, _a_end = traj.evaluate(T0 + T)
     np.testing.assert_allclose(p, P1, atol=1e-15)
     np.testing.assert_allclose(v, 0.0, atol=1e-15)
     # Just inside the interval: the quintic starts and ends with zero acceleration, the cubic does not.
@@ -73,9 +73,9 @@ def test_derivatives_match_finite_differences(poly_type: str) -> None:
 
 def test_profiles_are_the_closed_forms() -> None:
     for tau in np.linspace(0.0, 1.0, 11):
-        s, ds, dds = time_scaling("cubic", tau)
+        s, _ds, _dds = time_scaling("cubic", tau)
         assert s == pytest.approx(3 * tau**2 - 2 * tau**3, abs=1e-14)
-        s, ds, dds = time_scaling("quintic", tau)
+        s, _ds, _dds = time_scaling("quintic", tau)
         assert s == pytest.approx(10 * tau**3 - 15 * tau**4 + 6 * tau**5, abs=1e-14)
 
 

@@ -231,7 +231,7 @@ def test_bad_settings_are_refused_naming_the_setting(v_max, a_max, dt, named: st
 def test_bad_acceleration_update_is_refused_and_changes_nothing() -> None:
     limiter = SetPointLimiter(V_MAX, 15.0, DT)
     for bad in (0.0, -1.0, np.nan, np.ones(5), np.full(6, -1.0)):
-        with pytest.raises(ValueError, match="^a_max "):
+        with pytest.raises(ValueError, match=r"^a_max "):
             limiter.set_acceleration(bad)
     np.testing.assert_array_equal(limiter.a_max, np.full(6, 15.0))
 

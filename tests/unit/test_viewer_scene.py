@@ -127,7 +127,7 @@ def test_collada_reader_gives_the_ur5_meshes_with_their_materials() -> None:
 def test_collada_reader_refuses_what_it_cannot_read(tmp_path: Path) -> None:
     bad = tmp_path / "bad.dae"
     bad.write_text("<COLLADA>")
-    with pytest.raises(ColladaError, match="cannot read bad.dae"):
+    with pytest.raises(ColladaError, match=r"cannot read bad\.dae"):
         load_collada(bad)
     empty = tmp_path / "empty.dae"
     empty.write_text('<COLLADA xmlns="http://www.collada.org/2005/11/COLLADASchema"/>')

@@ -20,7 +20,6 @@ import unittest
 from pathlib import Path
 
 import numpy as np
-import pinocchio as pin
 import rosgraph
 import rosnode
 import rospy
@@ -109,7 +108,7 @@ class UrInterfaceCheck(unittest.TestCase):
             self.assertEqual(rosservice.get_service_type(service), kind, service)
             headers = rosservice.get_service_headers(service, rosservice.get_service_uri(service))
             self.assertEqual(headers["md5sum"], md5, f"{service}: md5 {headers['md5sum']}, documented {md5}")
-        publishers, subscribers, _ = master.getSystemState()
+        _publishers, subscribers, _ = master.getSystemState()
         subscribed = {topic for topic, _ in subscribers}
         self.assertNotIn("/command", subscribed, "driver:=ur must not subscribe Locosim's /command")
         self.assertNotIn(ur.COMMAND_TOPIC, subscribed, "the command topic exists only once the controller is loaded")

@@ -296,7 +296,7 @@ class UrLabCheck(unittest.TestCase):
         # lab was as likely held back too: reported, not failed).
         if stats["late_steps"] == 0:
             self.assertEqual(stats["missed_on_time"], 0, f"steps missed on an unloaded machine: {stats}")
-        t, q, _ = self.rec.arrays()
+        _t, q, _ = self.rec.arrays()
         np.testing.assert_allclose(q[-1], Q0, atol=1e-3)
         rospy.loginfo(f"ur 1.1 free-running: {summary['ticks']} ticks, {stats['commands']} commands, lab CPU "
                       f"{cpu_per_tick * 1e3:.3f} ms a tick; missed: {stats['missed_on_time']} steps on time, "

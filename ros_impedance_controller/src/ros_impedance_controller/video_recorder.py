@@ -389,7 +389,7 @@ class VideoRecorder:
         self._next_time = 0.0
         self.requested = 0
         self.dropped = 0
-        self._stderr = tempfile.TemporaryFile()
+        self._stderr = tempfile.TemporaryFile()  # noqa: SIM115  (the renderer's stderr until close())
         width, height = options.size
         command = [
             sys.executable, "-m", "ros_impedance_controller.video_recorder",

@@ -148,7 +148,7 @@ def solve_gauss_newton(task: Task, q: np.ndarray, settings: IKSettings, verbose:
         slope = -scale * (s * gain * ue).dot(ue) / en
         alpha = 0.0
         if math.sqrt((s * ue).dot(s * ue)) >= st.stationarity_tolerance:
-            alpha = backtrack(lambda a: error_of(q + a * dq), en, slope, st)
+            alpha = backtrack(lambda a: error_of(q + a * dq), en, slope, st)  # noqa: B023  (called here)
         if alpha == 0.0:
             stationary = True
             break

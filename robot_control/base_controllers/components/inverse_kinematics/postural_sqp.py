@@ -164,15 +164,17 @@ def solve_postural(model: pin.Model, data: pin.Data, frame_id: int, p_des: np.nd
                     if merit_of(q_soc) <= merit + st.armijo * slope:
                         q_new, alpha = q_soc, 1.0
                     else:
-                        alpha = backtrack(lambda a: merit_of(q + a * dq), merit, slope, st,
-                                          first=st.line_search_factor)
+                        alpha = backtrack(
+                            lambda a: merit_of(q + a * dq),  # noqa: B023  (called here)
+                            merit, slope, st, first=st.line_search_factor,
+                        )
                         q_new = q + alpha * dq
         if alpha == 0.0 and en >= tol and math.sqrt((s * ue).dot(s * ue)) >= st.stationarity_tolerance:
             # Position task alone, Levenberg-Marquardt damped: always a descent direction of |e|.
             gain = s / (s * s + damping(s[2], en, st))
             dq = (gain * ue).dot(Vr)
             scale = cap_step(dq, st.max_step)
-            alpha = backtrack(lambda a: error_of(q + a * dq), en, -scale * (s * gain * ue).dot(ue) / en, st)
+            alpha = backtrack(lambda a: error_of(q + a * dq), en, -scale * (s * gain * ue).dot(ue) / en, st)  # noqa: B023
             q_new = q + alpha * dq
         if alpha == 0.0:
             e = p_des - position  # the line searches left the error of their last trial in e

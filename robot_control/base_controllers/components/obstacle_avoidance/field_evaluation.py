@@ -119,7 +119,7 @@ class FieldEvaluation:
         cylinder_forces = self.forces_of(cylinder)
         return (
             self.tau_field,
-            [force for force in cube_forces],
-            [force for force in cylinder_forces],
+            list(cube_forces),
+            list(cylinder_forces),
             self.attractive_force,
         )
