@@ -20,7 +20,7 @@ CATKIN_INPUTS := CMakeLists.txt $(wildcard */package.xml */CMakeLists.txt */setu
   ros_impedance_controller/msg/*.msg ros_impedance_controller/srv/*.srv \
   controller_manager_msgs/msg/*.msg controller_manager_msgs/srv/*.srv)
 
-.PHONY: setup system venv build run test bench check-py38 clean FORCE
+.PHONY: setup system venv build run test lint bench check-py38 clean FORCE
 
 setup: system $(STAMPS)/venv $(STAMPS)/build
 
@@ -112,8 +112,18 @@ run: setup
 # says how the tests are grouped and ordered).
 JOBS ?= $(shell nproc)
 
-test: setup
+test: setup lint
 	@source setup.bash && python -m pytest -n $(JOBS) --dist loadscope tests $(PYTEST_ARGS)
+
+# Static checks, settings in pyproject.toml: ruff's lint and format check on every Python file,
+# mypy on the product code (robot_control, ros_impedance_controller). A few seconds (mypy's first
+# run about 20 s). `ruff check --fix .` then `ruff format .` repair most of what ruff reports.
+lint: $(STAMPS)/venv
+	@echo "lint: ruff check" && $(VENV)/bin/ruff check --output-format concise --quiet . || \
+	  { echo "lint: '$(VENV)/bin/ruff check --fix .' repairs those marked [*]"; exit 1; }
+	@echo "lint: ruff format --check" && $(VENV)/bin/ruff format --check --quiet . || \
+	  { echo "lint: run '$(VENV)/bin/ruff format .' (ruff format --diff . shows the changes)"; exit 1; }
+	@echo "lint: mypy" && source setup.bash && $(VENV)/bin/mypy
 
 bench: setup
 	@source setup.bash && python bench/run_bench.py
@@ -126,7 +136,7 @@ VENV38 := .venv38
 PY38_ROS_STANDINS := rospkg==1.6.3
 # Unit tests that import ROS message packages (genpy, geometry_msgs, ...) or start
 # roslaunch: not run here.
-PY38_ROS_TESTS := test_topic_plot.py test_topic_plot_cli.py test_viewer_scene.py test_viewer_server.py \
+PY38_ROS_TESTS := test_topic_plot.py test_topic_plot_cli.py test_viewer_scene.py test_viewer_server.py test_rviz_markers.py \
   test_video_run.py
 # Not run either: the messages catkin generates (devel/), and robot_urdf/ur5.urdf
 # regenerated from example-robot-data 5.0's UR5 (the 3.11 pins; 4.3.0's URDF has no
