@@ -1,0 +1,119 @@
+"""The IK's numerics against independent computations: finite differences, eigh, brute force."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from base_controllers.components.inverse_kinematics.ik_numerics import (
+    backtrack,
+    cap_step,
+    damping,
+    postural_lagrangian_hessian,
+    solve_floored,
+    wrap_to_limits,
+)
+from base_controllers.components.inverse_kinematics.ik_settings import IKSettings
+from base_controllers.utils.robot_model import getRobotModel
+
+SETTINGS = IKSettings()
+
+
+def test_postural_hessian_is_the_finite_difference_hessian_of_the_lagrangian() -> None:
+    """I + d2(nu . p)/dq2 of the UR5's tool0, against central differences of the gradient Jlin(q)^T nu."""
+    robot = getRobotModel("ur5")
+    model, data = robot.model, robot.data
+    frame = model.getFrameId("tool0")
+    rng = np.random.default_rng(4)
+
+    def jacobian(q: np.ndarray) -> np.ndarray:
+        return pin.computeFrameJacobian(model, data, q, frame, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+
+    h = 1e-6
+    for _ in range(5):
+        q = rng.uniform(-math.pi, math.pi, model.nq)
+        nu = rng.normal(size=3)
+        hessian = postural_lagrangian_hessian(jacobian(q), nu)
+        columns = []
+        for j in range(model.nq):
+            step = np.zeros(model.nq)
+            step[j] = h
+            columns.append((jacobian(q + step)[:3].T @ nu - jacobian(q - step)[:3].T @ nu) / (2 * h))
+        expected = np.eye(model.nq) + np.array(columns).T
+        np.testing.assert_allclose(hessian, hessian.T, atol=0.0)
+        np.testing.assert_allclose(hessian, expected, atol=1e-8)
+
+
+def test_solve_floored_is_the_eigen_decomposition_with_raised_eigenvalues() -> None:
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        basis, _ = np.linalg.qr(rng.normal(size=(4, 4)))
+        eigenvalues = rng.uniform(-2.0, 2.0, 4)
+        matrix = basis @ np.diag(eigenvalues) @ basis.T
+        matrix = 0.5 * (matrix + matrix.T)
+        rhs = rng.normal(size=4)
+        expected = basis @ ((basis.T @ rhs) / np.maximum(eigenvalues, 0.1))
+        np.testing.assert_allclose(solve_floored(matrix, rhs, 0.1), expected, rtol=1e-10, atol=1e-12)
+    spd = np.array([[4.0, 1.0], [1.0, 3.0]])
+    np.testing.assert_allclose(solve_floored(spd, np.array([1.0, 2.0]), 1e-3), np.linalg.solve(spd, [1.0, 2.0]))
+
+
+def _nearest_within(q: float, guess: float, lower: float, upper: float) -> float | None:
+    """Brute force: of q + 2 pi k (|k| <= 6) within [lower, upper], the nearest to guess; None if none."""
+    candidates = [q + 2 * math.pi * k for k in range(-6, 7) if lower <= q + 2 * math.pi * k <= upper]
+    return min(candidates, key=lambda c: abs(c - guess)) if candidates else None
+
+
+def test_wrap_to_limits_picks_the_nearest_equivalent_angle_within_the_limits() -> None:
+    rng = np.random.default_rng(6)
+    for _ in range(2_000):
+        n = 6
+        lower = rng.uniform(-2 * math.pi, 0.5, n)
+        upper = lower + rng.uniform(0.5, 4 * math.pi, n)
+        q, guess = rng.uniform(-8.0, 8.0, n), rng.uniform(-7.0, 7.0, n)
+        wrapped, ok = wrap_to_limits(q, guess, lower, upper)
+        expected = [_nearest_within(*args) for args in zip(q, guess, lower, upper)]
+        assert ok == all(e is not None for e in expected)
+        for value, e, lo, hi in zip(wrapped, expected, lower, upper):
+            if e is None:
+                assert lo <= value <= hi  # clipped
+            else:
+                assert value == pytest.approx(e, abs=1e-12)
+
+
+def test_backtrack_returns_the_first_armijo_step_of_the_halving_sequence() -> None:
+    """merit(alpha) = (1 - 4 alpha)^2, slope -8 at 0: alpha = 1 and 0.5 fail, 0.25 reaches the minimum."""
+    assert backtrack(lambda a: (1.0 - 4.0 * a) ** 2, 1.0, -8.0, SETTINGS) == 0.25
+    assert backtrack(lambda a: (1.0 - a) ** 2, 1.0, -2.0, SETTINGS) == 1.0
+    assert backtrack(lambda a: (1.0 - 4.0 * a) ** 2, 1.0, -8.0, SETTINGS, first=0.2) == 0.2
+    # No decrease anywhere: after max_line_search_steps halvings, 0.
+    calls = []
+    assert backtrack(lambda a: calls.append(a) or 1.0 + a, 1.0, -1.0, SETTINGS) == 0.0
+    assert calls == [0.5**k for k in range(SETTINGS.max_line_search_steps)]
+
+
+def test_cap_step_scales_in_place_to_the_bound_and_keeps_the_direction() -> None:
+    dq = np.array([0.3, -0.4, 1.2])  # norm 1.3
+    scale = cap_step(dq, 0.5)
+    assert scale == pytest.approx(0.5 / 1.3, rel=1e-15)
+    assert np.linalg.norm(dq) == pytest.approx(0.5, rel=1e-15)
+    np.testing.assert_allclose(dq, np.array([0.3, -0.4, 1.2]) * 0.5 / 1.3, rtol=1e-15)
+    short = np.array([0.1, 0.2])
+    assert cap_step(short, 0.5) == 1.0
+    np.testing.assert_array_equal(short, [0.1, 0.2])
+
+
+@pytest.mark.parametrize(
+    ("sigma", "error", "levenberg", "expected"),
+    [
+        (0.05, 0.2, True, 1.0 * 0.2**2),  # regular: Levenberg-Marquardt only
+        (0.05, 0.2, False, 0.0),
+        (0.0, 0.2, True, 0.2**2 + 1e-3),  # singular, far: full singularity damping
+        (0.02, 0.2, False, 1e-3 * (1 - 0.5**2)),  # half the threshold: (1 - 1/4) of it
+        (0.0, 0.005, False, 1e-3 * 0.5**2),  # near the target: faded by (|e| / 0.01)^2
+    ],
+)
+def test_damping_formula(sigma: float, error: float, levenberg: bool, expected: float) -> None:
+    assert damping(sigma, error, SETTINGS, levenberg) == pytest.approx(expected, rel=1e-12, abs=1e-18)
