@@ -1,4 +1,4 @@
-"""The IK's numerics against independent computations: finite differences, eigh, brute force."""
+"""The IK's numerics (ik_numerics) against independent computations: finite differences, eigh, brute force."""
 from __future__ import annotations
 
 import math
@@ -19,31 +19,6 @@ from base_controllers.components.inverse_kinematics.ik_settings import IKSetting
 from base_controllers.utils.robot_model import getRobotModel
 
 SETTINGS = IKSettings()
-
-
-def test_postural_hessian_is_the_finite_difference_hessian_of_the_lagrangian() -> None:
-    """I + d2(nu . p)/dq2 of the UR5's tool0, against central differences of the gradient Jlin(q)^T nu."""
-    robot = getRobotModel("ur5")
-    model, data = robot.model, robot.data
-    frame = model.getFrameId("tool0")
-    rng = np.random.default_rng(4)
-
-    def jacobian(q: np.ndarray) -> np.ndarray:
-        return pin.computeFrameJacobian(model, data, q, frame, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-
-    h = 1e-6
-    for _ in range(5):
-        q = rng.uniform(-math.pi, math.pi, model.nq)
-        nu = rng.normal(size=3)
-        hessian = postural_lagrangian_hessian(jacobian(q), nu)
-        columns = []
-        for j in range(model.nq):
-            step = np.zeros(model.nq)
-            step[j] = h
-            columns.append((jacobian(q + step)[:3].T @ nu - jacobian(q - step)[:3].T @ nu) / (2 * h))
-        expected = np.eye(model.nq) + np.array(columns).T
-        np.testing.assert_allclose(hessian, hessian.T, atol=0.0)
-        np.testing.assert_allclose(hessian, expected, atol=1e-8)
 
 
 def test_solve_floored_is_the_eigen_decomposition_with_raised_eigenvalues() -> None:
@@ -105,15 +80,48 @@ def test_cap_step_scales_in_place_to_the_bound_and_keeps_the_direction() -> None
     np.testing.assert_array_equal(short, [0.1, 0.2])
 
 
-@pytest.mark.parametrize(
-    ("sigma", "error", "levenberg", "expected"),
-    [
-        (0.05, 0.2, True, 1.0 * 0.2**2),  # regular: Levenberg-Marquardt only
-        (0.05, 0.2, False, 0.0),
-        (0.0, 0.2, True, 0.2**2 + 1e-3),  # singular, far: full singularity damping
-        (0.02, 0.2, False, 1e-3 * (1 - 0.5**2)),  # half the threshold: (1 - 1/4) of it
-        (0.0, 0.005, False, 1e-3 * 0.5**2),  # near the target: faded by (|e| / 0.01)^2
-    ],
-)
-def test_damping_formula(sigma: float, error: float, levenberg: bool, expected: float) -> None:
-    assert damping(sigma, error, SETTINGS, levenberg) == pytest.approx(expected, rel=1e-12, abs=1e-18)
+def test_wrap_to_limits() -> None:
+    lower = np.array([-2 * np.pi, -np.pi])
+    upper = np.array([2 * np.pi, np.pi])
+    q = np.array([-1.0, -0.2])
+    wrapped, inside = wrap_to_limits(q, np.array([5.0, 3.0]), lower, upper)
+    np.testing.assert_allclose(wrapped, [-1.0 + 2 * np.pi, -0.2])  # joint 2: -0.2 + 2 pi would leave [-pi, pi]
+    assert inside
+    wrapped, _ = wrap_to_limits(np.array([0.1, 0.2]), np.array([6.2, 0.0]), lower, upper)
+    np.testing.assert_allclose(wrapped, [0.1, 0.2])  # 0.1 + 2 pi is beyond 2 pi: the guess side is out of reach
+    wrapped, inside = wrap_to_limits(np.array([0.0, 4.0]), np.zeros(2), lower, np.array([2 * np.pi, 0.5]))
+    np.testing.assert_allclose(wrapped, [0.0, 4.0 - 2 * np.pi])
+    assert inside
+    wrapped, inside = wrap_to_limits(np.array([0.0, 1.0]), np.zeros(2), lower, np.array([2 * np.pi, 0.5]))
+    assert not inside and wrapped[1] == 0.5
+
+
+def test_lagrangian_hessian_matches_finite_differences() -> None:
+    """I + d2(nu . p)/dq2 of the UR5's tool0 against central differences of Jlin(q)^T nu."""
+    robot = getRobotModel("ur5")
+    model, data = robot.model, robot.data
+    fid = model.getFrameId("tool0")
+    lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    rng = np.random.default_rng(16)
+    h = 1e-6
+    for q, nu in zip(rng.uniform(-3, 3, (5, 6)), rng.normal(size=(5, 3))):
+        H = postural_lagrangian_hessian(pin.computeFrameJacobian(model, data, q, fid, lwa), nu)
+        fd = np.empty((6, 6))
+        for j in range(6):
+            step = np.zeros(6)
+            step[j] = h
+            Jp = pin.computeFrameJacobian(model, data, q + step, fid, lwa)[:3]
+            Jm = pin.computeFrameJacobian(model, data, q - step, fid, lwa)[:3]
+            fd[:, j] = nu @ (Jp - Jm) / (2 * h)
+        np.testing.assert_allclose(H - np.eye(6), fd, atol=1e-8)
+
+
+def test_damping_profile() -> None:
+    st = IKSettings()
+    thr, scale = st.singular_value_threshold, st.damping_error_scale
+    assert damping(thr, 1.0, st, levenberg=False) == 0.0
+    assert damping(0.0, 1.0, st, levenberg=False) == pytest.approx(st.max_damping)
+    assert damping(0.5 * thr, 1.0, st, levenberg=False) == pytest.approx(0.75 * st.max_damping)
+    assert damping(0.0, 0.5 * scale, st, levenberg=False) == pytest.approx(0.25 * st.max_damping)
+    assert damping(thr, 0.3, st) == pytest.approx(st.error_damping * 0.09)
+    assert damping(0.0, 0.3, st) == pytest.approx(st.error_damping * 0.09 + st.max_damping)

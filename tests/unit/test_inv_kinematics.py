@@ -11,7 +11,6 @@ from scipy.optimize import least_squares, minimize
 from base_controllers.components.inverse_kinematics.inv_kinematics_pinocchio import (
     IKSettings,
     damping,
-    postural_lagrangian_hessian,
     robotKinematics,
     wrap_to_limits,
 )
@@ -302,22 +301,6 @@ def test_solution_is_wrapped_near_the_guess(robot: pin.RobotWrapper, ik: robotKi
     assert _within_limits(robot, q)
 
 
-def test_wrap_to_limits() -> None:
-    lower = np.array([-2 * np.pi, -np.pi])
-    upper = np.array([2 * np.pi, np.pi])
-    q = np.array([-1.0, -0.2])
-    wrapped, inside = wrap_to_limits(q, np.array([5.0, 3.0]), lower, upper)
-    np.testing.assert_allclose(wrapped, [-1.0 + 2 * np.pi, -0.2])  # joint 2: -0.2 + 2 pi would leave [-pi, pi]
-    assert inside
-    wrapped, _ = wrap_to_limits(np.array([0.1, 0.2]), np.array([6.2, 0.0]), lower, upper)
-    np.testing.assert_allclose(wrapped, [0.1, 0.2])  # 0.1 + 2 pi is beyond 2 pi: the guess side is out of reach
-    wrapped, inside = wrap_to_limits(np.array([0.0, 4.0]), np.zeros(2), lower, np.array([2 * np.pi, 0.5]))
-    np.testing.assert_allclose(wrapped, [0.0, 4.0 - 2 * np.pi])
-    assert inside
-    wrapped, inside = wrap_to_limits(np.array([0.0, 1.0]), np.zeros(2), lower, np.array([2 * np.pi, 0.5]))
-    assert not inside and wrapped[1] == 0.5
-
-
 def test_no_wrap_shortcut_agrees_with_wrap_to_limits(ik: robotKinematics) -> None:
     """Where the solver skips wrap_to_limits (every joint within its limits and less than half a turn from the
     guess), wrap_to_limits would have returned the configuration unchanged; the shortcut is taken often."""
@@ -332,35 +315,6 @@ def test_no_wrap_shortcut_agrees_with_wrap_to_limits(ik: robotKinematics) -> Non
             wrapped, inside = wrap_to_limits(q, guess, lower, upper)
             assert inside and np.array_equal(wrapped, q)
     assert taken > 300
-
-
-def test_lagrangian_hessian_matches_finite_differences(robot: pin.RobotWrapper) -> None:
-    model, data = robot.model, robot.data
-    fid = model.getFrameId("tool0")
-    lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
-    rng = np.random.default_rng(16)
-    h = 1e-6
-    for q, nu in zip(rng.uniform(-3, 3, (5, 6)), rng.normal(size=(5, 3))):
-        H = postural_lagrangian_hessian(pin.computeFrameJacobian(model, data, q, fid, lwa), nu)
-        fd = np.empty((6, 6))
-        for j in range(6):
-            step = np.zeros(6)
-            step[j] = h
-            Jp = pin.computeFrameJacobian(model, data, q + step, fid, lwa)[:3]
-            Jm = pin.computeFrameJacobian(model, data, q - step, fid, lwa)[:3]
-            fd[:, j] = nu @ (Jp - Jm) / (2 * h)
-        np.testing.assert_allclose(H - np.eye(6), fd, atol=1e-8)
-
-
-def test_damping_profile() -> None:
-    st = IKSettings()
-    thr, scale = st.singular_value_threshold, st.damping_error_scale
-    assert damping(thr, 1.0, st, levenberg=False) == 0.0
-    assert damping(0.0, 1.0, st, levenberg=False) == pytest.approx(st.max_damping)
-    assert damping(0.5 * thr, 1.0, st, levenberg=False) == pytest.approx(0.75 * st.max_damping)
-    assert damping(0.0, 0.5 * scale, st, levenberg=False) == pytest.approx(0.25 * st.max_damping)
-    assert damping(thr, 0.3, st) == pytest.approx(st.error_damping * 0.09)
-    assert damping(0.0, 0.3, st) == pytest.approx(st.error_damping * 0.09 + st.max_damping)
 
 
 def test_invalid_inputs_are_refused(ik: robotKinematics) -> None:
