@@ -10,7 +10,12 @@ launch argument of the same name (see ``lab_exercises/L8_conf.py``).
 """
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
+
+if TYPE_CHECKING:
+    from base_controllers.utils.parameters import Constraint
 
 #: Joint order of the UR5 everywhere in this project (commands, states, gains).
 UR5_JOINT_NAMES: list[str] = [
@@ -68,7 +73,7 @@ def base_offset(robot_name: str = "ur5") -> np.ndarray:
     return np.array([params["spawn_x"], params["spawn_y"], params["spawn_z"]])
 
 
-def robot_constraints():
+def robot_constraints() -> dict[str, Constraint]:
     """What each ``robot_params`` value may be (checked at start-up)."""
     from base_controllers.utils.parameters import Constraint
 

@@ -14,10 +14,13 @@ from base_controllers.components.obstacle_avoidance.convex_obstacles import BoxO
 from base_controllers.utils.plot_utils import _save  # noqa: E402
 
 if TYPE_CHECKING:
+    from mpl_toolkits.mplot3d.axes3d import Axes3D
+
+    from base_controllers.components.obstacle_avoidance.obstacle_avoidance import ObstacleAvoidance
     from lab_exercises.L8_admittance import LabAdmittanceController
 
 
-def _draw_box(ax, box: BoxObstacle) -> None:
+def _draw_box(ax: Axes3D, box: BoxObstacle) -> None:
     lower, upper = np.asarray(box.lower), np.asarray(box.upper)
     xs, ys, zs = ([lower[i], upper[i]] for i in range(3))
     for x in xs:
@@ -31,7 +34,7 @@ def _draw_box(ax, box: BoxObstacle) -> None:
             ax.plot(xs, [y, y], [z, z], "k", lw=0.8)
 
 
-def _draw_cylinder(ax, cylinder: CylinderObstacle) -> None:
+def _draw_cylinder(ax: Axes3D, cylinder: CylinderObstacle) -> None:
     theta = np.linspace(0.0, 2.0 * np.pi, 40)
     center = np.asarray(cylinder.center)
     for z in (center[2] - cylinder.height / 2, center[2] + cylinder.height / 2):
@@ -42,7 +45,7 @@ def _draw_cylinder(ax, cylinder: CylinderObstacle) -> None:
         ax.plot([x, x], [y, y], [center[2] - cylinder.height / 2, center[2] + cylinder.height / 2], "k", lw=0.5)
 
 
-def plot_tool_path(path: np.ndarray, goal: np.ndarray, planner, file: Path) -> Path:
+def plot_tool_path(path: np.ndarray, goal: np.ndarray, planner: ObstacleAvoidance, file: Path) -> Path:
     """Tool path (world frame, m) in 3D with the planner's obstacles, the start and the goal."""
     fig = plt.figure(figsize=(7, 6))
     ax = fig.add_subplot(projection="3d")

@@ -1,9 +1,15 @@
 """Transport that drives the PyBullet simulator core directly, without ROS."""
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from base_controllers.transports.robot_transport import JointStateSample, RobotTransport, TransportError
+
+if TYPE_CHECKING:
+    from ros_impedance_controller.sim_state import SimState
+    from ros_impedance_controller.simulator_core import PyBulletSimulator
 
 
 class InProcessTransport(RobotTransport):
@@ -15,14 +21,14 @@ class InProcessTransport(RobotTransport):
             ``apply_body_wrench`` methods).
     """
 
-    def __init__(self, simulator) -> None:
+    def __init__(self, simulator: PyBulletSimulator) -> None:
         self.simulator = simulator
         self.joint_names = list(simulator.joint_names)
         self._state = self._sample(simulator.get_state())
         self._fresh = True
 
     @staticmethod
-    def _sample(state) -> JointStateSample:
+    def _sample(state: SimState) -> JointStateSample:
         """The simulator's state as a sample; its arrays are fresh each step, so they are not copied."""
         return JointStateSample(
             time=float(state.time),

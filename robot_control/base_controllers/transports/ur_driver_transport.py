@@ -31,6 +31,7 @@ import collections
 import threading
 import time
 import warnings
+from typing import Any
 from collections.abc import Callable
 
 import numpy as np
@@ -149,7 +150,7 @@ class UrDriverTransport(RobotTransport):
             self._cond.notify_all()
 
     # ------------------------------------------------------------------ start-up
-    def _call(self, name: str, service_class: type, *args: object):
+    def _call(self, name: str, service_class: type, *args: object) -> Any:
         """Call a driver service; TransportError naming it when it fails."""
         try:
             return rospy.ServiceProxy(name, service_class)(*args)

@@ -520,10 +520,10 @@ class PyBulletSimulator:
     def apply_body_wrench(
         self,
         body_name: str,
-        force: Sequence[float],
-        torque: Sequence[float],
+        force: ArrayLike,
+        torque: ArrayLike,
         reference_frame: str = "world",
-        reference_point: Sequence[float] = (0.0, 0.0, 0.0),
+        reference_point: ArrayLike = (0.0, 0.0, 0.0),
         start_time: float | None = None,
         duration: float = -1.0,
     ) -> BodyWrench:
@@ -592,7 +592,7 @@ class PyBulletSimulator:
 
     # ------------------------------------------------------------------ configuration
 
-    def set_pids(self, joint_names: Sequence[str], kp: Sequence[float], ki: Sequence[float], kd: Sequence[float]) -> None:
+    def set_pids(self, joint_names: Sequence[str], kp: ArrayLike, ki: ArrayLike, kd: ArrayLike) -> None:
         """Set torque-mode gains of the named joints (Locosim's /set_pids).
 
         All or nothing: ValueError on an unknown joint or a negative or

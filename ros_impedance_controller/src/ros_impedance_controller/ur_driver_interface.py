@@ -66,6 +66,7 @@ from std_msgs.msg import Bool, Float64MultiArray
 from std_srvs.srv import Empty, EmptyResponse, Trigger, TriggerResponse
 
 from ros_impedance_controller.node_config import NodeOptions
+from ros_impedance_controller.sim_state import SimState
 from ros_impedance_controller.simulator_core import PyBulletSimulator
 from ros_impedance_controller.srv import ApplyBodyWrench, ApplyBodyWrenchResponse
 from ros_impedance_controller.ur_driver_emulation import (
@@ -243,7 +244,7 @@ class UrDriverNode:
     def _tool_rotation(self) -> np.ndarray:
         return self._sim.link_pose("tool0")[1]
 
-    def _publish(self, state, reading: np.ndarray) -> None:
+    def _publish(self, state: SimState, reading: np.ndarray) -> None:
         stamp = rospy.Time()
         stamp.secs, stamp.nsecs = divmod(round(state.time * 1e9), 1_000_000_000)
         wrench = self._wrench_msg
