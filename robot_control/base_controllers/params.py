@@ -10,10 +10,15 @@ launch argument of the same name (see ``lab_exercises/L8_conf.py``).
 """
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 # The simulator's package is the lower layer: the joint order and gravity are written there once.
 from ros_impedance_controller.sim_config import GRAVITY, UR5_JOINT_NAMES
+
+if TYPE_CHECKING:
+    from base_controllers.utils.parameters import Constraint
 
 __all__ = ["GRAVITY", "UR5_JOINT_NAMES", "base_offset", "robot_constraints", "robot_params"]
 
@@ -57,7 +62,7 @@ def base_offset(robot_name: str = "ur5") -> np.ndarray:
     return np.array([params["spawn_x"], params["spawn_y"], params["spawn_z"]])
 
 
-def robot_constraints():
+def robot_constraints() -> dict[str, Constraint]:
     """What each ``robot_params`` value may be (checked at start-up)."""
     from base_controllers.utils.parameters import Constraint
 

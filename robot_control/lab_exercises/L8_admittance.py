@@ -27,6 +27,8 @@ import logging
 import math
 import sys
 import time as wallclock
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -43,6 +45,9 @@ from lab_exercises import L8_conf as lab_conf
 from lab_exercises import L8_results
 from lab_exercises.L8_exercises.registry import exercise_class
 from lab_exercises.L8_results import PLOT_SAMPLES, StridedLog, headline  # noqa: F401  (the lab's public names)
+
+if TYPE_CHECKING:
+    from lab_exercises.L8_ros_io import LabPublishers
 
 if TYPE_CHECKING:
     from lab_exercises.L8_ros_io import LabPublishers

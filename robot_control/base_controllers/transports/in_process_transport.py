@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -31,6 +31,10 @@ def simulator_config(robot_name: str, params: Mapping[str, Any], control_type: s
         **sim_options,
     )
 
+if TYPE_CHECKING:
+    from ros_impedance_controller.sim_state import SimState
+    from ros_impedance_controller.simulator_core import PyBulletSimulator
+
 
 class InProcessTransport(RobotTransport):
     """Lockstep by construction: each ``send_command`` steps the simulator once.
@@ -41,7 +45,7 @@ class InProcessTransport(RobotTransport):
             ``apply_body_wrench`` methods).
     """
 
-    def __init__(self, simulator) -> None:
+    def __init__(self, simulator: PyBulletSimulator) -> None:
         self.simulator = simulator
         self.joint_names = list(simulator.joint_names)
         self._state = self._sample(simulator.get_state())
@@ -56,7 +60,7 @@ class InProcessTransport(RobotTransport):
         return cls(PyBulletSimulator(simulator_config(robot_name, params, control_type, **sim_options)))
 
     @staticmethod
-    def _sample(state) -> JointStateSample:
+    def _sample(state: SimState) -> JointStateSample:
         """The simulator's state as a sample; its arrays are fresh each step, so they are not copied."""
         return JointStateSample(
             time=float(state.time),

@@ -31,6 +31,7 @@ import collections
 import threading
 import time
 import warnings
+from typing import Any
 from collections.abc import Callable
 
 import numpy as np
@@ -143,7 +144,7 @@ class UrDriverTransport(RobotTransport):
         if self._driver_node is None:
             self._driver_node = publisher_node(msg)
         order = self._order
-        effort = np.array(msg.effort, dtype=float)[order] if len(msg.effort) else np.zeros(len(order))
+        effort = np.array(msg.effort, dtype=float)[order] if len(msg.effort) else np.zeros(len(self.joint_names))
         sample = JointStateSample(time=msg.header.stamp.to_sec(), q=np.array(msg.position, dtype=float)[order],
                                   qd=np.array(msg.velocity, dtype=float)[order], tau=effort)
         with self._cond:
@@ -152,7 +153,7 @@ class UrDriverTransport(RobotTransport):
             self._cond.notify_all()
 
     # ------------------------------------------------------------------ start-up
-    def _call(self, name: str, service_class: type, *args: object):
+    def _call(self, name: str, service_class: type, *args: object) -> Any:
         """Call a driver service; TransportError naming it when it fails."""
         try:
             return rospy.ServiceProxy(name, service_class)(*args)

@@ -14,6 +14,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 
 @dataclass(frozen=True)
@@ -75,7 +76,7 @@ class JointPIDController:
         return self._limits.copy()
 
     def set_gains(
-        self, joint_names: Sequence[str], *, kp: Sequence[float], kd: Sequence[float], ki: Sequence[float]
+        self, joint_names: Sequence[str], *, kp: ArrayLike, kd: ArrayLike, ki: ArrayLike
     ) -> None:
         """Set the gains of the named joints; all or nothing.
 
@@ -173,7 +174,7 @@ class CascadePositionServo:
     velocity motor, clipped at the effort limits) follows ``v``.
     """
 
-    def __init__(self, position_gain: float, speed_limits: Sequence[float]) -> None:
+    def __init__(self, position_gain: float, speed_limits: ArrayLike) -> None:
         if not (np.isfinite(position_gain) and position_gain > 0.0):
             raise ValueError(f"position gain must be positive (1/s), got {position_gain!r}")
         limits = np.asarray(speed_limits, dtype=float).reshape(-1)

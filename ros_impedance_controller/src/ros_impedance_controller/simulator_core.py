@@ -34,9 +34,11 @@ from __future__ import annotations
 import math
 import tempfile
 from collections.abc import Sequence
+from typing import Any
 from pathlib import Path
 
 import numpy as np
+from numpy.typing import ArrayLike
 import pybullet as pb
 
 from .body_wrench import BodyWrench, WrenchSchedule
@@ -82,7 +84,7 @@ def _accumulate(mean: Sequence[float], sample: Sequence[float], k: int, count: i
     return [m + v / count for m, v in zip(mean, sample)]
 
 
-def _plain_float_list(value: object, size: int) -> list[float] | None:
+def _plain_float_list(value: Any, size: int) -> list[float] | None:
     """``value`` as a new list when it already holds ``size`` Python floats; else None.
 
     Taken as they are: a 1-D float64 array, a list or a tuple of floats. For
@@ -333,7 +335,7 @@ class PyBulletSimulator:
 
     # ------------------------------------------------------------------ stepping
 
-    def step(self, q_des: Sequence[float], qd_des: Sequence[float], tau_ffwd: Sequence[float]) -> SimState:
+    def step(self, q_des: ArrayLike, qd_des: ArrayLike, tau_ffwd: ArrayLike) -> SimState:
         """Advance one command period ``dt`` with the given joint references; return the new state.
 
         ``q_des`` (rad), ``qd_des`` (rad/s), ``tau_ffwd`` (N m) in
@@ -427,7 +429,7 @@ class PyBulletSimulator:
         pb.stepSimulation(physicsClientId=self._client)
         return self._read_joints_and_sensor()
 
-    def _command_vector(self, name: str, value: Sequence[float]) -> list[float]:
+    def _command_vector(self, name: str, value: ArrayLike) -> list[float]:
         """``value`` as a list of one finite float per joint, or ValueError naming ``name``."""
         count = len(self._joints)
         values = _plain_float_list(value, count)
@@ -473,7 +475,7 @@ class PyBulletSimulator:
             dof_positions[dof] = positions[i]
         return dof_positions
 
-    def gravity_torques(self, q: Sequence[float] | None = None) -> np.ndarray:
+    def gravity_torques(self, q: ArrayLike | None = None) -> np.ndarray:
         """Joint torques (N m, ``joint_names`` order) that hold the robot at rest at ``q`` against gravity.
 
         ``q`` in rad (default: the measured positions). PyBullet's inverse
@@ -519,10 +521,10 @@ class PyBulletSimulator:
     def apply_body_wrench(
         self,
         body_name: str,
-        force: Sequence[float],
-        torque: Sequence[float],
+        force: ArrayLike,
+        torque: ArrayLike,
         reference_frame: str = "world",
-        reference_point: Sequence[float] = (0.0, 0.0, 0.0),
+        reference_point: ArrayLike = (0.0, 0.0, 0.0),
         start_time: float | None = None,
         duration: float = -1.0,
     ) -> BodyWrench:
@@ -592,7 +594,7 @@ class PyBulletSimulator:
     # ------------------------------------------------------------------ configuration
 
     def set_pids(
-        self, joint_names: Sequence[str], *, kp: Sequence[float], kd: Sequence[float], ki: Sequence[float]
+        self, joint_names: Sequence[str], *, kp: ArrayLike, kd: ArrayLike, ki: ArrayLike
     ) -> None:
         """Set torque-mode gains of the named joints (Locosim's /set_pids).
 
