@@ -8,6 +8,7 @@ same run (``transport_bound``), the bound for any lockstep exchange over ROS.
 tick time plus the bare round trip is the ceiling of a lockstep tick over ROS,
 given in ``closed_loop_rtf``'s note.
 """
+
 from __future__ import annotations
 
 import json
@@ -35,8 +36,16 @@ def _ros_run(results: Path, extra: list[str]) -> dict:
     env = dict(os.environ)
     env["ROS_MASTER_URI"] = f"http://127.0.0.1:{_free_port()}"
     env["ROS_HOME"] = str(results / "ros_home")
-    command = ["roslaunch", "--screen", str(ROOT / "launch" / "L8_admittance.launch"),
-               "exercise:=2.3", f"duration:={DURATION}", "max_rtf:=0", f"results_dir:={results}", *extra]
+    command = [
+        "roslaunch",
+        "--screen",
+        str(ROOT / "launch" / "L8_admittance.launch"),
+        "exercise:=2.3",
+        f"duration:={DURATION}",
+        "max_rtf:=0",
+        f"results_dir:={results}",
+        *extra,
+    ]
     # roslaunch starts its own master on the free port and stops it at the end.
     result = subprocess.run(command, env=env, capture_output=True, text=True, timeout=300, check=False)
     summary = results / "summary.json"
@@ -68,8 +77,11 @@ def closed_loop_rows(context: dict, extra: list[str] | None = None, name: str = 
     bound_row = context.get("transport_bound", {})
     bound, queued = bound_row.get("ours"), bound_row.get("queued_rate")
     rate = _median(rates)
-    parts = [f"{rate:,.0f} ticks/s" + (f" vs ping-pong {bound:,.0f}/s" if bound else ""),
-             f"missed ticks {max(missed)}", f"lab node CPU {_median(cpu):.0f} us per tick"]
+    parts = [
+        f"{rate:,.0f} ticks/s" + (f" vs ping-pong {bound:,.0f}/s" if bound else ""),
+        f"missed ticks {max(missed)}",
+        f"lab node CPU {_median(cpu):.0f} us per tick",
+    ]
     if queued:
         parts.append(f"{rate / queued:.2f} of rospy's queued ping-pong ({queued:,.0f}/s)")
     tick_us = context.get("in_process_rtf", {}).get("tick_us")
@@ -77,18 +89,22 @@ def closed_loop_rows(context: dict, extra: list[str] | None = None, name: str = 
         # A lockstep tick over ROS needs at least one bare round trip plus the work of the tick itself,
         # which the in-process run measures without any transport.
         ceiling = 1.0 / (1.0 / bound + tick_us * 1e-6)
-        parts.append(f"ceiling of a lockstep tick (round trip + in-process tick of {tick_us:.0f} us): "
-                     f"{ceiling:,.0f}/s, ratio {ceiling / bound:.2f}")
+        parts.append(
+            f"ceiling of a lockstep tick (round trip + in-process tick of {tick_us:.0f} us): "
+            f"{ceiling:,.0f}/s, ratio {ceiling / bound:.2f}"
+        )
     note = "; ".join(parts)
-    return [{
-        "name": name,
-        "ours": _median(rtfs),
-        "baseline": bound,
-        "ratio": rate / bound if bound else None,
-        "p99_us": None,
-        "n": REPEATS,
-        "note": note,
-    }]
+    return [
+        {
+            "name": name,
+            "ours": _median(rtfs),
+            "baseline": bound,
+            "ratio": rate / bound if bound else None,
+            "p99_us": None,
+            "n": REPEATS,
+            "note": note,
+        }
+    ]
 
 
 #: One in-process run of exercise 2.3 in a fresh interpreter (as a student starts it): the bench's own
@@ -117,10 +133,19 @@ def in_process_rows() -> list[dict]:
             rtfs.append(summary["sim_time"] / summary["wall_time"])
             cpu.append(summary["cpu_time"] / summary["ticks"] * 1e6)
             ticks.append(summary["wall_time"] / summary["ticks"] * 1e6)
-    return [{"name": "in_process_rtf", "ours": _median(rtfs), "baseline_us": None, "ratio": None, "p99_us": None,
-             "n": IN_PROCESS_REPEATS, "tick_us": _median(ticks),
-             "note": f"exercise 2.3, in-process transport, simulated s per wall s; wall {_median(ticks):.0f} us and "
-                     f"CPU {_median(cpu):.0f} us per tick (controller and simulator)"}]
+    return [
+        {
+            "name": "in_process_rtf",
+            "ours": _median(rtfs),
+            "baseline_us": None,
+            "ratio": None,
+            "p99_us": None,
+            "n": IN_PROCESS_REPEATS,
+            "tick_us": _median(ticks),
+            "note": f"exercise 2.3, in-process transport, simulated s per wall s; wall {_median(ticks):.0f} us and "
+            f"CPU {_median(cpu):.0f} us per tick (controller and simulator)",
+        }
+    ]
 
 
 def run(context: dict | None = None) -> list[dict]:

@@ -21,6 +21,7 @@ largest position error of each variant (ours solves the
 position task to 1e-7 m; the weighted baseline stops O(w^2) short of it).
 Nothing here fails on a time.
 """
+
 from __future__ import annotations
 
 import gc
@@ -51,8 +52,15 @@ PUSH_TIME = 1.0
 class PlainLineSearchIK:
     """The lab's L1 IK as a student writes it: weighted least squares with a postural term, line search."""
 
-    def __init__(self, robot: pin.RobotWrapper, frame: str, w_postural: float = 1e-3, tol: float = 1e-7,
-                 grad_tol: float = 1e-9, max_iter: int = 200) -> None:
+    def __init__(
+        self,
+        robot: pin.RobotWrapper,
+        frame: str,
+        w_postural: float = 1e-3,
+        tol: float = 1e-7,
+        grad_tol: float = 1e-9,
+        max_iter: int = 200,
+    ) -> None:
         self.model = robot.model
         self.data = self.model.createData()
         self.fid = self.model.getFrameId(frame)
@@ -71,8 +79,9 @@ class PlainLineSearchIK:
         w = self.w
         for self.iterations in range(self.max_iter):  # noqa: B020  (the count is kept on self)
             e_p = p_des - self._position(q)
-            J = pin.computeFrameJacobian(self.model, self.data, q, self.fid,
-                                         pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[:3, :]
+            J = pin.computeFrameJacobian(self.model, self.data, q, self.fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[
+                :3, :
+            ]
             e_bar = np.hstack((e_p, w * (q_postural - q)))
             J_bar = np.vstack((J, w * np.identity(6)))
             grad = J_bar.T.dot(e_bar)
@@ -126,8 +135,14 @@ def _timed(ours: Callable[[int], np.ndarray], baseline: Callable[[int], np.ndarr
                     outputs[index].append(out)
     finally:
         gc.enable()
-    return {"ours": wall[0], "baseline": wall[1], "ours_cpu": cpu[0], "baseline_cpu": cpu[1],
-            "ours_out": outputs[0], "baseline_out": outputs[1]}
+    return {
+        "ours": wall[0],
+        "baseline": wall[1],
+        "ours_cpu": cpu[0],
+        "baseline_cpu": cpu[1],
+        "ours_out": outputs[0],
+        "baseline_out": outputs[1],
+    }
 
 
 def _max_error(robot: pin.RobotWrapper, qs: list[np.ndarray], targets: list[np.ndarray]) -> float:
@@ -143,9 +158,11 @@ def _row(name: str, timing: dict, note: str) -> dict:
     ours, baseline = timing["ours"], timing["baseline"]
     ours_median = float(np.median(ours))
     baseline_median = float(np.median(baseline))
-    note += (f"; CPU-time medians ours {np.median(timing['ours_cpu']):.1f} us, baseline "
-             f"{np.median(timing['baseline_cpu']):.1f} us; load average {os.getloadavg()[0]:.2f} on "
-             f"{os.cpu_count()} cores")
+    note += (
+        f"; CPU-time medians ours {np.median(timing['ours_cpu']):.1f} us, baseline "
+        f"{np.median(timing['baseline_cpu']):.1f} us; load average {os.getloadavg()[0]:.2f} on "
+        f"{os.cpu_count()} cores"
+    )
     return {
         "name": name,
         "ours_us": round(ours_median, 1),
@@ -176,10 +193,12 @@ def bench_ik(robot: pin.RobotWrapper, targets: list[np.ndarray]) -> dict:
 
     timing = _timed(ours, baseline)
     measured = targets[WARMUP:]
-    note = (f"wall-time medians, ratio = baseline/ours; 2.4 reference through FK, warm start, posture q0; "
-            f"{np.mean(iterations[WARMUP:]):.2f} Newton iterations/tick; max position error ours "
-            f"{_max_error(robot, timing['ours_out'], measured):.1e} m, baseline "
-            f"{_max_error(robot, timing['baseline_out'], measured):.1e} m")
+    note = (
+        f"wall-time medians, ratio = baseline/ours; 2.4 reference through FK, warm start, posture q0; "
+        f"{np.mean(iterations[WARMUP:]):.2f} Newton iterations/tick; max position error ours "
+        f"{_max_error(robot, timing['ours_out'], measured):.1e} m, baseline "
+        f"{_max_error(robot, timing['baseline_out'], measured):.1e} m"
+    )
     return _row("ik_tick", timing, note)
 
 
@@ -210,9 +229,11 @@ def bench_admittance(robot: pin.RobotWrapper, targets: list[np.ndarray]) -> dict
         return base_state["q"]
 
     timing = _timed(ours, baseline)
-    note = (f"wall-time medians, ratio = baseline/ours; admittance model + warm IK, Kx {KX:g}, Dx {DX:g}, "
-            f"{PUSH[2]:g} N push after {PUSH_TIME:g} s; max |FK(q_des) - (p_des + dp)| "
-            f"{_max_error(robot, timing['ours_out'], shifted):.1e} m")
+    note = (
+        f"wall-time medians, ratio = baseline/ours; admittance model + warm IK, Kx {KX:g}, Dx {DX:g}, "
+        f"{PUSH[2]:g} N push after {PUSH_TIME:g} s; max |FK(q_des) - (p_des + dp)| "
+        f"{_max_error(robot, timing['ours_out'], shifted):.1e} m"
+    )
     return _row("admittance_tick", timing, note)
 
 

@@ -15,6 +15,7 @@ Rows (``run() -> list[dict]``, printed as JSON by ``__main__``):
 
 Nothing here fails on a time.
 """
+
 from __future__ import annotations
 
 import gc
@@ -34,7 +35,7 @@ from base_controllers.utils.robot_model import CONTROL_POINT_FRAMES, getRobotMod
 
 # Locosim's convex program, the baseline, is the tests' reference (tests/tools).
 sys.path.append(str(Path(__file__).resolve().parents[1] / "tests" / "tools"))
-from convex_program import solve_closest_point  # noqa: E402
+from convex_program import solve_closest_point
 
 Q0 = np.array([0.5, -1.0, 1.0, -1.7, -1.7, 0.0])
 GOAL = np.array([0.7, 1.1, 1.2])

@@ -26,6 +26,7 @@ Both ends of the ROS exchanges use the transport settings of the simulator
 node (TCP_NODELAY, publishers without a queue thread), so that the ratio
 compares like with like.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -48,7 +49,14 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 Q0 = [0.5, -1.0, 1.0, -1.7, -1.7, 0.0]
-JOINT_NAMES = ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint", "wrist_2_joint", "wrist_3_joint"]
+JOINT_NAMES = [
+    "shoulder_pan_joint",
+    "shoulder_lift_joint",
+    "elbow_joint",
+    "wrist_1_joint",
+    "wrist_2_joint",
+    "wrist_3_joint",
+]
 #: Repetitions and exchanges (or steps) per repetition.
 REPEATS = 5
 EXCHANGES = 2000
@@ -101,7 +109,10 @@ def _ros_master() -> Iterator[dict[str, str]]:
         env["ROS_MASTER_URI"] = f"http://127.0.0.1:{port}"
         env["ROS_HOME"] = home
         master = subprocess.Popen(
-            ["roscore", "-p", str(port)], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+            ["roscore", "-p", str(port)],
+            env=env,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
             start_new_session=True,
         )
         try:
@@ -361,9 +372,18 @@ def _simulator_pid(launch: subprocess.Popen) -> int | None:
 
 def _launch_simulator(env: dict[str, str], extra: list[str]) -> subprocess.Popen:
     return subprocess.Popen(
-        ["roslaunch", str(ROOT / "launch" / "ros_impedance_controller_ur5.launch"), "max_rtf:=0", "world:=tavolo",
-         f"q_init:={Q0}", *extra],
-        env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True,
+        [
+            "roslaunch",
+            str(ROOT / "launch" / "ros_impedance_controller_ur5.launch"),
+            "max_rtf:=0",
+            "world:=tavolo",
+            f"q_init:={Q0}",
+            *extra,
+        ],
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
     )
 
 
@@ -477,8 +497,13 @@ def main() -> int:
     parser.add_argument("--role", choices=("echo", "pinger", "sim-client"), help=argparse.SUPPRESS)
     parser.add_argument("--queued", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("robot", nargs="?", default="ur5", help=argparse.SUPPRESS)
-    parser.add_argument("--sim-arg", action="append", default=[], metavar="NAME:=VALUE",
-                        help="extra argument of the simulator's launch file (sim_lockstep_rate only)")
+    parser.add_argument(
+        "--sim-arg",
+        action="append",
+        default=[],
+        metavar="NAME:=VALUE",
+        help="extra argument of the simulator's launch file (sim_lockstep_rate only)",
+    )
     args = parser.parse_args()
     if args.role == "echo":
         role_echo(args.queued)

@@ -21,6 +21,7 @@ run without it; ``ratio`` is the median of these pairs' ratios, ``ours`` and
   (``ours_us``) and the recorder's cost per step in the simulator's thread
   (``baseline_us``); the note gives what rendering inside the step would cost.
 """
+
 from __future__ import annotations
 
 import json
@@ -49,8 +50,9 @@ VIDEO_LINE = re.compile(r"video: .* \((\d+) frames.*?([\d.]+) ms of CPU per fram
 URL_LINE = re.compile(r"web viewer: (http://127\.0\.0\.1:\d+/static/)")
 CONSOLE_LINE = re.compile(r"lab console: (http://127\.0\.0\.1:\d+/console/)")
 #: What the console plots in ``console_overhead``: 6 fields, 3 charts.
-CONSOLE_FIELDS = ("/ur5/contact_force/wrench/force/x:y:z /ur5/joint_states/position[0]:position[1] "
-                  "/ur5/wrench/wrench/force/z")
+CONSOLE_FIELDS = (
+    "/ur5/contact_force/wrench/force/x:y:z /ur5/joint_states/position[0]:position[1] /ur5/wrench/wrench/force/z"
+)
 
 
 def _free_port() -> int:
@@ -68,8 +70,16 @@ def _launch(results: Path, extra: list[str]) -> subprocess.Popen:
     env = dict(os.environ)
     env["ROS_MASTER_URI"] = f"http://127.0.0.1:{_free_port()}"
     env["ROS_HOME"] = str(results / "ros_home")
-    command = ["roslaunch", "--screen", str(ROOT / "launch" / "L8_admittance.launch"), "exercise:=2.3",
-               f"duration:={DURATION:g}", "max_rtf:=0", f"results_dir:={results}", *extra]
+    command = [
+        "roslaunch",
+        "--screen",
+        str(ROOT / "launch" / "L8_admittance.launch"),
+        "exercise:=2.3",
+        f"duration:={DURATION:g}",
+        "max_rtf:=0",
+        f"results_dir:={results}",
+        *extra,
+    ]
     return subprocess.Popen(command, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 
@@ -174,11 +184,17 @@ def run_console(repeats: int = REPEATS_OTHERS) -> dict:
             summary, _ = _retried(_run_with_console, Path(tmp) / f"console{i}")
             base.append(_steps_per_second(baseline))
             rates.append(_steps_per_second(summary))
-    return {"name": "console_overhead", "ours": _median(rates), "baseline": _median(base),
-            "ratio": _pair_ratio(rates, base), "p99_us": None, "n": len(rates),
-            "note": "exercise 2.3, lockstep, max_rtf 0, headless Chromium on /console/ (3D view + 6 plotted fields) "
-                    "vs no viewer; ratio = median of back-to-back pairs; steps/s "
-                    f"{', '.join(f'{r:,.0f}' for r in rates)} vs {', '.join(f'{r:,.0f}' for r in base)} without"}
+    return {
+        "name": "console_overhead",
+        "ours": _median(rates),
+        "baseline": _median(base),
+        "ratio": _pair_ratio(rates, base),
+        "p99_us": None,
+        "n": len(rates),
+        "note": "exercise 2.3, lockstep, max_rtf 0, headless Chromium on /console/ (3D view + 6 plotted fields) "
+        "vs no viewer; ratio = median of back-to-back pairs; steps/s "
+        f"{', '.join(f'{r:,.0f}' for r in rates)} vs {', '.join(f'{r:,.0f}' for r in base)} without",
+    }
 
 
 def _steps_per_second(summary: dict) -> float:
@@ -271,11 +287,17 @@ def run(context: dict | None = None) -> list[dict]:
     all_base = [r for values in baselines.values() for r in values]
 
     def overhead(name: str, kind: str, note: str) -> dict:
-        return {"name": name, "ours": _median(rates[kind]), "baseline": _median(baselines[kind]),
-                "ratio": _pair_ratio(rates[kind], baselines[kind]), "p99_us": None, "n": len(rates[kind]),
-                "note": f"{note}; ratio = median of back-to-back pairs; steps/s "
-                        f"{', '.join(f'{r:,.0f}' for r in rates[kind])} vs "
-                        f"{', '.join(f'{r:,.0f}' for r in baselines[kind])} without"}
+        return {
+            "name": name,
+            "ours": _median(rates[kind]),
+            "baseline": _median(baselines[kind]),
+            "ratio": _pair_ratio(rates[kind], baselines[kind]),
+            "p99_us": None,
+            "n": len(rates[kind]),
+            "note": f"{note}; ratio = median of back-to-back pairs; steps/s "
+            f"{', '.join(f'{r:,.0f}' for r in rates[kind])} vs "
+            f"{', '.join(f'{r:,.0f}' for r in baselines[kind])} without",
+        }
 
     inline_ms = _inline_frame_ms()
     period_ms = 100.0 * 1e3 / _median(all_base)
@@ -283,16 +305,28 @@ def run(context: dict | None = None) -> list[dict]:
         overhead("viewer_overhead", "viewer", "exercise 2.3, lockstep, max_rtf 0, viewer node + server, no browser"),
         overhead("viewer_overhead_browser", "browser", "as viewer_overhead with headless Chromium (SwiftShader) open"),
         run_console(),
-        {"name": "viewer_fps", "ours": _median(fps) if fps else None, "baseline": 30.0,
-         "ratio": _median(fps) / 30.0 if fps else None, "p99_us": None, "n": len(fps),
-         "note": "frames per wall second while the robot ran (goal >= 30); viewer_rate 40 Hz"},
+        {
+            "name": "viewer_fps",
+            "ours": _median(fps) if fps else None,
+            "baseline": 30.0,
+            "ratio": _median(fps) / 30.0 if fps else None,
+            "p99_us": None,
+            "n": len(fps),
+            "note": "frames per wall second while the robot ran (goal >= 30); viewer_rate 40 Hz",
+        },
         overhead("video_overhead", "video", "video:=true, 480x360 at 10 frames per simulated s, render process"),
-        {"name": "video_frame_cost", "ours_us": 1e3 * _median(frame_ms) if frame_ms else None,
-         "baseline_us": _on_step_us(), "ratio": None, "p99_us": None, "n": len(frame_ms),
-         "note": f"CPU per frame in the render process vs the recorder's cost per step in the simulator; "
-                 f"rendered inside the step a frame would cost {inline_ms:.0f} ms every 100 steps "
-                 f"({100 * inline_ms / period_ms:.0f} % of the loop at {_median(all_base):,.0f} steps/s); "
-                 f"{dropped} frames dropped"},
+        {
+            "name": "video_frame_cost",
+            "ours_us": 1e3 * _median(frame_ms) if frame_ms else None,
+            "baseline_us": _on_step_us(),
+            "ratio": None,
+            "p99_us": None,
+            "n": len(frame_ms),
+            "note": f"CPU per frame in the render process vs the recorder's cost per step in the simulator; "
+            f"rendered inside the step a frame would cost {inline_ms:.0f} ms every 100 steps "
+            f"({100 * inline_ms / period_ms:.0f} % of the loop at {_median(all_base):,.0f} steps/s); "
+            f"{dropped} frames dropped",
+        },
     ]
 
 

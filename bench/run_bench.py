@@ -7,6 +7,7 @@ markdown table and writes ``bench/results.json``: a list of rows
 ``{"name", "ours_us" | "ours", "baseline_us", "ratio", "p99_us", "n", "note"}``.
 Nothing here fails on a time: the goals are printed next to the figures.
 """
+
 from __future__ import annotations
 
 import importlib
@@ -70,12 +71,15 @@ def main() -> int:
         for row in produced:
             context[row["name"]] = row
         rows.extend(produced)
-    machine = (f"{os.cpu_count()} cores {platform.machine()}, Python {platform.python_version()}, "
-               f"load average {os.getloadavg()[0]:.1f} at the end")
+    machine = (
+        f"{os.cpu_count()} cores {platform.machine()}, Python {platform.python_version()}, "
+        f"load average {os.getloadavg()[0]:.1f} at the end"
+    )
     (HERE / "results.json").write_text(json.dumps(rows, indent=2) + "\n")
     sys.stdout.write(table(rows) + "\n\n")
-    sys.stdout.write(f"{len(rows)} rows in {time.perf_counter() - started:.0f} s on {machine}; "
-                     "written to bench/results.json\n")
+    sys.stdout.write(
+        f"{len(rows)} rows in {time.perf_counter() - started:.0f} s on {machine}; written to bench/results.json\n"
+    )
     return 0
 
 

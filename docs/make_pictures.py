@@ -15,6 +15,7 @@ and the generated blocks of README.md (between ``<!-- exercises:begin -->``
 / ``<!-- exercises:end -->`` and ``<!-- parameters:begin -->`` /
 ``<!-- parameters:end -->``) are rewritten from them and from ``L8_conf``.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -95,7 +96,7 @@ def _vector(values: list[float], unit: str, digits: int = 2) -> str:
 
 
 def _clean(values: list[float], digits: int) -> list[float]:
-    return [0.0 if abs(v) < 0.5 * 10 ** -digits else v for v in values]
+    return [0.0 if abs(v) < 0.5 * 10**-digits else v for v in values]
 
 
 class _TextFormatter(string.Formatter):
@@ -130,60 +131,123 @@ def _derived(summary: dict) -> dict[str, float]:
 
 
 EXERCISES: tuple[Exercise, ...] = (
-    Exercise("1.1", "Homing in joint space", {"duration": 3.0}, "joint_position.png",
-             "The arm starts at the simulator's q = [0, -0.8, 1, -1.8, -1.57, 0] and each joint is driven to "
-             "q_0 = [0.5, -1, 1, -1.7, -1.7, 0] rad at `homing_velocity` (0.6 rad/s), then held: homing takes "
-             "{exercise_start:.2f} s, and the largest joint error at the end is {final_joint_error:.1e} rad."),
-    Exercise("1.2", "Sinusoidal joint reference", {"duration": 8.0}, "joint_position.png",
-             "Every joint follows q_0 + 0.15 sin(2 pi 0.25 t) rad (`amplitude`, `frequency`) with its velocity "
-             "set-point; in `joint_position.png` the actual and desired curves overlap: the largest joint "
-             "tracking error at the end is {final_joint_error:.1e} rad."),
-    Exercise("1.3", "Cartesian position (IK, 3D)", {"duration": 3.0}, "ee_position.png",
-             "IK on the position of tool0 (3D, postural task towards q_0) for `ee_reference` = [-0.3, 0.5, -0.5] m "
-             "(base frame). The joint reference jumps to the solution; the set-point limiter turns the jump into a "
-             "motion each joint makes at no more than 80 % of its speed limit, with an acceleration the drives can "
-             "give at the arm's state (so that they follow it): the shoulder pan turns 2.7 rad, the motion is over "
-             "after about 1.4 s. tool0 ends {final_position_error:length} from the reference, at {final_position:m}."),
-    Exercise("1.4", "Cartesian position and orientation (IK, 6D)", {"duration": 5.0}, "ee_orientation.png",
-             "6D IK: the same position and the orientation `ee_orient_reference` = [-1.9, -0.5, -0.1] rad "
-             "(roll-pitch-yaw), started from the 1.3 solution; the joints move there as in 1.3 (the pan 2.9 rad, "
-             "the second wrist 2.2 rad), then hold. Started from q_0 itself the 6D IK flips the elbow, and that "
-             "joint motion takes the tool through the table. `ee_orientation.png` shows the whole motion: final "
-             "position error {final_position_error:length}, orientation error {final_orientation_error:.1e} rad."),
-    Exercise("1.5", "Polynomial trajectory", {"duration": 10.0}, "ee_position.png",
-             "A quintic polynomial (`poly_type`, `poly_duration` = 8 s) from FK(q_0) to `ee_reference`, solved by IK "
-             "at every tick; `ee_position.png` shows the smooth S-shaped coordinates, and tool0 ends "
-             "{final_position_error:length} from the reference. `poly_type:=cubic` for the cubic, "
-             "`poly_orientation:=true` to also interpolate the orientation (slower: see the parameters)."),
-    Exercise("2.3", "Admittance control, a push on the tool", {"duration": 11.0}, "admittance_tracking.png",
-             "Admittance control (Kx = 1000 N/m, Dx = 300 N s/m) with a {push_force[2]:.0f} N push along world z "
-             "on the tool from t = 5 s for 3 s: the reference moves by F/K = 3 cm. Over the last second of the push "
-             "the contact force is {contact_force:N}, the admittance shift {admittance_shift:mm} and the tool "
-             "deflection {deflection:mm}; 2 s after the push the tool is back within {return_error:length} of the "
-             "nominal set-point (`admittance_tracking.png`)."),
-    Exercise("2.4", "Admittance with a moving posture", {"duration": 11.0}, "admittance_tracking.png",
-             "The same push while the postural reference follows the 1.2 sinusoid: the nominal tool position "
-             "oscillates and the push adds its shift on top (mean shift over the last second of the push "
-             "{admittance_shift:mm}, contact force {contact_force:N})."),
-    Exercise("2.5", "Payload estimation", {"duration": 8.0}, "payload_estimate.png",
-             "A {payload_mass:.1f} kg payload hangs at the tool (`payload_mass`, set in the simulator); the "
-             "contact wrench estimated from the joint torques feeds a Kalman filter of the mass, which settles on "
-             "{payload_estimate:.3f} kg ({payload_error:.1%} off) while the arm holds q_0 (largest joint error "
-             "{final_joint_error:.1e} rad).",
-             {"payload_mass": 1.5}),
-    Exercise("3", "Potential-field planning around obstacles", {"duration": 30.0}, "tool_path_3d.png",
-             "Potential fields in torque mode in the world `tavolo_obstacles` (a cube and a cylinder): attraction to "
-             "`des_ee_goal` = [0.7, 1.1, 1.2] m (world) and repulsion of the five control points; tool0 ends "
-             "{goal_error:length} from the goal after {sim_time:.0f} s, never closer than "
-             "{min_obstacle_distance:length} to an obstacle (`tool_path_3d.png`, `obstacle_distances.png`).",
-             {"control_type": "torque"}),
+    Exercise(
+        "1.1",
+        "Homing in joint space",
+        {"duration": 3.0},
+        "joint_position.png",
+        "The arm starts at the simulator's q = [0, -0.8, 1, -1.8, -1.57, 0] and each joint is driven to "
+        "q_0 = [0.5, -1, 1, -1.7, -1.7, 0] rad at `homing_velocity` (0.6 rad/s), then held: homing takes "
+        "{exercise_start:.2f} s, and the largest joint error at the end is {final_joint_error:.1e} rad.",
+    ),
+    Exercise(
+        "1.2",
+        "Sinusoidal joint reference",
+        {"duration": 8.0},
+        "joint_position.png",
+        "Every joint follows q_0 + 0.15 sin(2 pi 0.25 t) rad (`amplitude`, `frequency`) with its velocity "
+        "set-point; in `joint_position.png` the actual and desired curves overlap: the largest joint "
+        "tracking error at the end is {final_joint_error:.1e} rad.",
+    ),
+    Exercise(
+        "1.3",
+        "Cartesian position (IK, 3D)",
+        {"duration": 3.0},
+        "ee_position.png",
+        "IK on the position of tool0 (3D, postural task towards q_0) for `ee_reference` = [-0.3, 0.5, -0.5] m "
+        "(base frame). The joint reference jumps to the solution; the set-point limiter turns the jump into a "
+        "motion each joint makes at no more than 80 % of its speed limit, with an acceleration the drives can "
+        "give at the arm's state (so that they follow it): the shoulder pan turns 2.7 rad, the motion is over "
+        "after about 1.4 s. tool0 ends {final_position_error:length} from the reference, at {final_position:m}.",
+    ),
+    Exercise(
+        "1.4",
+        "Cartesian position and orientation (IK, 6D)",
+        {"duration": 5.0},
+        "ee_orientation.png",
+        "6D IK: the same position and the orientation `ee_orient_reference` = [-1.9, -0.5, -0.1] rad "
+        "(roll-pitch-yaw), started from the 1.3 solution; the joints move there as in 1.3 (the pan 2.9 rad, "
+        "the second wrist 2.2 rad), then hold. Started from q_0 itself the 6D IK flips the elbow, and that "
+        "joint motion takes the tool through the table. `ee_orientation.png` shows the whole motion: final "
+        "position error {final_position_error:length}, orientation error {final_orientation_error:.1e} rad.",
+    ),
+    Exercise(
+        "1.5",
+        "Polynomial trajectory",
+        {"duration": 10.0},
+        "ee_position.png",
+        "A quintic polynomial (`poly_type`, `poly_duration` = 8 s) from FK(q_0) to `ee_reference`, solved by IK "
+        "at every tick; `ee_position.png` shows the smooth S-shaped coordinates, and tool0 ends "
+        "{final_position_error:length} from the reference. `poly_type:=cubic` for the cubic, "
+        "`poly_orientation:=true` to also interpolate the orientation (slower: see the parameters).",
+    ),
+    Exercise(
+        "2.3",
+        "Admittance control, a push on the tool",
+        {"duration": 11.0},
+        "admittance_tracking.png",
+        "Admittance control (Kx = 1000 N/m, Dx = 300 N s/m) with a {push_force[2]:.0f} N push along world z "
+        "on the tool from t = 5 s for 3 s: the reference moves by F/K = 3 cm. Over the last second of the push "
+        "the contact force is {contact_force:N}, the admittance shift {admittance_shift:mm} and the tool "
+        "deflection {deflection:mm}; 2 s after the push the tool is back within {return_error:length} of the "
+        "nominal set-point (`admittance_tracking.png`).",
+    ),
+    Exercise(
+        "2.4",
+        "Admittance with a moving posture",
+        {"duration": 11.0},
+        "admittance_tracking.png",
+        "The same push while the postural reference follows the 1.2 sinusoid: the nominal tool position "
+        "oscillates and the push adds its shift on top (mean shift over the last second of the push "
+        "{admittance_shift:mm}, contact force {contact_force:N}).",
+    ),
+    Exercise(
+        "2.5",
+        "Payload estimation",
+        {"duration": 8.0},
+        "payload_estimate.png",
+        "A {payload_mass:.1f} kg payload hangs at the tool (`payload_mass`, set in the simulator); the "
+        "contact wrench estimated from the joint torques feeds a Kalman filter of the mass, which settles on "
+        "{payload_estimate:.3f} kg ({payload_error:.1%} off) while the arm holds q_0 (largest joint error "
+        "{final_joint_error:.1e} rad).",
+        {"payload_mass": 1.5},
+    ),
+    Exercise(
+        "3",
+        "Potential-field planning around obstacles",
+        {"duration": 30.0},
+        "tool_path_3d.png",
+        "Potential fields in torque mode in the world `tavolo_obstacles` (a cube and a cylinder): attraction to "
+        "`des_ee_goal` = [0.7, 1.1, 1.2] m (world) and repulsion of the five control points; tool0 ends "
+        "{goal_error:length} from the goal after {sim_time:.0f} s, never closer than "
+        "{min_obstacle_distance:length} to an obstacle (`tool_path_3d.png`, `obstacle_distances.png`).",
+        {"control_type": "torque"},
+    ),
 )
 
 #: Figures of summary.json kept in docs/exercises.json.
-KEPT = ("exercise", "control_type", "sim_time", "wall_time", "exercise_start", "final_joint_error",
-        "final_position_error", "final_position", "final_orientation_error", "push_force", "contact_force",
-        "admittance_shift", "deflection", "return_error", "payload_estimate", "payload_mass", "goal_error",
-        "min_obstacle_distance", "ik_failures", "missed_ticks")
+KEPT = (
+    "exercise",
+    "control_type",
+    "sim_time",
+    "wall_time",
+    "exercise_start",
+    "final_joint_error",
+    "final_position_error",
+    "final_position",
+    "final_orientation_error",
+    "push_force",
+    "contact_force",
+    "admittance_shift",
+    "deflection",
+    "return_error",
+    "payload_estimate",
+    "payload_mass",
+    "goal_error",
+    "min_obstacle_distance",
+    "ik_failures",
+    "missed_ticks",
+)
 
 
 def run_exercise(exercise: Exercise, results: Path) -> dict:
@@ -191,8 +255,9 @@ def run_exercise(exercise: Exercise, results: Path) -> dict:
     from lab_exercises.L8_admittance import run_lab
 
     folder = results / exercise.name
-    summary = run_lab({"exercise": exercise.name, "results_dir": str(folder), **exercise.launch_defaults,
-                       **exercise.values})
+    summary = run_lab(
+        {"exercise": exercise.name, "results_dir": str(folder), **exercise.launch_defaults, **exercise.values}
+    )
     if summary.get("error"):
         raise RuntimeError(f"exercise {exercise.name} failed: {summary['error']}")
     with (folder / "summary.json").open() as stream:
@@ -276,7 +341,8 @@ def exercises_block(figures: dict[str, dict]) -> str:
         parts.append(
             f"### {exercise.name} {exercise.title}\n\n```bash\n{exercise.command}\n```\n\n"
             f"{exercise.describe(summary)}\n\n"
-            f"![{exercise.name}: {exercise.plot}](docs/{exercise.picture})\n")
+            f"![{exercise.name}: {exercise.plot}](docs/{exercise.picture})\n"
+        )
     return "\n".join(parts)
 
 
@@ -306,8 +372,12 @@ def own_master_env(ros_home: Path | None = None) -> dict[str, str]:
 def start_xvfb() -> tuple[subprocess.Popen, str]:
     """A virtual X server on a display it picks itself (``-displayfd``): the process and ``:N``."""
     read_end, write_end = os.pipe()
-    server = subprocess.Popen(["Xvfb", "-displayfd", str(write_end), "-screen", "0", "1280x800x24"],
-                              pass_fds=(write_end,), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    server = subprocess.Popen(
+        ["Xvfb", "-displayfd", str(write_end), "-screen", "0", "1280x800x24"],
+        pass_fds=(write_end,),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     os.close(write_end)
     with os.fdopen(read_end) as stream:
         number = stream.readline().strip()
@@ -322,8 +392,7 @@ def ros_pictures(results: Path, with_rviz: bool) -> None:
     env = own_master_env()
     folder = results / "ros_2_3"
     xvfb = None
-    args = ["roslaunch", str(LAB_LAUNCH), "exercise:=2.3", "duration:=9",
-            "record:=true", f"results_dir:={folder}"]
+    args = ["roslaunch", str(LAB_LAUNCH), "exercise:=2.3", "duration:=9", "record:=true", f"results_dir:={folder}"]
     if with_rviz:
         xvfb, env["DISPLAY"] = start_xvfb()
         args.append("rviz:=true")
@@ -331,9 +400,24 @@ def ros_pictures(results: Path, with_rviz: bool) -> None:
     try:
         if with_rviz:
             # plot_topics returns after 6.5 s of simulated time: the push (5.9 s to 8.9 s) is on.
-            subprocess.run(["rosrun", "robot_control", "plot_topics", "/ur5/contact_force/wrench/force/z",
-                            "--duration", "6.5", "--wait", "120", "--output", str(results / "wait.png")],
-                           env=env, check=True, capture_output=True, timeout=300)
+            subprocess.run(
+                [
+                    "rosrun",
+                    "robot_control",
+                    "plot_topics",
+                    "/ur5/contact_force/wrench/force/z",
+                    "--duration",
+                    "6.5",
+                    "--wait",
+                    "120",
+                    "--output",
+                    str(results / "wait.png"),
+                ],
+                env=env,
+                check=True,
+                capture_output=True,
+                timeout=300,
+            )
             screenshot(env["DISPLAY"], DOCS / "rviz_2_3.png")
         lab.wait(timeout=300)
     finally:
@@ -343,11 +427,24 @@ def ros_pictures(results: Path, with_rviz: bool) -> None:
         if xvfb is not None:
             xvfb.terminate()
             xvfb.wait(timeout=10)
-    subprocess.run(["rosrun", "robot_control", "plot_topics", "--bag", str(folder / "L8.bag"),
-                    "/ur5/contact_force/wrench/force/x:y:z", "/ur5/ee_pose/position/z,/ur5/ee_pose_des/position/z",
-                    "--title", "plot_topics --bag L8.bag (exercise 2.3)",
-                    "--output", str(DOCS / "plot_topics_2_3.png")],
-                   check=True, env=env, timeout=120)
+    subprocess.run(
+        [
+            "rosrun",
+            "robot_control",
+            "plot_topics",
+            "--bag",
+            str(folder / "L8.bag"),
+            "/ur5/contact_force/wrench/force/x:y:z",
+            "/ur5/ee_pose/position/z,/ur5/ee_pose_des/position/z",
+            "--title",
+            "plot_topics --bag L8.bag (exercise 2.3)",
+            "--output",
+            str(DOCS / "plot_topics_2_3.png"),
+        ],
+        check=True,
+        env=env,
+        timeout=120,
+    )
 
 
 def screenshot(display: str, path: Path) -> None:

@@ -12,6 +12,7 @@ the tool has drawn a trail, the GIF by ``video:=true`` on exercise 2.3
 ``make_pictures``'s (this folder is on ``sys.path`` when the script runs); the headless
 browser is the tests' (``tests/tools/headless_browser.py``).
 """
+
 from __future__ import annotations
 
 import shutil
@@ -21,13 +22,13 @@ import tempfile
 import time
 from pathlib import Path
 
+from make_pictures import DOCS, LAB_LAUNCH, ROOT, own_master_env
 from PIL import Image
 
-from make_pictures import DOCS, LAB_LAUNCH, ROOT, own_master_env
 from viewer.web_viewer import scene_ready_expression
 
 sys.path.append(str(ROOT / "tests" / "tools"))
-from headless_browser import HeadlessBrowser  # noqa: E402
+from headless_browser import HeadlessBrowser
 
 SCREENSHOT = DOCS / "viewer.png"
 CONSOLE = DOCS / "console_2_3.png"
@@ -61,8 +62,14 @@ def _viewer_url(process: subprocess.Popen, env: dict[str, str], log: Path) -> tu
         for line in log.read_text().splitlines():
             if marker in line:
                 url = "http://" + line.split(marker, 1)[1].split()[0]
-                count = subprocess.run(["rosparam", "get", "/web_viewer/mesh_count"], env=env, capture_output=True,
-                                       text=True, timeout=30, check=True).stdout
+                count = subprocess.run(
+                    ["rosparam", "get", "/web_viewer/mesh_count"],
+                    env=env,
+                    capture_output=True,
+                    text=True,
+                    timeout=30,
+                    check=True,
+                ).stdout
                 return url, int(count)
         time.sleep(0.5)
     raise MediaError(f"the viewer did not start:\n{log.read_text()[-3000:]}")
@@ -74,8 +81,10 @@ def make_screenshot(tmp: Path) -> Path:
     process, env = _launch(results, ["exercise:=3", "duration:=25", "viewer:=web", "viewer_port:=0"])
     try:
         url, meshes = _viewer_url(process, env, results / "launch.log")
-        trail = ("(() => { const n = viewer.scene_tree.find(['l8', 'trail', '<object>']).object;"
-                 f" return n.geometry && n.geometry.attributes.position.count >= {2 * TRAIL_POINTS}; }})()")
+        trail = (
+            "(() => { const n = viewer.scene_tree.find(['l8', 'trail', '<object>']).object;"
+            f" return n.geometry && n.geometry.attributes.position.count >= {2 * TRAIL_POINTS}; }})()"
+        )
         with HeadlessBrowser(800, 600) as browser:
             browser.goto(url)
             browser.wait_for(scene_ready_expression(meshes), TIMEOUT)
@@ -111,12 +120,15 @@ def make_console_screenshot(tmp: Path) -> Path:
     page (software WebGL) is up before the push and shows it while it lasts.
     """
     results = tmp / "console23"
-    process, env = _launch(results, ["exercise:=2.3", "duration:=15", "push_time:=10", "max_rtf:=1",
-                                     "viewer:=web", "viewer_port:=0"])
+    process, env = _launch(
+        results, ["exercise:=2.3", "duration:=15", "push_time:=10", "max_rtf:=1", "viewer:=web", "viewer_port:=0"]
+    )
     force = "/ur5/contact_force/wrench/force/z"
-    pushed_for = ("(() => { const s = window.l8console && l8console.state.series.get(" + repr(force) + ");"
-                  " if (!s) return 0; const on = s.t.filter((t, k) => s.v[k] > 29);"
-                  " return on.length && s.t[s.t.length - 1] - on[0] >= 2.0; })()")
+    pushed_for = (
+        "(() => { const s = window.l8console && l8console.state.series.get(" + repr(force) + ");"
+        " if (!s) return 0; const on = s.t.filter((t, k) => s.v[k] > 29);"
+        " return on.length && s.t[s.t.length - 1] - on[0] >= 2.0; })()"
+    )
     try:
         url, meshes = _viewer_url(process, env, results / "launch.log")
         with HeadlessBrowser(1280, 720) as browser:

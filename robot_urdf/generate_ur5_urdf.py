@@ -29,6 +29,7 @@ bytes.
 
 Usage: ``python robot_urdf/generate_ur5_urdf.py [--output PATH] [--check]``.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -74,7 +75,7 @@ def _massless_link(name: str) -> ET.Element:
     ET.SubElement(
         inertial,
         "inertia",
-        {k: "0" for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")},
+        dict.fromkeys(("ixx", "ixy", "ixz", "iyy", "iyz", "izz"), "0"),
     )
     return link
 
@@ -96,9 +97,7 @@ def build_mounted_urdf(source: ET.Element) -> ET.Element:
     robot = ET.Element("robot", {"name": "ur5"})
     robot.text = "\n"
     robot.append(_massless_link("base_link"))
-    robot.append(
-        _fixed_joint(MOUNT_JOINT, "base_link", "base_link_inertia", "0 0 0", _fmt((math.pi, 0.0, 0.0)))
-    )
+    robot.append(_fixed_joint(MOUNT_JOINT, "base_link", "base_link_inertia", "0 0 0", _fmt((math.pi, 0.0, 0.0))))
     for element in source:
         if not isinstance(element.tag, str) or element.tag in DROPPED_TAGS:
             continue

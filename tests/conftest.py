@@ -14,6 +14,7 @@ may run beside the busy processes (its record is written before the plots,
 whatever a SIGTERM does to them). The longest units are handed out first,
 so that the workers finish together.
 """
+
 from __future__ import annotations
 
 import os
@@ -77,7 +78,7 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
 
 
 @pytest.hookimpl(optionalhook=True)
-def pytest_xdist_make_scheduler(config: pytest.Config, log):  # noqa: ANN201 (xdist's Scheduling)
+def pytest_xdist_make_scheduler(config: pytest.Config, log):
     """With ``--dist loadscope``: xdist's scope scheduler on ``scope()``, in collection order."""
     if config.getvalue("dist") != "loadscope":
         return None

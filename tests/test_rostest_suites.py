@@ -4,6 +4,7 @@ rostest starts its own master on a free port (``rostest`` picks one), runs the
 suite's nodes and its ``<test>`` nodes, and exits non-zero when a test fails
 or errors. The suite's output is shown when it fails.
 """
+
 from __future__ import annotations
 
 import os

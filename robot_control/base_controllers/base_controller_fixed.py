@@ -19,10 +19,10 @@ clock, so no tick is lost. Kinematic quantities are in the base frame
 (``base_link``, world-aligned, at ``params.base_offset()`` in the world), as
 in Locosim.
 """
+
 from __future__ import annotations
 
 import logging
-import math
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -135,8 +135,9 @@ class BaseControllerFixed:
     def use_ros(self) -> bool:
         return self.transport_kind == "ros"
 
-    def startSimulator(self, world_name: str | None = None, use_torque_control: bool = True,
-                       additional_args: list[str] | None = None) -> None:
+    def startSimulator(
+        self, world_name: str | None = None, use_torque_control: bool = True, additional_args: list[str] | None = None
+    ) -> None:
         """Make sure a simulator runs: start ``ros_impedance_controller`` unless one does.
 
         Over ROS the simulator launch file is started through the roslaunch API
@@ -160,8 +161,8 @@ class BaseControllerFixed:
         self._start_ros_simulator(world_name, control_type, additional_args or [])
 
     def _start_ros_simulator(self, world_name: str | None, control_type: str, extra: list[str]) -> None:
-        import rosnode
         import roslaunch
+        import rosnode
         import rospy
 
         node = SIMULATOR_NODE.format(robot=self.robot_name)
@@ -214,12 +215,15 @@ class BaseControllerFixed:
 
         from base_controllers.transports.ur_driver_transport import UrDriverTransport
 
-        transport = UrDriverTransport(self.joint_names, self.robot_name, self._tool_rotation,
-                                      float(self.params["driver_timeout"]))
+        transport = UrDriverTransport(
+            self.joint_names, self.robot_name, self._tool_rotation, float(self.params["driver_timeout"])
+        )
         self.transport = self._ur_driver = transport
         self.dt = transport.connect()
-        rospy.loginfo(f"ur driver at /{self.robot_name}: control period measured {self.dt * 1e3:.3f} ms "
-                      f"({1.0 / self.dt:.0f} Hz); set-points at most {self.params['real_robot_max_joint_speed']} rad/s")
+        rospy.loginfo(
+            f"ur driver at /{self.robot_name}: control period measured {self.dt * 1e3:.3f} ms "
+            f"({1.0 / self.dt:.0f} Hz); set-points at most {self.params['real_robot_max_joint_speed']} rad/s"
+        )
 
     def _tool_rotation(self, q: np.ndarray) -> np.ndarray:
         """World (= base, world-aligned) rotation of the tool frame at ``q`` (own data: the state is left alone)."""
@@ -304,7 +308,9 @@ class BaseControllerFixed:
     def setPdGains(self, kp: np.ndarray, kd: np.ndarray, ki: np.ndarray | None = None) -> None:
         """Joint gains of the simulator's torque loop (Locosim's PidManager), TransportError if refused."""
         ki = np.zeros(len(self.joint_names)) if ki is None else ki
-        if not self._robot_transport().set_pids(kp=np.asarray(kp, float), kd=np.asarray(kd, float), ki=np.asarray(ki, float)):
+        if not self._robot_transport().set_pids(
+            kp=np.asarray(kp, float), kd=np.asarray(kd, float), ki=np.asarray(ki, float)
+        ):
             raise TransportError("the simulator refused the PD gains (/set_pids ack false)")
         tracking = bool(np.any(np.asarray(kp, float) > 0.0) or np.any(np.asarray(kd, float) > 0.0))
         self._motion_feedforward = self.params["control_type"] == "torque" and tracking
@@ -393,8 +399,14 @@ class BaseControllerFixed:
         """
         upper = np.abs(pin.crba(self.model, self.data, self.q))  # Pinocchio fills the upper triangle
         mass = upper + np.triu(upper, 1).T
-        return feasible_acceleration(mass, self.h, self._effort_limits, self._nominal_acceleration,
-                                     SET_POINT_EFFORT_SHARE, SET_POINT_ACCELERATION_FLOOR)
+        return feasible_acceleration(
+            mass,
+            self.h,
+            self._effort_limits,
+            self._nominal_acceleration,
+            SET_POINT_EFFORT_SHARE,
+            SET_POINT_ACCELERATION_FLOOR,
+        )
 
     def _log(self, level: int, message: str, throttle: float = 0.0) -> None:
         """``message`` at ``level`` (``logging.INFO``, ``WARNING``, ``ERROR``): to rospy's log over ROS,
@@ -439,8 +451,9 @@ class BaseControllerFixed:
         self.h = pin.nonLinearEffects(model, data, self.q, self.qd).copy()
 
     # ------------------------------------------------------------------ procedures
-    def homing_procedure(self, dt: float, v_des: float, q_home: np.ndarray, rate: StateRate,
-                         tolerance: float = 1e-3) -> None:
+    def homing_procedure(
+        self, dt: float, v_des: float, q_home: np.ndarray, rate: StateRate, tolerance: float = 1e-3
+    ) -> None:
         """Drive q_des from the measured q to ``q_home`` at joint speed ``v_des`` (rad/s), never a step.
 
         Every joint moves along the straight line in joint space with a

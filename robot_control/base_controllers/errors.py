@@ -3,6 +3,7 @@
 Each error also derives from the builtin it always was (``ValueError``,
 ``RuntimeError``), so ``except ValueError`` keeps catching what it caught.
 """
+
 from __future__ import annotations
 
 

@@ -8,6 +8,7 @@ is world-aligned and the arm hangs below it, rotated by pi about x).
 Every value can be overridden at start-up by a ROS private parameter or
 launch argument of the same name (see ``lab_exercises/L8_conf.py``).
 """
+
 from __future__ import annotations
 
 from typing import TYPE_CHECKING

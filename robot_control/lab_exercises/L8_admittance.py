@@ -20,6 +20,7 @@ all. Frames: Cartesian references of section 1-2 are in the base frame
 the end (duration reached or Ctrl-C) the node writes its plots and
 ``summary.json`` under ``results/L8_<exercise>/`` (``L8_results.py``).
 """
+
 from __future__ import annotations
 
 import gc
@@ -27,8 +28,6 @@ import logging
 import math
 import sys
 import time as wallclock
-from pathlib import Path
-from typing import TYPE_CHECKING, Any
 from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -78,14 +77,18 @@ def load_parameters(lookup: Callable[[str], Any], given: set[str] | None = None)
     robot_defaults = conf.robot_params[ROBOT]
     if given is not None:
         _refuse_removed(given)
-        refuse_unknown(given, set(lab_conf.lab_params) | set(robot_defaults) | NODE_OPTIONS, "the lab node's parameters")
+        refuse_unknown(
+            given, set(lab_conf.lab_params) | set(robot_defaults) | NODE_OPTIONS, "the lab node's parameters"
+        )
     lab = apply_overrides(lab_conf.lab_params, lookup, lab_conf.CONSTRAINTS)
     robot = apply_overrides(robot_defaults, lookup, conf.robot_constraints())
     _check_gains(lab)
     exercise_class(lab["exercise"]).check_config(lab["exercise"], lab, robot)
     if robot["real_robot"] and robot["control_type"] == "torque":
-        raise ConfigError("parameter 'control_type': torque is refused with real_robot true: ur_robot_driver takes "
-                          "joint positions only (joint_group_pos_controller); use control_type position")
+        raise ConfigError(
+            "parameter 'control_type': torque is refused with real_robot true: ur_robot_driver takes "
+            "joint positions only (joint_group_pos_controller); use control_type position"
+        )
     return lab, robot
 
 
@@ -123,8 +126,14 @@ class LabAdmittanceController(BaseControllerFixed):
 
     LOGGER = logger
 
-    def __init__(self, lab: dict, robot_params: dict, transport: str = "ros",
-                 sim_options: dict | None = None, world: str | None = None) -> None:
+    def __init__(
+        self,
+        lab: dict,
+        robot_params: dict,
+        transport: str = "ros",
+        sim_options: dict | None = None,
+        world: str | None = None,
+    ) -> None:
         self.lab = lab
         self.exercise: str = lab["exercise"]
         family = exercise_class(self.exercise)
@@ -149,8 +158,9 @@ class LabAdmittanceController(BaseControllerFixed):
         self.exercise_start = 0.0
         self.p_target = np.zeros(3)
 
-    def startSimulator(self, world_name: str | None = None, use_torque_control: bool = True,
-                       additional_args: list[str] | None = None) -> None:
+    def startSimulator(
+        self, world_name: str | None = None, use_torque_control: bool = True, additional_args: list[str] | None = None
+    ) -> None:
         """Locosim's ``startSimulator``; the world given becomes the lab's (the planner reads its obstacles)."""
         if world_name:
             self.world_name = world_name
@@ -179,8 +189,13 @@ class LabAdmittanceController(BaseControllerFixed):
     def ik_position(self, p_des: np.ndarray, q_guess: np.ndarray, q_postural: np.ndarray) -> np.ndarray:
         """3D IK of tool0 to ``p_des`` (base frame, m) from ``q_guess``, posture towards ``q_postural``, rad."""
         q, success, out = self.ikin.endeffectorInverseKinematicsLineSearch(
-            p_des, self.ee_frame, q_guess, verbose=False, use_error_as_termination_criteria=False,
-            postural_task=True, q_postural=q_postural,
+            p_des,
+            self.ee_frame,
+            q_guess,
+            verbose=False,
+            use_error_as_termination_criteria=False,
+            postural_task=True,
+            q_postural=q_postural,
         )
         self._note_ik(success, out)
         return q
@@ -194,8 +209,10 @@ class LabAdmittanceController(BaseControllerFixed):
     def _note_ik(self, success: bool, out_of_workspace: bool) -> None:
         """Track IK results: ``ik_success`` is the last call's, ``ik_failures`` counts the failed calls."""
         if not success and self.ik_failures == 0:
-            self.warn(f"IK did not reach the target (out of workspace: {out_of_workspace}); "
-                      "commanding the closest reachable configuration")
+            self.warn(
+                f"IK did not reach the target (out of workspace: {out_of_workspace}); "
+                "commanding the closest reachable configuration"
+            )
         self.ik_failures += 0 if success else 1
         self.ik_success = bool(success)
         self.out_of_workspace = self.out_of_workspace or bool(out_of_workspace)
@@ -364,7 +381,7 @@ def main() -> int:
     # throttles run on the wall clock, as the simulator's do.
     rospy.init_node("L8_admittance", anonymous=False, disable_rostime=True)
     prefix = rospy.get_name() + "/"
-    given = {name[len(prefix):] for name in rospy.get_param_names() if name.startswith(prefix)}
+    given = {name[len(prefix) :] for name in rospy.get_param_names() if name.startswith(prefix)}
     given = {name for name in given if "/" not in name}
 
     def lookup(name: str) -> Any:

@@ -5,6 +5,7 @@ value stops ``roslaunch`` at once, non-zero, with this message (a required
 node that exits does not change roslaunch's exit code). Prints the checked
 exercise on success; exit code 2 and the reason on standard error otherwise.
 """
+
 from __future__ import annotations
 
 import sys

@@ -6,6 +6,7 @@ roslaunch exits 0 however its nodes ended: this exits 0 when the run's
 ``summary.json`` reports no error, 1 with the lab's reason when it does, 1
 when there is no readable summary (the lab did not get to write one).
 """
+
 from __future__ import annotations
 
 import json

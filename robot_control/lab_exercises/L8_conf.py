@@ -9,6 +9,7 @@ of the same name (``roslaunch launch/L8_admittance.launch exercise:=2.3
 Kx:=600``). ``CONSTRAINTS`` states what each may be; anything else is refused
 at start-up with a message naming the value.
 """
+
 from __future__ import annotations
 
 import numpy as np

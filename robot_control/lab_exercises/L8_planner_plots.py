@@ -1,22 +1,23 @@
 """Plots of exercise 3 (potential fields): the tool path among the obstacles, distances to the obstacles."""
+
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402  (the backend must be chosen first)
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from base_controllers.components.obstacle_avoidance.convex_obstacles import BoxObstacle, CylinderObstacle  # noqa: E402
-from base_controllers.utils.plot_utils import _save  # noqa: E402
+from base_controllers.components.obstacle_avoidance.convex_obstacles import BoxObstacle, CylinderObstacle
+from base_controllers.utils.plot_utils import _save
 
 if TYPE_CHECKING:
     from mpl_toolkits.mplot3d.axes3d import Axes3D
 
     from base_controllers.components.obstacle_avoidance.obstacle_avoidance import ObstacleAvoidance
-    from lab_exercises.L8_admittance import LabAdmittanceController
 
 
 def _draw_box(ax: Axes3D, box: BoxObstacle) -> None:
@@ -37,8 +38,13 @@ def _draw_cylinder(ax: Axes3D, cylinder: CylinderObstacle) -> None:
     theta = np.linspace(0.0, 2.0 * np.pi, 40)
     center = np.asarray(cylinder.center)
     for z in (center[2] - cylinder.height / 2, center[2] + cylinder.height / 2):
-        ax.plot(center[0] + cylinder.radius * np.cos(theta), center[1] + cylinder.radius * np.sin(theta),
-                np.full_like(theta, z), "k", lw=0.8)
+        ax.plot(
+            center[0] + cylinder.radius * np.cos(theta),
+            center[1] + cylinder.radius * np.sin(theta),
+            np.full_like(theta, z),
+            "k",
+            lw=0.8,
+        )
     for angle in theta[::5]:
         x, y = center[0] + cylinder.radius * np.cos(angle), center[1] + cylinder.radius * np.sin(angle)
         ax.plot([x, x], [y, y], [center[2] - cylinder.height / 2, center[2] + cylinder.height / 2], "k", lw=0.5)
@@ -64,7 +70,7 @@ def plot_tool_path(path: np.ndarray, goal: np.ndarray, planner: ObstacleAvoidanc
     return _save(fig, file)
 
 
-def plot_distances(t: np.ndarray, distances: np.ndarray, planner, d_0: float, file: Path) -> Path:
+def plot_distances(t: np.ndarray, distances: np.ndarray, planner: ObstacleAvoidance, d_0: float, file: Path) -> Path:
     """Distance (m) of every control point to every obstacle of ``planner`` vs time ``t`` (s); ``distances``:
     (ticks, control points, obstacles), ``d_0``: the influence distance, m."""
     frames = planner.control_point_frames

@@ -1,4 +1,5 @@
 """The plots of a lab 8 run (Locosim's plotJoint / plotEndeff), as PNG files; each exercise adds its own."""
+
 from __future__ import annotations
 
 from collections.abc import Callable
@@ -36,14 +37,25 @@ def write_plots(lab: LabAdmittanceController, folder: Path, written: list[Path] 
     stride = max(1, len(t) // ORIENTATION_SAMPLES)
     plots: list[Plot] = [
         lambda: plotJoint("joint positions", t, log["q"], log["q_des"], names, "rad", folder / "joint_position.png"),
-        lambda: plotJoint("joint velocities", t, log["qd"], log["qd_des"], names, "rad/s",
-                          folder / "joint_velocity.png"),
+        lambda: plotJoint(
+            "joint velocities", t, log["qd"], log["qd_des"], names, "rad/s", folder / "joint_velocity.png"
+        ),
         lambda: plotJoint("joint torques", t, log["tau"], log["tau_ffwd"], names, "N m", folder / "joint_torque.png"),
-        lambda: plotEndeff("end-effector position (base frame)", t,
-                           {"desired": log["p_nominal"], "actual": log["x_ee"]}, "m", folder / "ee_position.png"),
-        lambda: plotEndeff("end-effector orientation (roll, pitch, yaw)", t[::stride],
-                           {"actual": _tool_rpy(lab, log["q"][::stride])}, "rad", folder / "ee_orientation.png",
-                           labels=("roll", "pitch", "yaw")),
+        lambda: plotEndeff(
+            "end-effector position (base frame)",
+            t,
+            {"desired": log["p_nominal"], "actual": log["x_ee"]},
+            "m",
+            folder / "ee_position.png",
+        ),
+        lambda: plotEndeff(
+            "end-effector orientation (roll, pitch, yaw)",
+            t[::stride],
+            {"actual": _tool_rpy(lab, log["q"][::stride])},
+            "rad",
+            folder / "ee_orientation.png",
+            labels=("roll", "pitch", "yaw"),
+        ),
     ]
     plots.extend(lab.family.plots(lab, t, folder))
     for plot in plots:

@@ -6,6 +6,7 @@ the 1 kHz loop pays for serialisation only when someone listens. The
 exercise's class gives the reference shown and its own markers
 (``reference_position``, ``markers``).
 """
+
 from __future__ import annotations
 
 import math

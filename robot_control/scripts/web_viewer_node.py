@@ -30,14 +30,15 @@ http://127.0.0.1:PORT/console/``; at the end it logs the frame
 rate it achieved. Exit code 2 on a refused parameter, 1 when the server
 cannot start (port in use): the lab does not depend on this node.
 """
+
 from __future__ import annotations
 
 import os
 import sys
 import threading
 import time
-from typing import Generic, TypeVar
 from pathlib import Path
+from typing import Generic, TypeVar
 
 import genpy
 import numpy as np
@@ -275,7 +276,7 @@ class ViewerNode:
                 next_frame = time.monotonic()
 
     @property
-    def rate(self) -> "FrameRate":
+    def rate(self) -> FrameRate:
         """Frame-rate bookkeeping of the loop."""
         return self._rate
 
@@ -311,8 +312,9 @@ def main() -> int:
         from viewer.console_ros import Console
 
         robot = getRobotModel(params["robot"])
-        viewer = WebViewer(server.zmq_url, robot, base_offset(params["robot"]), world,
-                           trail=Trail(max_points=params["trail"]))
+        viewer = WebViewer(
+            server.zmq_url, robot, base_offset(params["robot"]), world, trail=Trail(max_points=params["trail"])
+        )
         for warning in viewer.warnings:
             rospy.logwarn(f"web viewer: {warning}")
         joint_names = [robot.model.names[i] for i in range(1, robot.model.njoints)]
@@ -331,8 +333,11 @@ def main() -> int:
         cpu = cpu_used / max(time.monotonic() - started, 1e-9)
         rospy.loginfo(
             f"web viewer: {node.rate.total_frames} frames ({node.drawn_frames} redrawn, the others unchanged), "
-            + (f"{fps:.0f} frames per wall second while the robot ran ({len(node.rate.busy_rates)} s)"
-               if fps is not None else "the robot never ran faster than the view")
+            + (
+                f"{fps:.0f} frames per wall second while the robot ran ({len(node.rate.busy_rates)} s)"
+                if fps is not None
+                else "the robot never ran faster than the view"
+            )
             + f"; CPU {100 * cpu:.0f} % of a core (node and server)"
         )
     except ViewerError as exc:

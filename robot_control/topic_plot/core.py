@@ -19,6 +19,7 @@ Each command-line argument is one subplot. Times are in seconds of ROS time
 has a header with a non-zero stamp, else the time it was received (live) or
 recorded (bag).
 """
+
 from __future__ import annotations
 
 import csv
@@ -35,10 +36,23 @@ import numpy as np
 from .errors import TopicPlotError
 
 #: ROS primitive types that are plotted as numbers.
-NUMERIC_TYPES = frozenset({
-    "bool", "byte", "char", "int8", "uint8", "int16", "uint16", "int32", "uint32", "int64", "uint64",
-    "float32", "float64",
-})
+NUMERIC_TYPES = frozenset(
+    {
+        "bool",
+        "byte",
+        "char",
+        "int8",
+        "uint8",
+        "int16",
+        "uint16",
+        "int32",
+        "uint32",
+        "int64",
+        "uint64",
+        "float32",
+        "float64",
+    }
+)
 #: ROS primitive types that are plotted as seconds (``to_sec()``).
 TIME_TYPES = frozenset({"time", "duration"})
 #: Other primitive types (never plottable).
@@ -171,7 +185,7 @@ def split_topic(path: str, topics: Iterable[str], source: str = "published topic
     names = sorted(set(topics), key=len, reverse=True)
     for topic in names:
         if path == topic or path.startswith(topic.rstrip("/") + "/"):
-            return topic, path[len(topic):].lstrip("/")
+            return topic, path[len(topic) :].lstrip("/")
     raise UnknownTopicError(f"no topic for '{path}' among the {source}{_suggestion(path, names)}")
 
 
@@ -250,7 +264,8 @@ def resolve_field(topic: str, field_path: str, message_class: type, type_lookup:
     if not field_path:
         raise NonNumericFieldError(
             f"{topic} is a {_type_name(message_class)} message, not a number: name one of its fields, "
-            f"e.g. {topic.rstrip('/')}/{_example_path(message_class, type_lookup)}")
+            f"e.g. {topic.rstrip('/')}/{_example_path(message_class, type_lookup)}"
+        )
     steps = parse_field_path(field_path)
     current = message_class
     done: list[str] = []
@@ -260,7 +275,8 @@ def resolve_field(topic: str, field_path: str, message_class: type, type_lookup:
         if step.name not in fields:
             raise UnknownFieldError(
                 f"field '{step.name}' of '{spec}' does not exist in {_type_name(current)} ({where}); "
-                f"its fields: {', '.join(fields) or 'none'}")
+                f"its fields: {', '.join(fields) or 'none'}"
+            )
         base, is_array, _size = _parse_type(fields[step.name])
         base = _full_type(base)
         last = position == len(steps) - 1
@@ -268,11 +284,15 @@ def resolve_field(topic: str, field_path: str, message_class: type, type_lookup:
         if step.index is not None and not is_array:
             raise UnknownFieldError(f"'{spec}': {here} is a {fields[step.name]}, not an array: drop the [{step.index}]")
         if is_array and step.index is None:
-            rest = "" if last or base in NUMERIC_TYPES | TIME_TYPES | OTHER_PRIMITIVES else \
-                "/" + "/".join(map(str, steps[position + 1:]))
+            rest = (
+                ""
+                if last or base in NUMERIC_TYPES | TIME_TYPES | OTHER_PRIMITIVES
+                else "/" + "/".join(map(str, steps[position + 1 :]))
+            )
             raise NonNumericFieldError(
                 f"'{spec}': {here} is an array ({fields[step.name]}), not a number: pick an element, "
-                f"e.g. {topic.rstrip('/')}/{here}[0]{rest}")
+                f"e.g. {topic.rstrip('/')}/{here}[0]{rest}"
+            )
         done.append(str(step))
         if base in NUMERIC_TYPES or base in TIME_TYPES or base in OTHER_PRIMITIVES:
             if not last:
@@ -286,7 +306,8 @@ def resolve_field(topic: str, field_path: str, message_class: type, type_lookup:
         if last:
             raise NonNumericFieldError(
                 f"'{spec}' is a {base} message, not a number: name one of its fields, "
-                f"e.g. {spec}/{_example_path(nested, type_lookup)}")
+                f"e.g. {spec}/{_example_path(nested, type_lookup)}"
+            )
         current = nested
     raise AssertionError("unreachable: the loop returns or raises on the last step")
 
@@ -307,8 +328,13 @@ def _example_path(message_class: type, type_lookup: TypeLookup, depth: int = 0) 
     return ""
 
 
-def resolve_groups(groups: Sequence[Sequence[str]], topics: Iterable[str], class_of: Callable[[str], type],
-                   type_lookup: TypeLookup, source: str = "published topics") -> list[list[Field]]:
+def resolve_groups(
+    groups: Sequence[Sequence[str]],
+    topics: Iterable[str],
+    class_of: Callable[[str], type],
+    type_lookup: TypeLookup,
+    source: str = "published topics",
+) -> list[list[Field]]:
     """Resolve every full path of ``groups`` (from ``parse_arguments``) to a Field.
 
     Args:
@@ -351,7 +377,8 @@ def extract(message: Any, target: Field) -> float:
         if step.index is not None:
             if step.index >= len(value):
                 raise ExtractionError(
-                    f"'{target.spec}': {step.name} has {len(value)} element(s) in this message, no [{step.index}]")
+                    f"'{target.spec}': {step.name} has {len(value)} element(s) in this message, no [{step.index}]"
+                )
             value = value[step.index]
     if target.is_time:
         return float(value.to_sec())

@@ -1,4 +1,5 @@
 """The exception base of ``topic_plot`` and the ``plot_topics`` tool."""
+
 from __future__ import annotations
 
 

@@ -4,6 +4,7 @@ Works on any matplotlib Figure: a ``matplotlib.figure.Figure`` (PNG, no
 display) or a pyplot figure of an interactive backend (live window, refreshed
 by ``update()``). No pyplot import here.
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -45,7 +46,8 @@ class TopicFigure:
     def _time_label(self, origin: float | None) -> str:
         stamped = {series.stamped for series in self.recording.series.values()}
         source = {frozenset({True}): "header.stamp", frozenset({False}): "receive time"}.get(
-            frozenset(stamped), "header.stamp or receive time")
+            frozenset(stamped), "header.stamp or receive time"
+        )
         if origin:
             return f"time since the first sample [s] ({source})"
         return f"ROS time [s] ({source})"

@@ -13,6 +13,7 @@ triangles) with a ``VERTEX`` input, node ``<matrix>`` / ``<translate>`` /
 vertices are returned in the file's own axes, as URDF tools expect (ROS
 meshes are exported Z_UP). Anything else raises ColladaError.
 """
+
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
@@ -180,8 +181,7 @@ def load_collada(path: Path | str, scale: np.ndarray | None = None) -> list[Mesh
             if geometry is None:
                 raise ColladaError(f"{path.name}: missing geometry {instance.get('url')}")
             bindings = {
-                m.get("symbol", ""): _ref(m.get("target", ""))
-                for m in instance.iter(_tag("instance_material"))
+                m.get("symbol", ""): _ref(m.get("target", "")) for m in instance.iter(_tag("instance_material"))
             }
             for symbol, vertices, faces in _geometry_parts(geometry, path.name):
                 placed = vertices @ matrix[:3, :3].T + matrix[:3, 3]

@@ -17,6 +17,7 @@ one chart per argument, arguments separated by spaces as on plot_topics'
 command line (``/ur5/contact_force/wrench/force/z /ur5/ee_pose/position/z,/ur5/ee_pose_des/position/z``).
 Times are ROS (simulated) time in s.
 """
+
 from __future__ import annotations
 
 import math
@@ -31,6 +32,7 @@ from ros_impedance_controller.parameter_parsing import as_number
 from topic_plot.core import SpecSyntaxError
 
 from .errors import WebViewerError
+
 #: Samples a second per plotted field sent to the browser (simulated and, through the
 #: subscriber's batching, wall seconds): a 1 kHz topic costs the browser about this many.
 POINTS_PER_SECOND = 60.0
@@ -115,8 +117,13 @@ class BurstPacer:
     and a decimation on the messages' own stamps does not depend on the load.
     """
 
-    def __init__(self, hold: float, burst_gap: float = 1.5e-4,
-                 sleep: Callable[[float], None] = time.sleep, clock: Callable[[], float] = time.monotonic) -> None:
+    def __init__(
+        self,
+        hold: float,
+        burst_gap: float = 1.5e-4,
+        sleep: Callable[[float], None] = time.sleep,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
         self.hold = hold
         self._gap = burst_gap
         self._sleep = sleep
@@ -189,7 +196,7 @@ class ControlRequest:
     mass: float = 0.0
 
     @classmethod
-    def parse(cls, body: Mapping[str, Any]) -> "ControlRequest":
+    def parse(cls, body: Mapping[str, Any]) -> ControlRequest:
         """The request in a page's JSON body; ControlError names what is wrong."""
         action = body.get("action")
         if action not in CONTROL_ACTIONS:

@@ -21,6 +21,7 @@ server (``console_server.ConsoleHub``, ZeroMQ PAIR on 127.0.0.1) and:
 Times: ``header.stamp`` when the message has one (non-zero), else the newest
 ``/clock`` (subscribed only then, batched the same way).
 """
+
 from __future__ import annotations
 
 import json
@@ -73,8 +74,9 @@ class SimClock:
     def __init__(self, hold: float) -> None:
         self._pacer = BurstPacer(hold)
         self.now: float | None = None
-        self._subscriber = rospy.Subscriber("/clock", rospy.AnyMsg, self._on_clock, queue_size=QUEUE_SIZE,
-                                            tcp_nodelay=True)
+        self._subscriber = rospy.Subscriber(
+            "/clock", rospy.AnyMsg, self._on_clock, queue_size=QUEUE_SIZE, tcp_nodelay=True
+        )
 
     def _on_clock(self, raw: rospy.AnyMsg) -> None:
         secs, nsecs = struct.unpack_from("<II", raw._buff)
@@ -88,8 +90,14 @@ class SimClock:
 class TopicTap:
     """The decimated samples of the plotted fields of one topic."""
 
-    def __init__(self, topic: str, message_class: Any, fields: Sequence[Field], clock: Callable[[], float | None],
-                 rate: float = POINTS_PER_SECOND) -> None:
+    def __init__(
+        self,
+        topic: str,
+        message_class: Any,
+        fields: Sequence[Field],
+        clock: Callable[[], float | None],
+        rate: float = POINTS_PER_SECOND,
+    ) -> None:
         """``clock``: the newest /clock time (s, None before one), for messages without a stamp."""
         self.topic = topic
         self._class = message_class
@@ -101,8 +109,7 @@ class TopicTap:
         #: The first extraction problem (an index past the end of an array), then the tap stops.
         self.error: str | None = None
         self._closed = False
-        self._subscriber = rospy.Subscriber(topic, rospy.AnyMsg, self._on_raw, queue_size=QUEUE_SIZE,
-                                            tcp_nodelay=True)
+        self._subscriber = rospy.Subscriber(topic, rospy.AnyMsg, self._on_raw, queue_size=QUEUE_SIZE, tcp_nodelay=True)
 
     def _on_raw(self, raw: Any) -> None:
         if self._closed:
@@ -258,7 +265,8 @@ class SimulatorControls:
         except rospy.ROSException:
             raise rospy.ROSException(
                 f"no simulator offers {name} (it is not running: the run has ended, "
-                "or the simulator runs in driver mode, where only the real robot's interface exists)") from None
+                "or the simulator runs in driver mode, where only the real robot's interface exists)"
+            ) from None
         return rospy.ServiceProxy(name, service_class)
 
     def _push(self, request: ControlRequest) -> tuple[bool, str]:
@@ -269,7 +277,9 @@ class SimulatorControls:
         wrench.start_time = rospy.Time(0)
         wrench.duration = rospy.Duration.from_sec(request.duration)
         answer = self._service("apply_body_wrench", ApplyBodyWrench)(wrench)
-        what = f"push ({', '.join(f'{f:g}' for f in request.force)}) N on {PUSH_BODY}, world axes, {request.duration:g} s"
+        what = (
+            f"push ({', '.join(f'{f:g}' for f in request.force)}) N on {PUSH_BODY}, world axes, {request.duration:g} s"
+        )
         if not answer.success:
             return False, f"refused: {what}: {answer.status_message}"
         return True, f"{what}: {answer.status_message}"
@@ -314,8 +324,10 @@ class Console:
         self._requests: queue.Queue = queue.Queue()
         self._outgoing: queue.Queue = queue.Queue()
         self._stop = threading.Event()
-        self._threads = [threading.Thread(target=self._link, name="console_link", daemon=True),
-                         threading.Thread(target=self._work, name="console_work", daemon=True)]
+        self._threads = [
+            threading.Thread(target=self._link, name="console_link", daemon=True),
+            threading.Thread(target=self._work, name="console_work", daemon=True),
+        ]
         self._requests.put({"action": "preset", "fields": plot_text})
         for thread in self._threads:
             thread.start()
@@ -363,8 +375,9 @@ class Console:
                 ok, message = self._plot(str(request.get("fields", "")))
                 self._send({"reply": request["id"], "ok": ok, "message": message})
             elif action == "control":
-                ok, message = self._controls.run(ControlRequest(**{**request["control"],
-                                                                   "force": tuple(request["control"]["force"])}))
+                ok, message = self._controls.run(
+                    ControlRequest(**{**request["control"], "force": tuple(request["control"]["force"])})
+                )
                 log = rospy.loginfo if ok else rospy.logwarn
                 log(f"lab console: {message}")
                 self._send({"reply": request["id"], "ok": ok, "message": message})

@@ -18,6 +18,7 @@ JSON body): anything else gets 403 and never reaches the node. The node
 messages are JSON: ``{"id", ...request}`` to the node, ``{"reply": id, ...}``
 and ``{"broadcast": {...}}`` back.
 """
+
 from __future__ import annotations
 
 import asyncio

@@ -21,6 +21,7 @@ exits; ``start_server`` passes it); it prints ``zmq_url=...``, ``web_url=...`` a
 ``error=<message>`` and exit code 3 when the port cannot be taken.
 ``start_server(port)`` does that from Python and returns a handle.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -96,7 +97,7 @@ class MeshcatServer:
             self.process.kill()
             self.process.wait()
 
-    def __enter__(self) -> "MeshcatServer":
+    def __enter__(self) -> MeshcatServer:
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -125,8 +126,16 @@ def start_server(port: Any = DEFAULT_PORT, timeout: float = START_TIMEOUT, conso
     package_root = str(Path(__file__).resolve().parents[1])
     env["PYTHONPATH"] = package_root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
     process = subprocess.Popen(
-        [sys.executable, "-u", "-m", "viewer.meshcat_server", "--port", str(web_port), "--watch-stdin",
-         *(["--console"] if console else [])],
+        [
+            sys.executable,
+            "-u",
+            "-m",
+            "viewer.meshcat_server",
+            "--port",
+            str(web_port),
+            "--watch-stdin",
+            *(["--console"] if console else []),
+        ],
         stdin=subprocess.PIPE,
         stdout=subprocess.PIPE,
         stderr=subprocess.DEVNULL,
@@ -151,8 +160,9 @@ def start_server(port: Any = DEFAULT_PORT, timeout: float = START_TIMEOUT, conso
         if sep:
             lines[key] = value
     zmq_url, web_url, bound = _parse_ready_lines(lines)
-    server = MeshcatServer(process=process, zmq_url=zmq_url, web_url=web_url, bound=bound,
-                           console_url=lines.get("console_url", ""))
+    server = MeshcatServer(
+        process=process, zmq_url=zmq_url, web_url=web_url, bound=bound, console_url=lines.get("console_url", "")
+    )
     exposed = [f"{host}:{p}" for host, p in bound if host != LOOPBACK]
     if exposed:
         server.close()
@@ -206,8 +216,11 @@ def _loopback_bridge_class() -> type:
             return LoopbackApplication(
                 [
                     *console,
-                    (r"/static/(.*)", zmqserver.StaticFileHandlerNoCache,
-                     {"path": zmqserver.VIEWER_ROOT, "default_filename": zmqserver.VIEWER_HTML}),
+                    (
+                        r"/static/(.*)",
+                        zmqserver.StaticFileHandlerNoCache,
+                        {"path": zmqserver.VIEWER_ROOT, "default_filename": zmqserver.VIEWER_HTML},
+                    ),
                     (r"/", zmqserver.WebSocketHandler, {"bridge": self}),
                 ]
             )
@@ -218,11 +231,11 @@ def _loopback_bridge_class() -> type:
 
         def bound_addresses(self) -> list[tuple[str, int]]:
             """Every (host, port) the bridge listens on: web sockets first, then ZeroMQ."""
-            address = self.zmq_url[len("tcp://"):] if self.zmq_url.startswith("tcp://") else self.zmq_url
+            address = self.zmq_url[len("tcp://") :] if self.zmq_url.startswith("tcp://") else self.zmq_url
             host, _, port = address.rpartition(":")
             extra = []
             if self.console is not None:
-                console_host, _, console_port = self.console.url[len("tcp://"):].rpartition(":")
+                console_host, _, console_port = self.console.url[len("tcp://") :].rpartition(":")
                 extra.append((console_host, int(console_port)))
             return [*self.app.bound, (host, int(port)), *extra]
 

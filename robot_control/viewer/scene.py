@@ -14,6 +14,7 @@ height) along the marker's z, ARROW from ``points[0]`` to ``points[1]``
 (scale.x shaft diameter, scale.y head diameter, scale.z head length),
 LINE_LIST / LINE_STRIP points.
 """
+
 from __future__ import annotations
 
 import math
@@ -65,11 +66,13 @@ def quaternion_matrix(x: float, y: float, z: float, w: float) -> np.ndarray:
     if norm < 1e-12:
         return np.eye(3)
     x, y, z, w = x / norm, y / norm, z / norm, w / norm
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
 
 
 def pose_matrix(pose: Any) -> np.ndarray:

@@ -15,6 +15,7 @@ position under ``/l8`` is a world position (m); ``/l8`` itself is shifted by
 origin, looks at the workspace. Robot frames: the Pinocchio model's root
 (``base_link``) sits at ``base_offset`` in the world, world-aligned.
 """
+
 from __future__ import annotations
 
 import warnings
@@ -23,9 +24,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike
 import pinocchio as pin
 import zmq
+from numpy.typing import ArrayLike
 
 with warnings.catch_warnings():
     # meshcat 0.3.2 imports pyzmq's deprecated eventloop shim; nothing here uses it.
@@ -34,8 +35,8 @@ with warnings.catch_warnings():
     import meshcat.geometry as mg
     from meshcat.visualizer import ViewerWindow
 
-from .errors import WebViewerError
 from .collada import ColladaError, load_collada
+from .errors import WebViewerError
 from .scene import ADD, DELETE, DELETEALL, CameraView, MarkerError, Shape, Trail, marker_shapes, translation
 
 ROOT = "/l8"
@@ -199,8 +200,10 @@ class WebViewer:
         suffix = path.suffix.lower()
         if suffix == ".dae":
             try:
-                return [(mg.TriangularMeshGeometry(p.vertices, p.faces), material(p.rgba))
-                        for p in load_collada(path, scale)]
+                return [
+                    (mg.TriangularMeshGeometry(p.vertices, p.faces), material(p.rgba))
+                    for p in load_collada(path, scale)
+                ]
             except ColladaError as exc:
                 self.warnings.append(f"visual {geometry.name}: {exc}; drawn with meshcat's own .dae loader")
                 return [(mg.DaeMeshGeometry.from_file(str(path)), material(colour))]

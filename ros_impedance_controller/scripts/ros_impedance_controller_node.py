@@ -32,6 +32,7 @@ when no valid command came for ``~command_timeout`` s the arm is held where
 it is, gravity-compensated, until commands come back.
 Private parameters: ``ros_impedance_controller.node_config.PARAMETERS``.
 """
+
 from __future__ import annotations
 
 import sys
@@ -195,8 +196,12 @@ class StatePublisher:
         wrench.header.stamp, wrench.header.frame_id = stamp, "world"
         force, torque = wrench.wrench.force, wrench.wrench.torque
         force.x, force.y, force.z, torque.x, torque.y, torque.z = state.wrench.tolist()
-        joints = JointState(name=list(self._joint_names), position=state.q.tolist(), velocity=state.qd.tolist(),
-                            effort=state.tau.tolist())
+        joints = JointState(
+            name=list(self._joint_names),
+            position=state.q.tolist(),
+            velocity=state.qd.tolist(),
+            effort=state.tau.tolist(),
+        )
         joints.header.stamp = stamp
         self._greetings = dict(zip(self._topics, (Clock(clock=stamp), wrench, joints)))
 
@@ -477,7 +482,9 @@ class SimulatorNode:
         except ValueError as exc:
             rospy.logerr(f"/pybullet/set_model_configuration refused: {exc}")
             return SetModelConfigurationResponse(success=False, status_message=str(exc))
-        return SetModelConfigurationResponse(success=True, status_message="configuration set, held until the next command")
+        return SetModelConfigurationResponse(
+            success=True, status_message="configuration set, held until the next command"
+        )
 
     def _on_reload_payload_mass(self, _request: object) -> TriggerResponse:
         mass = rospy.get_param("~payload_mass", 0.0)

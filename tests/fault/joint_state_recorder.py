@@ -7,6 +7,7 @@ then waits for this node's socket); at shutdown (SIGINT from roslaunch) it
 writes ``stamp_ns`` (int64, ns) and ``position`` (float64, rad, one row a
 message, in the order received) to OUTPUT.npz, through a temporary file.
 """
+
 from __future__ import annotations
 
 import sys

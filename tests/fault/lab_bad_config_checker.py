@@ -14,6 +14,7 @@ starts the lab with bad values, two ways:
 Meanwhile no /command reaches the simulator and the measured joint positions
 do not change.
 """
+
 from __future__ import annotations
 
 import subprocess
@@ -102,8 +103,13 @@ class BadConfigCheck(unittest.TestCase):
         launch_file = str(repository_root() / "launch" / "L8_admittance.launch")
         started = time.monotonic()
         runs = {
-            name: subprocess.Popen(["roslaunch", launch_file, f"{name}:={value}"], stdout=subprocess.PIPE,
-                                   stderr=subprocess.STDOUT, text=True, start_new_session=True)
+            name: subprocess.Popen(
+                ["roslaunch", launch_file, f"{name}:={value}"],
+                stdout=subprocess.PIPE,
+                stderr=subprocess.STDOUT,
+                text=True,
+                start_new_session=True,
+            )
             for name, (value, _) in LAUNCH_CASES.items()
         }
         try:
@@ -119,16 +125,23 @@ class BadConfigCheck(unittest.TestCase):
             self.assert_refused(output, runs[name].returncode, words, f"roslaunch {name}:={value}")
             self.assertNotIn("process[", output, f"{name}:={value}: roslaunch started a process\n{output[-3000:]}")
         self.assertLess(elapsed, 3 * REFUSAL_TIME, f"{len(runs)} parallel refusals took {elapsed:.1f} s")
-        self.assertFalse([p for p in self.master.getParamNames() if p.startswith("/L8_admittance/")],
-                         "the lab's parameters were uploaded")
+        self.assertFalse(
+            [p for p in self.master.getParamNames() if p.startswith("/L8_admittance/")],
+            "the lab's parameters were uploaded",
+        )
         self.assert_nothing_moved()
         rospy.loginfo(f"{len(runs)} launch refusals in {elapsed:.1f} s (in parallel)")
 
     def test_rosrun_refuses_against_a_running_simulator(self) -> None:
         for name, (value, words) in ROSRUN_CASES.items():
             started = time.monotonic()
-            result = subprocess.run(["rosrun", "robot_control", "L8_admittance.py", f"_{name}:={value}"],
-                                    capture_output=True, text=True, timeout=3 * REFUSAL_TIME, check=False)
+            result = subprocess.run(
+                ["rosrun", "robot_control", "L8_admittance.py", f"_{name}:={value}"],
+                capture_output=True,
+                text=True,
+                timeout=3 * REFUSAL_TIME,
+                check=False,
+            )
             elapsed = time.monotonic() - started
             self.assert_refused(result.stdout + result.stderr, result.returncode, words, f"rosrun _{name}:={value}")
             self.assertEqual(result.returncode, 2)

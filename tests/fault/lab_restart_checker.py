@@ -11,6 +11,7 @@ ever moves faster than 3.15 rad/s (measured) across the kill and the restart.
 
 Private parameters: ``results_dir`` (two runs below it), ``exercise``.
 """
+
 from __future__ import annotations
 
 import json
@@ -27,9 +28,9 @@ import rosgraph
 import rospy
 import rostest
 from sensor_msgs.msg import JointState
+from sim_client import TopicRecorder
 
 from base_controllers.utils.robot_model import repository_root
-from sim_client import TopicRecorder
 
 NAMES = ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint", "wrist_2_joint", "wrist_3_joint"]
 SPEED_LIMIT = 3.15
@@ -93,8 +94,9 @@ class RestartCheck(unittest.TestCase):
         try:
             streams.wait(lambda r: len(r[COMMANDS]) > 0, "the first run sent no /command", WAIT)
             t_first = streams.snapshot(COMMANDS)[0][0]
-            streams.wait(lambda r: r[STATES][-1][0] >= t_first + KILL_AFTER, "the first run did not get to mid-motion",
-                         WAIT)
+            streams.wait(
+                lambda r: r[STATES][-1][0] >= t_first + KILL_AFTER, "the first run did not get to mid-motion", WAIT
+            )
             os.kill(_lab_pid(), signal.SIGKILL)
             last = streams.snapshot(STATES)[-1]
             killed_at = last[0]
@@ -137,8 +139,10 @@ class RestartCheck(unittest.TestCase):
         self.assertTrue(np.all(np.isfinite(qd)))
         peak = float(np.max(np.abs(qd)))
         self.assertLessEqual(peak, SPEED_LIMIT, f"a joint moved at {peak:.2f} rad/s")
-        rospy.loginfo(f"restart: first command {jump:.2e} rad from the measured q, command steps <= "
-                      f"{step_speed:.3f} rad/s, measured joint speeds <= {peak:.3f} rad/s")
+        rospy.loginfo(
+            f"restart: first command {jump:.2e} rad from the measured q, command steps <= "
+            f"{step_speed:.3f} rad/s, measured joint speeds <= {peak:.3f} rad/s"
+        )
 
 
 if __name__ == "__main__":

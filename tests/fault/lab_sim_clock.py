@@ -9,6 +9,7 @@ simulated time, not in wall time::
 Waits for the master too (rospy retries until it is up). Prints the time
 reached on standard output.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -34,8 +35,10 @@ def main(argv: list[str] | None = None) -> int:
             reached.set()
 
     def give_up() -> None:
-        sys.stderr.write(f"lab_sim_clock: /clock at {seen[0]:.3f} s after {args.timeout} s of wall time, "
-                         f"waiting for {args.sim_time} s\n")
+        sys.stderr.write(
+            f"lab_sim_clock: /clock at {seen[0]:.3f} s after {args.timeout} s of wall time, "
+            f"waiting for {args.sim_time} s\n"
+        )
         sys.stderr.flush()
         os._exit(1)
 

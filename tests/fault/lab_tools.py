@@ -4,6 +4,7 @@ Imported by the ``test_lab_*.py`` pytest files of this folder (pytest puts a
 test file's folder first on ``sys.path``). Every process is started in its own
 session and stopped by its own id; nothing here uses the default master port.
 """
+
 from __future__ import annotations
 
 import json
@@ -84,8 +85,9 @@ class Process:
         self.args = args
         self.log = log
         self._out = log.open("w")
-        self.popen = subprocess.Popen(args, env=env, stdout=self._out, stderr=subprocess.STDOUT,
-                                      start_new_session=True, cwd=str(REPO))
+        self.popen = subprocess.Popen(
+            args, env=env, stdout=self._out, stderr=subprocess.STDOUT, start_new_session=True, cwd=str(REPO)
+        )
 
     @property
     def pid(self) -> int:
@@ -120,8 +122,9 @@ class Process:
         self._out.close()
 
 
-def roslaunch(launch: Path, arguments: dict[str, Any], env: dict[str, str], log: Path,
-              port: int | None = None) -> Process:
+def roslaunch(
+    launch: Path, arguments: dict[str, Any], env: dict[str, str], log: Path, port: int | None = None
+) -> Process:
     """``roslaunch [-p port] launch name:=value ...`` (with -p it starts its own master when none runs)."""
     command = ["roslaunch"]
     if port is not None:
@@ -133,8 +136,14 @@ def roslaunch(launch: Path, arguments: dict[str, Any], env: dict[str, str], log:
 
 def wait_sim_time(env: dict[str, str], sim_time: float, timeout: float = 240.0) -> float:
     """Block until ``/clock`` reaches ``sim_time`` s; the time seen."""
-    result = subprocess.run([sys.executable, str(HERE / "lab_sim_clock.py"), str(sim_time), "--timeout", str(timeout)],
-                            env=env, capture_output=True, text=True, timeout=timeout + 30.0, check=False)
+    result = subprocess.run(
+        [sys.executable, str(HERE / "lab_sim_clock.py"), str(sim_time), "--timeout", str(timeout)],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=timeout + 30.0,
+        check=False,
+    )
     assert result.returncode == 0, f"/clock did not reach {sim_time} s: {result.stderr}"
     return float(result.stdout.split()[-1])
 
@@ -183,9 +192,7 @@ def finite_numbers(value: Any, where: str = "summary") -> list[str]:
     elif isinstance(value, list):
         for i, item in enumerate(value):
             bad += finite_numbers(item, f"{where}[{i}]")
-    elif value is None:
-        bad.append(where)
-    elif isinstance(value, float) and not math.isfinite(value):
+    elif value is None or (isinstance(value, float) and not math.isfinite(value)):
         bad.append(where)
     return bad
 

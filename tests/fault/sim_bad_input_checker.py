@@ -13,6 +13,7 @@
   after, to 1e-6 rad (while a valid change of gains does change it);
 - the payload set at run time over ROS is what the wrist sensor weighs.
 """
+
 from __future__ import annotations
 
 import math
@@ -22,12 +23,12 @@ import numpy as np
 import rospy
 import rostest
 from rosgraph_msgs.msg import Log
+from sim_client import NAMES, Q0, SIMULATOR, SimulatorTestCase, command, push_request, q_of, reset_to
 from std_msgs.msg import Float64
 from std_srvs.srv import Empty, Trigger
 
 from ros_impedance_controller.msg import pid
 from ros_impedance_controller.srv import ApplyBodyWrench, SetModelConfiguration, set_pids
-from sim_client import NAMES, Q0, SIMULATOR, SimulatorTestCase, command, push_request, q_of, reset_to
 
 NAN, INF = math.nan, math.inf
 #: The valid parts of every bad command ask for a big move: any of it taken would show.
@@ -35,12 +36,28 @@ FAR = Q0 + 0.3
 #: Each malformed /command: (label, message factory, what /rosout must say).
 BAD_COMMANDS = [
     ("NaN in position", lambda g: command([FAR[0], NAN, *FAR[2:]], tau=g), ("non-finite value in position",)),
-    ("-inf in velocity", lambda g: command(FAR, qd_des=[0, 0, -INF, 0, 0, 0], tau=g), ("non-finite value in velocity",)),
+    (
+        "-inf in velocity",
+        lambda g: command(FAR, qd_des=[0, 0, -INF, 0, 0, 0], tau=g),
+        ("non-finite value in velocity",),
+    ),
     ("inf in effort", lambda g: command(FAR, tau=[*g[:4], INF, g[5]]), ("non-finite value in effort",)),
-    ("5 positions", lambda g: command(FAR[:5], qd_des=np.zeros(5), tau=g[:5]), ("wrong length in position", "5 values")),
+    (
+        "5 positions",
+        lambda g: command(FAR[:5], qd_des=np.zeros(5), tau=g[:5]),
+        ("wrong length in position", "5 values"),
+    ),
     ("6 names, 5 efforts", lambda g: command(FAR, np.zeros(6), g[:5], NAMES), ("wrong length in effort", "5 values")),
-    ("unknown joint", lambda g: command(FAR, tau=g, names=[*NAMES[:2], "elbow", *NAMES[3:]]), ("unknown joint", "'elbow'")),
-    ("repeated joint", lambda g: command(FAR, tau=g, names=[*NAMES[:5], NAMES[0]]), ("repeated joint", "shoulder_pan_joint")),
+    (
+        "unknown joint",
+        lambda g: command(FAR, tau=g, names=[*NAMES[:2], "elbow", *NAMES[3:]]),
+        ("unknown joint", "'elbow'"),
+    ),
+    (
+        "repeated joint",
+        lambda g: command(FAR, tau=g, names=[*NAMES[:5], NAMES[0]]),
+        ("repeated joint", "shoulder_pan_joint"),
+    ),
 ]
 #: Wall time each malformed command is sent for, s.
 BAD_FOR = 2.0
@@ -145,20 +162,26 @@ class TestBadInput(SimulatorTestCase):
             [pid(joint_name="wrist_1_joint", p_value=30.0, i_value=0.0, d_value=NAN)],
             [pid(joint_name="shoulder_lift_joint", p_value=300.0, i_value=-1.0, d_value=20.0)],
             [pid(joint_name="no_such_joint", p_value=1.0, i_value=0.0, d_value=1.0)],
-            [pid(joint_name="shoulder_pan_joint", p_value=10.0, i_value=0.0, d_value=1.0),
-             pid(joint_name="elbow", p_value=10.0, i_value=0.0, d_value=1.0)],
+            [
+                pid(joint_name="shoulder_pan_joint", p_value=10.0, i_value=0.0, d_value=1.0),
+                pid(joint_name="elbow", p_value=10.0, i_value=0.0, d_value=1.0),
+            ],
         ]
         for request in bad_requests:
             self.assertFalse(self.set_pids(request).ack, request)
         after = self.push_response()
         np.testing.assert_allclose(after, before, atol=1e-6, err_msg="refused gains must not change the response")
-        softer = [pid(joint_name=n, p_value=p / 2, i_value=0.0, d_value=d)
-                  for n, p, d in zip(NAMES, [300, 300, 300, 30, 30, 1], [20, 20, 20, 5, 5, 0.5])]
+        softer = [
+            pid(joint_name=n, p_value=p / 2, i_value=0.0, d_value=d)
+            for n, p, d in zip(NAMES, [300, 300, 300, 30, 30, 1], [20, 20, 20, 5, 5, 0.5])
+        ]
         self.assertTrue(self.set_pids(softer).ack)
         changed = self.push_response()
         self.assertGreater(np.abs(changed - before).max(), 1e-4, "a valid change of gains must show")
-        locosim = [pid(joint_name=n, p_value=float(p), i_value=0.0, d_value=float(d))
-                   for n, p, d in zip(NAMES, [300, 300, 300, 30, 30, 1], [20, 20, 20, 5, 5, 0.5])]
+        locosim = [
+            pid(joint_name=n, p_value=float(p), i_value=0.0, d_value=float(d))
+            for n, p, d in zip(NAMES, [300, 300, 300, 30, 30, 1], [20, 20, 20, 5, 5, 0.5])
+        ]
         self.assertTrue(self.set_pids(locosim).ack)
 
     def test_payload_set_at_run_time_is_weighed_by_the_wrist_sensor(self) -> None:

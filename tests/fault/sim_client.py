@@ -6,6 +6,7 @@ folder first on ``sys.path``) and by ``tests/ros/simulator_node_checker.py``
 UR5's joint order; tool positions in the world frame (m), from Pinocchio's
 model of the same URDF on the measured joint positions.
 """
+
 from __future__ import annotations
 
 import threading
@@ -54,7 +55,9 @@ class RobotModel:
         q = np.asarray(q, dtype=float)
         tau = pin.computeGeneralizedGravity(self._robot.model, self._robot.data, q).copy()
         if payload:
-            jacobian = pin.computeFrameJacobian(self._robot.model, self._robot.data, q, self._tool, pin.LOCAL_WORLD_ALIGNED)
+            jacobian = pin.computeFrameJacobian(
+                self._robot.model, self._robot.data, q, self._tool, pin.LOCAL_WORLD_ALIGNED
+            )
             tau += jacobian[:3].T @ np.array([0.0, 0.0, payload * 9.81])
         return tau
 
@@ -193,8 +196,14 @@ class TopicRecorder:
         self._cond = threading.Condition()
         self.records: dict[str, list] = {topic: [] for topic in topics}
         for topic, record in topics.items():
-            rospy.Subscriber(topic, JointState, self._on_message, callback_args=(topic, record),
-                             queue_size=queue_size, tcp_nodelay=True)
+            rospy.Subscriber(
+                topic,
+                JointState,
+                self._on_message,
+                callback_args=(topic, record),
+                queue_size=queue_size,
+                tcp_nodelay=True,
+            )
 
     def _on_message(self, message: JointState, args: tuple[str, Callable[[JointState], object]]) -> None:
         topic, record = args
@@ -251,7 +260,9 @@ class RosoutRecorder:
 
 def reset_to(q: np.ndarray) -> None:
     """Teleport the arm to ``q`` at rest (held there until the next command)."""
-    response = rospy.ServiceProxy("/pybullet/set_model_configuration", SetModelConfiguration)(NAMES, list(map(float, q)))
+    response = rospy.ServiceProxy("/pybullet/set_model_configuration", SetModelConfiguration)(
+        NAMES, list(map(float, q))
+    )
     if not response.success:
         raise AssertionError(f"set_model_configuration refused: {response.status_message}")
 

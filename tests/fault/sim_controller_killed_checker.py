@@ -20,6 +20,7 @@ measured joint positions:
   then follows its swing again (within a quarter of the amplitude of the
   commanded position).
 """
+
 from __future__ import annotations
 
 import math
@@ -35,7 +36,6 @@ import rospy
 import rostest
 from rosgraph_msgs.msg import Log
 from sensor_msgs.msg import JointState
-
 from sim_client import NAMES, SimulatorTestCase, TopicRecorder, q_of
 
 CONTROLLER = Path(__file__).resolve().with_name("sim_moving_controller.py")
@@ -82,7 +82,9 @@ class TestControllerKilled(SimulatorTestCase):
     def start_controller(self, name: str) -> subprocess.Popen:
         process = subprocess.Popen(
             [sys.executable, str(CONTROLLER), name, str(self.amplitude), str(self.frequency)],
-            env=dict(os.environ), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+            env=dict(os.environ),
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
         )
         self.processes.append(process)
         return process
@@ -134,9 +136,11 @@ class TestControllerKilled(SimulatorTestCase):
         after = [s for s in states if t_ref < s.header.stamp.to_sec() <= end]
         tool_ref = self.model.tool_position(q_of(reference))
         drift = max(np.linalg.norm(self.model.tool_position(q_of(s)) - tool_ref) for s in after)
-        rospy.loginfo(f"after the controller's last command (t = {t_ref:.3f} s): {len(after)} states, tool drift "
-                      f"{drift * 100:.3f} cm; this node had the state of t = "
-                      f"{states[received_at_kill - 1].header.stamp.to_sec():.3f} s at the kill")
+        rospy.loginfo(
+            f"after the controller's last command (t = {t_ref:.3f} s): {len(after)} states, tool drift "
+            f"{drift * 100:.3f} cm; this node had the state of t = "
+            f"{states[received_at_kill - 1].header.stamp.to_sec():.3f} s at the kill"
+        )
         self.assertLess(drift, DRIFT, f"the tool drifted {drift * 100:.2f} cm after the controller's last command")
         self.rosout.wait_for(Log.WARN, "no valid /command", "holding q")
         if not lockstep:
@@ -146,8 +150,9 @@ class TestControllerKilled(SimulatorTestCase):
         restarted_at = self.client.count()
         second = self.start_controller("sim_moving_controller_second")
         name = "/sim_moving_controller_second"
-        self.commands.wait(lambda r: any(caller == name for caller, _ in r[COMMANDS]), f"no /command from {name}",
-                           STARTUP)
+        self.commands.wait(
+            lambda r: any(caller == name for caller, _ in r[COMMANDS]), f"no /command from {name}", STARTUP
+        )
         first_command = _from(self.commands, name)[0]
         # The controller holds its start for HOLD s before it swings: a command seen in that
         # time (this node may connect to the controller late) asks for its start exactly,

@@ -9,6 +9,7 @@ matching velocity and the gravity feed-forward g(q) of Pinocchio's model;
 the other joints hold. One command
 per received joint state, stamped with that state's stamp.
 """
+
 from __future__ import annotations
 
 import math
@@ -17,7 +18,6 @@ import sys
 import numpy as np
 import rospy
 from sensor_msgs.msg import JointState
-
 from sim_client import RobotModel, command, q_of
 
 #: Simulated time the start is held before the swing, s.

@@ -8,14 +8,15 @@ tool, world axes, about the tool0 origin) must read F within 5 % with every
 component's sign right, and no torque; before the push and after it ends
 it reads zero. The simulator's control type is the launch file's.
 """
+
 from __future__ import annotations
 
 import numpy as np
 import rospy
 import rostest
+from sim_client import Q0, SimulatorTestCase, push_request, reset_to
 
 from ros_impedance_controller.srv import ApplyBodyWrench
-from sim_client import Q0, SimulatorTestCase, push_request, reset_to
 
 FORCE = np.array([12.0, -8.0, 20.0])
 #: Push length and the steps averaged at its end, 1 ms each.
@@ -58,7 +59,9 @@ class TestPushWrench(SimulatorTestCase):
         released = self.client.hold(self.model, Q0, 600)
         released_ns = released.header.stamp.to_nsec()
         after = self.mean_wrench(released_ns - 100_000_000, released_ns)
-        self.assertLess(np.linalg.norm(after[:3]), 0.05 * np.linalg.norm(FORCE), f"{control_type}: after the push {after}")
+        self.assertLess(
+            np.linalg.norm(after[:3]), 0.05 * np.linalg.norm(FORCE), f"{control_type}: after the push {after}"
+        )
 
 
 if __name__ == "__main__":

@@ -15,6 +15,7 @@ The first test stops the ROS loop in the middle of a tick, deterministically:
 rospy runs its shutdown hooks inside the SIGINT handler, wherever the loop
 is, and the next command must then be dropped, not raise.
 """
+
 from __future__ import annotations
 
 import os
@@ -27,7 +28,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from lab_tools import (
     LAB_LAUNCH,
     Q0,
@@ -68,8 +68,9 @@ controller.deregister_node()
 def test_shutdown_in_the_middle_of_a_tick_drops_the_command(tmp_path: Path) -> None:
     """The shutdown hook leaves the /command publisher usable: the tick's command is dropped, nothing raises."""
     env = ros_env(free_port(), tmp_path)
-    result = subprocess.run([sys.executable, "-c", MID_TICK_SHUTDOWN], env=env, capture_output=True, text=True,
-                            timeout=WAIT, check=False)
+    result = subprocess.run(
+        [sys.executable, "-c", MID_TICK_SHUTDOWN], env=env, capture_output=True, text=True, timeout=WAIT, check=False
+    )
     assert result.returncode == 0, result.stderr[-3000:]
     woke = float(result.stdout.split()[-2])
     assert woke < 20.0, f"wait_for_state woke {woke} s after the shutdown"
@@ -189,8 +190,9 @@ def test_a_signal_during_the_plots_keeps_the_record_and_the_plots_done(tmp_path:
     assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL, "the SIGTERM handler of the plots stays in force"
 
 
-def _interrupted_run(tmp_path: Path, sim_time: float, arguments: dict[str, str],
-                     terminate_plots: bool) -> tuple[Path, dict, str, float]:
+def _interrupted_run(
+    tmp_path: Path, sim_time: float, arguments: dict[str, str], terminate_plots: bool
+) -> tuple[Path, dict, str, float]:
     """Run the lab (2.3, record) until /clock reaches ``sim_time``, Ctrl-C it; results, summary, output, stop time.
 
     ``terminate_plots``: SIGTERM to the lab node once it reported its record (during its plots, unless
@@ -199,16 +201,25 @@ def _interrupted_run(tmp_path: Path, sim_time: float, arguments: dict[str, str],
     port = free_port()
     env = ros_env(port, tmp_path / "ros_home")
     results = tmp_path / "results"
-    launch = roslaunch(LAB_LAUNCH, {"exercise": "2.3", "record": "true", "results_dir": str(results), **arguments},
-                       env, tmp_path / "roslaunch.log", port=port)
+    launch = roslaunch(
+        LAB_LAUNCH,
+        {"exercise": "2.3", "record": "true", "results_dir": str(results), **arguments},
+        env,
+        tmp_path / "roslaunch.log",
+        port=port,
+    )
     try:
         wait_sim_time(env, sim_time)
         lab = node_pid(env, "/L8_admittance")
         interrupted = time.monotonic()
         launch.interrupt()
         if terminate_plots:
-            wait_for(lambda: "results written to" in launch.output() or launch.popen.poll() is not None, WAIT,
-                     "the lab's record after Ctrl-C", period=0.02)
+            wait_for(
+                lambda: "results written to" in launch.output() or launch.popen.poll() is not None,
+                WAIT,
+                "the lab's record after Ctrl-C",
+                period=0.02,
+            )
             try:
                 os.kill(lab, signal.SIGTERM)
             except ProcessLookupError:
@@ -269,7 +280,7 @@ def test_ctrl_c_writes_complete_results(tmp_path: Path, moment: str) -> None:
     else:
         sim_time, arguments = 4.0, {"push_time": "1.0"}
     terminate = moment == "exercise"
-    results, summary, output, stop_time = _interrupted_run(tmp_path, sim_time, arguments, terminate)
+    results, summary, output, _stop_time = _interrupted_run(tmp_path, sim_time, arguments, terminate)
     _check_complete(results, summary, sim_time, all_plots=not terminate and "escalating to SIGTERM" not in output)
     home_error = float(np.max(np.abs(np.array(summary["final_q"]) - Q0)))
     if moment == "homing":

@@ -16,6 +16,7 @@ stamp for stamp, to the undisturbed run's. Each launch ends by itself with exit 
 the normalised results folder and the headline figures, and shows neither
 roslaunch's "REQUIRED process has died" banner nor any warning.
 """
+
 from __future__ import annotations
 
 import os
@@ -30,7 +31,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 import rosgraph
-
 from lab_tools import LAB_LAUNCH, Process, free_port, read_summary, ros_env, roslaunch, wait_for, wait_sim_time
 
 #: The run: short, the push early (the exercise starts after about 0.9 s of homing).
@@ -103,8 +103,9 @@ def run_lab(folder: Path, control_type: str, disturb: Callable[[dict[str, str], 
     port = free_port()
     env = ros_env(port, folder / "ros_home")
     results = folder / "results" / ".." / "results"
-    process = roslaunch(launch, {"control_type": control_type, "results_dir": results}, env, folder / "roslaunch.log",
-                        port=port)
+    process = roslaunch(
+        launch, {"control_type": control_type, "results_dir": results}, env, folder / "roslaunch.log", port=port
+    )
     try:
         if disturb is not None:
             disturb(env, process)
@@ -147,14 +148,17 @@ def assert_identical(reference: Run, other: Run, label: str) -> int:
     assert common and max(ours) == max(theirs), f"{label}: the runs end at {max(ours)} and {max(theirs)} ns"
     assert len(common) >= 0.9 * len(ours), f"{label}: only {len(common)} of {len(ours)} states in common"
     differ = [stamp for stamp in common if not np.array_equal(ours[stamp], theirs[stamp])]
-    assert not differ, (f"{label}: {len(differ)} of {len(common)} states differ, first at {differ[0] / 1e9} s: "
-                        f"{ours[differ[0]].tolist()} vs {theirs[differ[0]].tolist()}")
+    assert not differ, (
+        f"{label}: {len(differ)} of {len(common)} states differ, first at {differ[0] / 1e9} s: "
+        f"{ours[differ[0]].tolist()} vs {theirs[differ[0]].tolist()}"
+    )
     return len(common)
 
 
 @pytest.mark.parametrize("control_type", ["position", "torque"])
-def test_the_lab_stopped_among_busy_processes_gives_the_undisturbed_run_bit_for_bit(control_type: str,
-                                                                                     tmp_path: Path) -> None:
+def test_the_lab_stopped_among_busy_processes_gives_the_undisturbed_run_bit_for_bit(
+    control_type: str, tmp_path: Path
+) -> None:
     reference = run_lab(tmp_path / "undisturbed", control_type)
     busy = busy_processes()
     try:
@@ -167,5 +171,7 @@ def test_the_lab_stopped_among_busy_processes_gives_the_undisturbed_run_bit_for_
         check_run(run, tmp_path / name)
     assert "lockstep: waiting for the controller's command of step" in disturbed.output, disturbed.output[-5000:]
     compared = assert_identical(reference, disturbed, "disturbed")
-    print(f"{control_type}: {compared} joint states identical bit for bit; ticks {reference.summary['ticks']}, "
-          f"wall time undisturbed {reference.summary['wall_time']:.1f} s, disturbed {disturbed.summary['wall_time']:.1f} s")
+    print(
+        f"{control_type}: {compared} joint states identical bit for bit; ticks {reference.summary['ticks']}, "
+        f"wall time undisturbed {reference.summary['wall_time']:.1f} s, disturbed {disturbed.summary['wall_time']:.1f} s"
+    )

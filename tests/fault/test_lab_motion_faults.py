@@ -7,6 +7,7 @@ joint states are the simulator's, the same values the ROS node publishes on
 finite differences of q), torques against the URDF's effort limits, tool
 positions by forward kinematics.
 """
+
 from __future__ import annotations
 
 import json
@@ -16,8 +17,8 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
-
 from lab_tools import Q0, SPEED_LIMIT, finite_numbers
+
 from lab_exercises.L8_admittance import LabAdmittanceController, load_parameters
 
 BASE = np.array([0.5, 0.35, 1.75])
@@ -77,8 +78,9 @@ def tool_positions(controller: LabAdmittanceController, q: np.ndarray) -> np.nda
 def test_reference_2_m_away(tmp_path: Path, caplog, exercise: str, extra: dict) -> None:
     """IK fails: finite commands, joints under 3.15 rad/s, a warning, ik_success false in summary.json."""
     with caplog.at_level(logging.WARNING, logger="L8_admittance"):
-        controller, summary = run(tmp_path, {"exercise": exercise, "ee_reference": FAR_REFERENCE, "duration": 1.5,
-                                             **extra})
+        controller, summary = run(
+            tmp_path, {"exercise": exercise, "ee_reference": FAR_REFERENCE, "duration": 1.5, **extra}
+        )
     peak = assert_finite_and_slow(controller)
     assert any("IK did not reach" in r.getMessage() for r in caplog.records), "no warning"
     assert summary["ik_success"] is False and summary["ik_failures"] >= 1 and summary["out_of_workspace"] is True
@@ -86,15 +88,19 @@ def test_reference_2_m_away(tmp_path: Path, caplog, exercise: str, extra: dict) 
     reach = np.linalg.norm(final - np.array(FAR_REFERENCE))
     assert summary["final_position_error"] == pytest.approx(reach, abs=1e-3)
     assert reach > 1.0
-    print(f"{exercise}: {summary['ik_failures']} IK failures, peak joint speed {peak:.3f} rad/s, "
-          f"tool {reach:.3f} m short")
+    print(
+        f"{exercise}: {summary['ik_failures']} IK failures, peak joint speed {peak:.3f} rad/s, tool {reach:.3f} m short"
+    )
 
 
 def test_goal_inside_an_obstacle(tmp_path: Path, caplog) -> None:
     """Exercise 3, goal at the cube's centre: a warning, finite torques, slow joints, goal_error reported."""
     with caplog.at_level(logging.WARNING, logger="L8_admittance"):
-        controller, summary = run(tmp_path, {"exercise": "3", "control_type": "torque",
-                                             "des_ee_goal": CUBE_CENTER.tolist(), "duration": 3.0}, torque=True)
+        controller, summary = run(
+            tmp_path,
+            {"exercise": "3", "control_type": "torque", "des_ee_goal": CUBE_CENTER.tolist(), "duration": 3.0},
+            torque=True,
+        )
     peak = assert_finite_and_slow(controller)
     assert any("inside obstacle cube" in r.getMessage() for r in caplog.records), "no warning"
     assert not finite_numbers({k: v for k, v in summary.items() if k != "error"}), finite_numbers(summary)
@@ -104,8 +110,10 @@ def test_goal_inside_an_obstacle(tmp_path: Path, caplog) -> None:
     # The summary is computed at the last measured state, one tick after the last logged one.
     assert summary["goal_error"] == pytest.approx(np.linalg.norm(final - CUBE_CENTER), abs=1e-3)
     assert summary["goal_error"] > 0.125, "tool0 inside the cube"
-    print(f"3: goal inside the cube, goal error {summary['goal_error']:.3f} m, "
-          f"closest control point {summary['min_obstacle_distance']:.3f} m, peak joint speed {peak:.3f} rad/s")
+    print(
+        f"3: goal inside the cube, goal error {summary['goal_error']:.3f} m, "
+        f"closest control point {summary['min_obstacle_distance']:.3f} m, peak joint speed {peak:.3f} rad/s"
+    )
 
 
 # ---------------------------------------------------------------------- 500 N in torque mode
@@ -116,8 +124,18 @@ def test_500_N_push_in_torque_mode(tmp_path: Path) -> None:
     back (0.05 mm measured; 2 s after it, 2.7 mm: the drives bring the arm back along limited set-points).
     """
     force = [300.0, -200.0, 346.0]
-    controller, summary = run(tmp_path, {"exercise": "2.3", "control_type": "torque", "push_force": force,
-                                         "push_time": 0.3, "push_duration": 1.0, "duration": 4.3}, torque=True)
+    controller, summary = run(
+        tmp_path,
+        {
+            "exercise": "2.3",
+            "control_type": "torque",
+            "push_force": force,
+            "push_time": 0.3,
+            "push_duration": 1.0,
+            "duration": 4.3,
+        },
+        torque=True,
+    )
     log = controller.log
     for name in SIGNALS + ("p_reference", "contact_force"):
         assert np.all(np.isfinite(log[name])), f"non-finite {name}"
@@ -135,8 +153,10 @@ def test_500_N_push_in_torque_mode(tmp_path: Path) -> None:
     final = tool_positions(controller, log["q"][-1:])[0]
     assert np.linalg.norm(final - home) < 0.002, f"tool {np.linalg.norm(final - home) * 1000:.2f} mm from home"
     peak = float(np.max(np.abs(log["qd"])))
-    print(f"500 N, torque mode: shift {np.max(shift):.4f} m (limit {limit}), |tau| max {torque.round(1)}, "
-          f"return {np.linalg.norm(final - home) * 1000:.3f} mm, peak joint speed {peak:.2f} rad/s")
+    print(
+        f"500 N, torque mode: shift {np.max(shift):.4f} m (limit {limit}), |tau| max {torque.round(1)}, "
+        f"return {np.linalg.norm(final - home) * 1000:.3f} mm, peak joint speed {peak:.2f} rad/s"
+    )
 
 
 # ---------------------------------------------------------------------- singular wrist
@@ -148,8 +168,9 @@ def test_wrist_singular_start(tmp_path: Path, exercise: str, extra: dict) -> Non
     """q_0 with wrist_2 = 0 (wrist_1 and wrist_3 aligned): the Cartesian exercises keep joint speeds bounded."""
     controller, summary = run(tmp_path, {"exercise": exercise, "q_0": WRIST_SINGULAR, "duration": 1.5, **extra})
     model, data = controller.robot.model, controller.robot.data
-    jacobian = pin.computeFrameJacobian(model, data, np.array(WRIST_SINGULAR), model.getFrameId("tool0"),
-                                        pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+    jacobian = pin.computeFrameJacobian(
+        model, data, np.array(WRIST_SINGULAR), model.getFrameId("tool0"), pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    )
     assert np.linalg.svd(jacobian, compute_uv=False)[-1] < 1e-9, "q_0 is not singular"
     peak = assert_finite_and_slow(controller)
     assert summary["error"] is None

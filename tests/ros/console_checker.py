@@ -13,6 +13,7 @@ are refused and push nothing. The other controls: pause and resume stop
 and restart the simulated clock, "Arm to q0" and the payload are accepted,
 a bad mass and a missing simulator are refused with their reason.
 """
+
 from __future__ import annotations
 
 import json
@@ -44,8 +45,8 @@ from viewer.console_ros import SimulatorControls
 
 # rostest puts only this script's folder on sys.path; the test tools are in tests/tools.
 sys.path.append(str(Path(__file__).resolve().parents[1] / "tools"))
-from headless_browser import HeadlessBrowser  # noqa: E402
-from ros_params import wait_for_param  # noqa: E402
+from headless_browser import HeadlessBrowser
+from ros_params import wait_for_param
 
 WAIT = 300.0
 FORCE_SPEC = "/ur5/contact_force/wrench/force/z"
@@ -100,8 +101,9 @@ class Recorder:
 
 
 def _post(url: str, body: dict, headers: dict[str, str]) -> tuple[int, dict]:
-    request = urllib.request.Request(url, data=json.dumps(body).encode(), method="POST",
-                                     headers={"Content-Type": "application/json", **headers})
+    request = urllib.request.Request(
+        url, data=json.dumps(body).encode(), method="POST", headers={"Content-Type": "application/json", **headers}
+    )
     try:
         with urllib.request.urlopen(request, timeout=20) as answer:
             return answer.status, json.loads(answer.read())
@@ -111,11 +113,16 @@ def _post(url: str, body: dict, headers: dict[str, str]) -> tuple[int, dict]:
 
 def _plot_topics_error(field: str) -> str:
     """What plot_topics says about ``field`` on this master (its error line, without the prefix)."""
-    result = subprocess.run(["rosrun", "robot_control", "plot_topics", field, "--duration", "0.1",
-                             "--output", "/dev/null"], capture_output=True, text=True, timeout=60, check=False)
+    result = subprocess.run(
+        ["rosrun", "robot_control", "plot_topics", field, "--duration", "0.1", "--output", "/dev/null"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
     assert result.returncode == 2, result.stdout + result.stderr
     line = [x for x in result.stderr.splitlines() if x.startswith("plot_topics: error: ")][-1]
-    return line[len("plot_topics: error: "):]
+    return line[len("plot_topics: error: ") :]
 
 
 class ConsoleLabTest(unittest.TestCase):
@@ -132,15 +139,18 @@ class ConsoleLabTest(unittest.TestCase):
         cls.browser.goto(cls.url)
         cls.browser.wait_for(
             f"window.l8console && l8console.state.groups.flat().includes({json.dumps(FORCE_SPEC)})"
-            " && l8console.state.received > 20", WAIT)
+            " && l8console.state.received > 20",
+            WAIT,
+        )
 
     @classmethod
     def tearDownClass(cls) -> None:
         cls.browser.close()
 
     def _series(self, spec: str) -> np.ndarray:
-        data = self.browser.evaluate(f"(() => {{ const s = l8console.state.series.get({json.dumps(spec)});"
-                                     " return s ? [s.t, s.v] : null; })()")
+        data = self.browser.evaluate(
+            f"(() => {{ const s = l8console.state.series.get({json.dumps(spec)}); return s ? [s.t, s.v] : null; }})()"
+        )
         self.assertIsNotNone(data, f"the page does not plot {spec}")
         return np.array(data, dtype=float).T.reshape(-1, 2)
 
@@ -160,11 +170,16 @@ class ConsoleLabTest(unittest.TestCase):
     def test_1_push_steps_the_plotted_force_and_moves_the_tool_by_f_over_k(self) -> None:
         # After the homing (0.86 s) and a settling second.
         self.recorder.wait_until(3.0, WAIT)
-        self.browser.evaluate("(() => { const set = (id, v) => { document.getElementById(id).value = v; };"
-                              f" set('fx', 0); set('fy', 0); set('fz', {PUSH}); set('push-duration', {PUSH_DURATION});"
-                              " document.getElementById('push').click(); return true; })()")
-        status = self.browser.wait_for("(() => { const t = document.getElementById('control-status').textContent;"
-                                       " return t.endsWith('...') ? '' : t; })()", WAIT)
+        self.browser.evaluate(
+            "(() => { const set = (id, v) => { document.getElementById(id).value = v; };"
+            f" set('fx', 0); set('fy', 0); set('fz', {PUSH}); set('push-duration', {PUSH_DURATION});"
+            " document.getElementById('push').click(); return true; })()"
+        )
+        status = self.browser.wait_for(
+            "(() => { const t = document.getElementById('control-status').textContent;"
+            " return t.endsWith('...') ? '' : t; })()",
+            WAIT,
+        )
         self.assertIn("scheduled", status)
         self.assertNotIn("refused", status)
         deadline = time.monotonic() + WAIT
@@ -178,14 +193,20 @@ class ConsoleLabTest(unittest.TestCase):
         onset = pushed[0, 0]
         span = pushed[-1, 0] - onset
         self.assertAlmostEqual(span, PUSH_DURATION, delta=0.01, msg="push length on /ur5/wrench")
-        self.browser.wait_for(f"(() => {{ const s = l8console.state.series.get({json.dumps(FORCE_SPEC)});"
-                              f" return s.t.length && s.t[s.t.length - 1] > {onset + PUSH_DURATION + 0.5}; }})()", WAIT)
+        self.browser.wait_for(
+            f"(() => {{ const s = l8console.state.series.get({json.dumps(FORCE_SPEC)});"
+            f" return s.t.length && s.t[s.t.length - 1] > {onset + PUSH_DURATION + 0.5}; }})()",
+            WAIT,
+        )
         plotted = self._series(FORCE_SPEC)
         before = plotted[(plotted[:, 0] > onset - 1.0) & (plotted[:, 0] < onset)]
         self.assertGreater(len(before), 10, "too few plotted samples before the push")
-        self.assertLess(np.max(np.abs(before[:, 1])), 0.5,
-                        f"plotted force before the push at {onset:.4f} s: {before[np.abs(before[:, 1]) >= 0.5][:5]}; "
-                        f"sensor around it: {force[(force[:, 0] > onset - 0.02) & (force[:, 0] < onset + 0.005)]}")
+        self.assertLess(
+            np.max(np.abs(before[:, 1])),
+            0.5,
+            f"plotted force before the push at {onset:.4f} s: {before[np.abs(before[:, 1]) >= 0.5][:5]}; "
+            f"sensor around it: {force[(force[:, 0] > onset - 0.02) & (force[:, 0] < onset + 0.005)]}",
+        )
         reached = plotted[(plotted[:, 0] >= onset) & (np.abs(plotted[:, 1] - PUSH) < 0.05 * PUSH)]
         self.assertTrue(len(reached), "the plotted force never reached 20 N")
         latency = reached[0, 0] - onset
@@ -236,27 +257,41 @@ class ConsoleLabTest(unittest.TestCase):
 
     def test_2b_bad_field_shows_plot_topics_error(self) -> None:
         expected = _plot_topics_error(BAD_FIELD)
-        self.browser.evaluate(f"(() => {{ document.getElementById('fields').value = {json.dumps(BAD_FIELD)};"
-                              " document.getElementById('plot').click(); return true; })()")
+        self.browser.evaluate(
+            f"(() => {{ document.getElementById('fields').value = {json.dumps(BAD_FIELD)};"
+            " document.getElementById('plot').click(); return true; })()"
+        )
         shown = self.browser.wait_for("document.getElementById('plot-error').textContent", WAIT)
         self.assertEqual(shown, expected)
         self.assertIn("does not exist", shown)
         # The charts keep the fields they had.
         self.assertTrue(self.browser.evaluate(f"l8console.state.groups.flat().includes({json.dumps(FORCE_SPEC)})"))
-        self.browser.evaluate("(() => { document.getElementById('fields').value = '/ur5/joint_states/position';"
-                              " document.getElementById('plot').click(); return true; })()")
-        shown = self.browser.wait_for("(() => { const t = document.getElementById('plot-error').textContent;"
-                                      " return t.includes('/ur5/joint_states/position') ? t : ''; })()", WAIT)
+        self.browser.evaluate(
+            "(() => { document.getElementById('fields').value = '/ur5/joint_states/position';"
+            " document.getElementById('plot').click(); return true; })()"
+        )
+        shown = self.browser.wait_for(
+            "(() => { const t = document.getElementById('plot-error').textContent;"
+            " return t.includes('/ur5/joint_states/position') ? t : ''; })()",
+            WAIT,
+        )
         self.assertIn("is an array (float64[]), not a number", shown)
 
     def _click(self, button: str, **values: object) -> str:
         """Set inputs, click a control, and return the status line once the answer is in."""
-        sets = "".join(f"document.getElementById({json.dumps(k.replace('_', '-'))}).value = {json.dumps(v)};"
-                       for k, v in values.items())
-        self.browser.evaluate(f"(() => {{ {sets} document.getElementById('control-status').textContent = '';"
-                              f" document.getElementById({json.dumps(button)}).click(); return true; }})()")
-        return self.browser.wait_for("(() => { const t = document.getElementById('control-status').textContent;"
-                                     " return t.endsWith('...') ? '' : t; })()", WAIT)
+        sets = "".join(
+            f"document.getElementById({json.dumps(k.replace('_', '-'))}).value = {json.dumps(v)};"
+            for k, v in values.items()
+        )
+        self.browser.evaluate(
+            f"(() => {{ {sets} document.getElementById('control-status').textContent = '';"
+            f" document.getElementById({json.dumps(button)}).click(); return true; }})()"
+        )
+        return self.browser.wait_for(
+            "(() => { const t = document.getElementById('control-status').textContent;"
+            " return t.endsWith('...') ? '' : t; })()",
+            WAIT,
+        )
 
     def test_3_controls_pause_resume_home_payload_and_refusals(self) -> None:
         self.assertIn("physics paused", self._click("pause-physics"))
@@ -285,8 +320,11 @@ class ConsoleLabTest(unittest.TestCase):
         api = f"http://{own}/console/api/control"
         push = {"action": "push", "force": [0.0, 0.0, 50.0], "duration": 1.0}
         started = self.recorder.now()
-        for headers in ({"Origin": "http://evil.example"}, {},
-                        {"Host": f"evil.example:{address.port}", "Origin": f"http://evil.example:{address.port}"}):
+        for headers in (
+            {"Origin": "http://evil.example"},
+            {},
+            {"Host": f"evil.example:{address.port}", "Origin": f"http://evil.example:{address.port}"},
+        ):
             status, answer = _post(api, push, headers)
             self.assertEqual(status, 403, (headers, answer))
             self.assertIn("refused", answer["message"])
@@ -312,7 +350,8 @@ class ConsoleLabTest(unittest.TestCase):
                 " catch (e) { cors = 'blocked'; }"
                 " const ws = await new Promise(r => { const s = new WebSocket('ws://" + own + "/console/ws');"
                 " s.onopen = () => r('open'); s.onerror = () => r('refused'); });"
-                " return [cors, ws]; })()")
+                " return [cors, ws]; })()"
+            )
         finally:
             server.shutdown()
             server.server_close()

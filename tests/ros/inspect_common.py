@@ -1,4 +1,5 @@
 """Shared by the inspect_* rostest nodes: running plot_topics and checking the data it wrote."""
+
 from __future__ import annotations
 
 import os
@@ -16,8 +17,15 @@ FORCE_SPEC = f"{FORCE}/x:y:z"
 FORCE_COLUMNS = [f"{FORCE}/x", f"{FORCE}/y", f"{FORCE}/z"]
 JOINT_COLUMN = "/ur5/joint_states/position[0]"
 #: Lab topics a recorded bag must hold (payload estimate: exercise 2.5 only).
-LAB_TOPICS = ("/command", "/ur5/joint_states", "/ur5/wrench", "/ur5/ee_pose", "/ur5/ee_pose_des",
-              "/ur5/contact_force", "/vis")
+LAB_TOPICS = (
+    "/command",
+    "/ur5/joint_states",
+    "/ur5/wrench",
+    "/ur5/ee_pose",
+    "/ur5/ee_pose_des",
+    "/ur5/contact_force",
+    "/vis",
+)
 #: Relative tolerance on the contact force during the push, and the margin around the push edges, s.
 FORCE_TOLERANCE = 0.05
 EDGE = 0.05
@@ -40,14 +48,25 @@ def free_port() -> int:
 
 def plot_topics(*arguments: str, env: dict | None = None, timeout: float = 60.0) -> subprocess.CompletedProcess:
     """Run ``rosrun robot_control plot_topics ARGUMENTS`` and return its result (output as text)."""
-    return subprocess.run(["rosrun", "robot_control", "plot_topics", *arguments], capture_output=True, text=True,
-                          timeout=timeout, env=env or dict(os.environ), check=False)
+    return subprocess.run(
+        ["rosrun", "robot_control", "plot_topics", *arguments],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env=env or dict(os.environ),
+        check=False,
+    )
 
 
 def start_plot_topics(*arguments: str, env: dict | None = None) -> subprocess.Popen:
     """Start plot_topics in the background (stop it with SIGINT, like Ctrl-C)."""
-    return subprocess.Popen(["rosrun", "robot_control", "plot_topics", *arguments], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=env or dict(os.environ))
+    return subprocess.Popen(
+        ["rosrun", "robot_control", "plot_topics", *arguments],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env or dict(os.environ),
+    )
 
 
 def column(header: list[str], data: np.ndarray, name: str) -> tuple[np.ndarray, np.ndarray]:
@@ -57,8 +76,9 @@ def column(header: list[str], data: np.ndarray, name: str) -> tuple[np.ndarray, 
     return rows[:, 0], rows[:, index]
 
 
-def check_push_csv(test, path: Path, push_force: np.ndarray, push_start: float, push_duration: float,
-                   lossless: bool = True) -> dict:
+def check_push_csv(
+    test, path: Path, push_force: np.ndarray, push_start: float, push_duration: float, lossless: bool = True
+) -> dict:
     """Check a CSV of FORCE_SPEC and JOINT_COLUMN recorded over a push; returns measured figures.
 
     During the push (edges excluded) the force is push_force within FORCE_TOLERANCE of
@@ -85,7 +105,13 @@ def check_push_csv(test, path: Path, push_force: np.ndarray, push_start: float, 
     error_before = float(np.abs(force[before]).max())
     test.assertLess(error_during, bound, f"force during the push off by {error_during:.3f} N (bound {bound:.2f} N)")
     test.assertLess(error_before, bound, f"force before the push: {error_before:.3f} N")
-    return {"force_samples": int(len(t_force)), "joint_samples": int(len(t_joint)),
-            "joint_gaps": int(np.sum(steps > 1)), "error_during": error_during,
-            "mean_during": force[during].mean(axis=0).tolist(), "q0_last": float(q0[-1]),
-            "t_first": float(data[0, 0]), "t_last": float(data[-1, 0])}
+    return {
+        "force_samples": int(len(t_force)),
+        "joint_samples": int(len(t_joint)),
+        "joint_gaps": int(np.sum(steps > 1)),
+        "error_during": error_during,
+        "mean_during": force[during].mean(axis=0).tolist(),
+        "q0_last": float(q0[-1]),
+        "t_first": float(data[0, 0]),
+        "t_last": float(data[-1, 0]),
+    }

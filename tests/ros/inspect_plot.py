@@ -22,6 +22,7 @@ The other bad fields are checked on bags written by tests/unit/test_topic_plot_c
 
 Private parameters: ``workdir``, ``timeout`` (wall s per run).
 """
+
 from __future__ import annotations
 
 import json
@@ -35,8 +36,6 @@ import numpy as np
 import rosbag
 import rospy
 import rostest
-
-from topic_plot.core import read_csv
 from inspect_common import (
     FORCE_SPEC,
     JOINT_COLUMN,
@@ -47,6 +46,8 @@ from inspect_common import (
     start_plot_topics,
     workdir,
 )
+
+from topic_plot.core import read_csv
 
 PUSH_FORCE = np.array([10.0, 0.0, -25.0])
 PUSH_TIME, PUSH_DURATION, DURATION = 0.5, 1.5, 3.0
@@ -67,9 +68,18 @@ def start_lab(results: Path, env: dict, *arguments: str) -> subprocess.Popen:
     results.parent.mkdir(parents=True, exist_ok=True)
     with (results.parent / f"{results.name}.log").open("w") as log:
         return subprocess.Popen(
-            ["roslaunch", str(REPOSITORY / "launch" / "L8_admittance.launch"), "record:=true",
-             f"results_dir:={results}", *arguments],
-            env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+            [
+                "roslaunch",
+                str(REPOSITORY / "launch" / "L8_admittance.launch"),
+                "record:=true",
+                f"results_dir:={results}",
+                *arguments,
+            ],
+            env=env,
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
+        )
 
 
 class PlotAndRecordCheck(unittest.TestCase):
@@ -100,13 +110,39 @@ class PlotAndRecordCheck(unittest.TestCase):
     def test_1_live_and_bag_of_a_lab_that_ends_by_itself(self) -> None:
         results = self.folder / "lab_2_3"
         env = lab_environment()
-        lab = start_lab(results, env, "exercise:=2.3", f"duration:={DURATION}", f"push_time:={PUSH_TIME}",
-                        f"push_duration:={PUSH_DURATION}", f"push_force:=[{','.join(map(str, PUSH_FORCE))}]")
+        lab = start_lab(
+            results,
+            env,
+            "exercise:=2.3",
+            f"duration:={DURATION}",
+            f"push_time:={PUSH_TIME}",
+            f"push_duration:={PUSH_DURATION}",
+            f"push_force:=[{','.join(map(str, PUSH_FORCE))}]",
+        )
         live_csv, short_csv = results / "live.csv", results / "short.csv"
-        live = start_plot_topics(FORCE_SPEC, JOINT_COLUMN, "--wait", "90", "--output", str(results / "live.png"),
-                                 "--csv", str(live_csv), env=env)
-        short = start_plot_topics("/ur5/ee_pose/position/z", "--duration", "1", "--wait", "90",
-                                  "--output", str(results / "short.png"), "--csv", str(short_csv), env=env)
+        live = start_plot_topics(
+            FORCE_SPEC,
+            JOINT_COLUMN,
+            "--wait",
+            "90",
+            "--output",
+            str(results / "live.png"),
+            "--csv",
+            str(live_csv),
+            env=env,
+        )
+        short = start_plot_topics(
+            "/ur5/ee_pose/position/z",
+            "--duration",
+            "1",
+            "--wait",
+            "90",
+            "--output",
+            str(results / "short.png"),
+            "--csv",
+            str(short_csv),
+            env=env,
+        )
         self.assertEqual(lab.wait(timeout=self.timeout), 0, f"roslaunch failed, see {results}.log")
         live.send_signal(signal.SIGINT)
         out, err = live.communicate(timeout=30)
@@ -129,16 +165,28 @@ class PlotAndRecordCheck(unittest.TestCase):
         with self._closed_bag(results, LAB_TOPICS) as bag:
             joint_messages = bag.get_message_count("/ur5/joint_states")
         bag_csv = results / "bag.csv"
-        result = plot_topics("--bag", str(results / "L8.bag"), FORCE_SPEC, JOINT_COLUMN,
-                             "--output", str(results / "bag.png"), "--csv", str(bag_csv))
+        result = plot_topics(
+            "--bag",
+            str(results / "L8.bag"),
+            FORCE_SPEC,
+            JOINT_COLUMN,
+            "--output",
+            str(results / "bag.png"),
+            "--csv",
+            str(bag_csv),
+        )
         self.assertEqual(result.returncode, 0, result.stderr)
         self.assertEqual((results / "bag.png").read_bytes()[:4], b"\x89PNG")
         bag_figures = check_push_csv(self, bag_csv, PUSH_FORCE, push_start, PUSH_DURATION, lossless=False)
         self.assertEqual(bag_figures["joint_samples"], joint_messages)
         self._assert_same_samples(live_csv, bag_csv)
         rospy.loginfo("inspect_plot bag 2.3: %s", bag_figures)
-        self._assert_refused("/ur5/payload_estimate/data", ["/ur5/payload_estimate/data", "topics of L8.bag"],
-                             "--bag", str(results / "L8.bag"))
+        self._assert_refused(
+            "/ur5/payload_estimate/data",
+            ["/ur5/payload_estimate/data", "topics of L8.bag"],
+            "--bag",
+            str(results / "L8.bag"),
+        )
 
     def _assert_same_samples(self, live_csv: Path, bag_csv: Path) -> None:
         """Where both have a sample (same stamp), live and bag hold the same value; the bag lacks few.
@@ -164,8 +212,9 @@ class PlotAndRecordCheck(unittest.TestCase):
             unknown = [t for t, _ in common if t not in live_rows]
             self.assertFalse(unknown, f"{name}: {len(unknown)} bag sample(s) with a stamp the live run never saw")
             np.testing.assert_array_equal(common[:, 1], [live_rows[t] for t in common[:, 0]], err_msg=name)
-            self.assertGreaterEqual(len(common), MIN_BAG_SHARE * live_count,
-                                    f"{name}: the bag has {len(common)} of {live_count} samples")
+            self.assertGreaterEqual(
+                len(common), MIN_BAG_SHARE * live_count, f"{name}: the bag has {len(common)} of {live_count} samples"
+            )
 
     def test_2_bag_of_a_lab_stopped_with_ctrl_c(self) -> None:
         results = self.folder / "lab_2_5"
@@ -173,14 +222,27 @@ class PlotAndRecordCheck(unittest.TestCase):
         lab = start_lab(results, env, "exercise:=2.5")
         try:
             # Estimates start after homing (~0.9 s) and the settling time (1 s): 2.5 s of simulated time sees some.
-            live = plot_topics("/ur5/payload_estimate/data", "--duration", "2.5", "--wait", "90",
-                               "--output", str(results / "payload_live.png"), "--csv", str(results / "live.csv"),
-                               env=env, timeout=self.timeout)
+            live = plot_topics(
+                "/ur5/payload_estimate/data",
+                "--duration",
+                "2.5",
+                "--wait",
+                "90",
+                "--output",
+                str(results / "payload_live.png"),
+                "--csv",
+                str(results / "live.csv"),
+                env=env,
+                timeout=self.timeout,
+            )
             self.assertEqual(live.returncode, 0, live.stderr)
             self.assertGreater(len(read_csv(results / "live.csv")[1]), 10, "too few live payload estimates")
             self.assertTrue((results / "L8.bag.active").exists(), "no L8.bag.active while recording")
-            self._assert_refused("/ur5/contact_forse/wrench/force/x",
-                                 ["/ur5/contact_forse/wrench/force/x", "did you mean /ur5/contact_force"], env=env)
+            self._assert_refused(
+                "/ur5/contact_forse/wrench/force/x",
+                ["/ur5/contact_forse/wrench/force/x", "did you mean /ur5/contact_force"],
+                env=env,
+            )
             self._assert_refused("/ur5/joint_states/name[0]", ["/ur5/joint_states/name[0]", "not a number"], env=env)
         finally:
             os.killpg(lab.pid, signal.SIGINT)
@@ -189,8 +251,15 @@ class PlotAndRecordCheck(unittest.TestCase):
         with self._closed_bag(results, (*LAB_TOPICS, "/ur5/payload_estimate")) as bag:
             end = bag.get_end_time()
         csv_path = results / "payload.csv"
-        result = plot_topics("--bag", str(results / "L8.bag"), "/ur5/payload_estimate/data",
-                             "--output", str(results / "payload.png"), "--csv", str(csv_path))
+        result = plot_topics(
+            "--bag",
+            str(results / "L8.bag"),
+            "/ur5/payload_estimate/data",
+            "--output",
+            str(results / "payload.png"),
+            "--csv",
+            str(csv_path),
+        )
         self.assertEqual(result.returncode, 0, result.stderr)
         header, data = read_csv(csv_path)
         self.assertEqual(header, ["time", "/ur5/payload_estimate/data"])

@@ -12,6 +12,7 @@
 The TF messages are decoded from their own definition (genpy.dynamic), so
 the test needs neither tf2_ros nor tf2_msgs for Python.
 """
+
 from __future__ import annotations
 
 import re
@@ -108,8 +109,11 @@ class RvizTFCheck(unittest.TestCase):
 
     def test_tool0_from_tf_matches_pinocchio(self) -> None:
         rng = np.random.default_rng(8)
-        configurations = [np.array(conf.robot_params["ur5"]["q_0"], dtype=float), np.zeros(6),
-                          *rng.uniform(-np.pi, np.pi, size=(3, 6))]
+        configurations = [
+            np.array(conf.robot_params["ur5"]["q_0"], dtype=float),
+            np.zeros(6),
+            *rng.uniform(-np.pi, np.pi, size=(3, 6)),
+        ]
         frame_id = self.robot.model.getFrameId("tool0")
         self._wait(lambda: self.publisher.get_num_connections() > 0, "robot_state_publisher on /ur5/joint_states")
         self._wait(lambda: "base_link" in self.tf.static and "tool0" in self.tf.static, "the static transforms")

@@ -10,6 +10,7 @@ Private parameters: ``exercise``, ``results_dir``, ``timeout`` (wall s), and the
 exercise's references (``ee_reference``, ``ee_orient_reference``,
 ``poly_type``, ``poly_duration``, ``amplitude``, ``frequency``).
 """
+
 from __future__ import annotations
 
 import json
@@ -205,8 +206,12 @@ class ExerciseCheck(unittest.TestCase):
         moving = (t >= start) & (t <= start + duration + 0.5)
         peak = max(self.tool_speed(qi, qdi) for qi, qdi in zip(q[moving], qd[moving]))
         expected = (1.5 if kind == "cubic" else 1.875) * length / duration
-        self.assertAlmostEqual(peak, expected, delta=0.1 * expected,
-                               msg=f"peak tool speed {peak:.4f} m/s, {kind} polynomial gives {expected:.4f}")
+        self.assertAlmostEqual(
+            peak,
+            expected,
+            delta=0.1 * expected,
+            msg=f"peak tool speed {peak:.4f} m/s, {kind} polynomial gives {expected:.4f}",
+        )
         rospy.loginfo(f"1.5 ({kind}): peak tool speed {peak:.4f} m/s vs {expected:.4f} m/s (L = {length:.3f} m)")
 
     # ------------------------------------------------------------------ section 2
@@ -220,8 +225,9 @@ class ExerciseCheck(unittest.TestCase):
         """Nominal tool position (base frame) at absolute times: FK(q_0), or FK of the 2.4 sinusoid."""
         if str(rospy.get_param("~exercise")) == "2.4":
             amplitude, frequency = float(_param("amplitude", 0.15)), float(_param("frequency", 0.25))
-            return np.array([self.tool(Q0 + amplitude * np.sin(2 * np.pi * frequency * (ti - start))).translation
-                             for ti in t_abs])
+            return np.array(
+                [self.tool(Q0 + amplitude * np.sin(2 * np.pi * frequency * (ti - start))).translation for ti in t_abs]
+            )
         return np.tile(self.tool(Q0).translation, (len(t_abs), 1))
 
     def check_2_3(self, t, q, qd, start) -> None:
@@ -254,8 +260,10 @@ class ExerciseCheck(unittest.TestCase):
         if saturated:
             # Beyond the drives' effort limits the push moves the arm whatever the admittance asks:
             # only the saturation of the shift and the return are the controller's.
-            rospy.loginfo(f"2.x: saturated shift {shift} (|dp| = {np.linalg.norm(shift):.4f} m), "
-                          f"return error {final * 1000:.3f} mm")
+            rospy.loginfo(
+                f"2.x: saturated shift {shift} (|dp| = {np.linalg.norm(shift):.4f} m), "
+                f"return error {final * 1000:.3f} mm"
+            )
             return
         push = (t >= t_off - 1.0) & (t < t_off)
         deflection = np.array([self.tool(qi).translation for qi in q[push]]) - self._nominal(t[push], start)
@@ -263,8 +271,10 @@ class ExerciseCheck(unittest.TestCase):
         cosine = direction @ force / (np.linalg.norm(direction) * np.linalg.norm(force))
         threshold = float(rospy.get_param("~direction_cosine", 0.99))
         self.assertGreater(cosine, threshold, f"tool moved along {direction}, force {force}")
-        rospy.loginfo(f"2.x: contact force {mean_force} N (applied {force}), deflection {direction} m, "
-                      f"return error {final * 1000:.3f} mm")
+        rospy.loginfo(
+            f"2.x: contact force {mean_force} N (applied {force}), deflection {direction} m, "
+            f"return error {final * 1000:.3f} mm"
+        )
 
     check_2_4 = check_2_3
 
@@ -283,8 +293,10 @@ class ExerciseCheck(unittest.TestCase):
         offset = np.array([0.5, 0.35, 1.75])
         error = float(np.linalg.norm(offset + self.tool(q[-1]).translation - goal))
         self.assertLess(error, 0.02, f"tool0 {error * 100:.2f} cm from the goal")
-        obstacles = [lambda p: box_distance(p, np.array([0.125, 0.75, 0.975]), 0.25),
-                     lambda p: cylinder_distance(p, np.array([0.6, 0.25, 1.0]), 0.125, 0.3)]
+        obstacles = [
+            lambda p: box_distance(p, np.array([0.125, 0.75, 0.975]), 0.25),
+            lambda p: cylinder_distance(p, np.array([0.6, 0.25, 1.0]), 0.125, 0.3),
+        ]
         frames = ["tool0", "upper_arm_link_middle", "forearm_link", "forearm_link_middle", "forearm_link_end"]
         ids = [self.robot.model.getFrameId(f) for f in frames]
         closest = np.inf
@@ -302,9 +314,11 @@ class ExerciseCheck(unittest.TestCase):
         """/vis shows the lab text's obstacles (the world file's) and the goal, world frame."""
         with self.recorder_lock():
             markers = dict(self.rec.markers)
-        expected = {("obstacles", 0): (Marker.CUBE, (0.125, 0.75, 0.975), (0.25, 0.25, 0.25)),
-                    ("obstacles", 1): (Marker.CYLINDER, (0.6, 0.25, 1.0), (0.25, 0.25, 0.3)),
-                    ("goal", 0): (Marker.SPHERE, tuple(goal), (0.05, 0.05, 0.05))}
+        expected = {
+            ("obstacles", 0): (Marker.CUBE, (0.125, 0.75, 0.975), (0.25, 0.25, 0.25)),
+            ("obstacles", 1): (Marker.CYLINDER, (0.6, 0.25, 1.0), (0.25, 0.25, 0.3)),
+            ("goal", 0): (Marker.SPHERE, tuple(goal), (0.05, 0.05, 0.05)),
+        }
         for key, (kind, position, scale) in expected.items():
             self.assertIn(key, markers, f"no marker {key} on /vis (got {sorted(markers)})")
             marker = markers[key]

@@ -4,6 +4,7 @@ Shared by the web viewer's tests: ``viewer_checker.py`` (a rostest node of
 this folder) and ``tests/unit/test_viewer_server.py`` (which puts this
 folder on ``sys.path`` itself).
 """
+
 from __future__ import annotations
 
 from pathlib import Path

@@ -8,6 +8,7 @@ by the wrist sensor for exactly its duration, every command gives exactly
 one 1 ms step. The client, the model and the set-up are the fault suites'
 (``tests/fault/sim_client.py``).
 """
+
 from __future__ import annotations
 
 import sys
@@ -26,7 +27,7 @@ from ros_impedance_controller.srv import ApplyBodyWrench, SetModelConfiguration,
 
 # rostest puts only this script's folder on sys.path; the simulator's test client is in the fault suites' folder.
 sys.path.append(str(Path(__file__).resolve().parents[1] / "fault"))
-from sim_client import (  # noqa: E402
+from sim_client import (
     NAMES,
     Q0,
     WAIT,
@@ -81,8 +82,10 @@ class TestSimulatorNode(SimulatorTestCase):
 
     def test_set_pids_acks_valid_gains_and_refuses_negative_ones(self) -> None:
         proxy = rospy.ServiceProxy("/set_pids", set_pids)
-        valid = [pid(joint_name=n, p_value=p, i_value=0.0, d_value=d)
-                 for n, p, d in zip(NAMES, [300, 300, 300, 30, 30, 1], [20, 20, 20, 5, 5, 0.5])]
+        valid = [
+            pid(joint_name=n, p_value=p, i_value=0.0, d_value=d)
+            for n, p, d in zip(NAMES, [300, 300, 300, 30, 30, 1], [20, 20, 20, 5, 5, 0.5])
+        ]
         self.assertTrue(proxy(valid).ack)
         negative = [pid(joint_name="elbow_joint", p_value=-1.0, i_value=0.0, d_value=0.0)]
         self.assertFalse(proxy(negative).ack)
@@ -152,6 +155,7 @@ class TestSimulatorNode(SimulatorTestCase):
         self.assertIn("/ur5/ros_impedance_controller", rosnode.get_node_names())
         previous = client.states[start + 1]
         self.assertEqual(resumed.header.stamp.to_nsec() - previous.header.stamp.to_nsec(), DT_NS)
+
 
 if __name__ == "__main__":
     rostest.rosrun("l8_tests", "simulator_node", TestSimulatorNode)

@@ -9,6 +9,7 @@ must fill most of the 800x600 view. Also: the server listens on
 127.0.0.1 only, markers and trail are in the scene, bad ports give a clear
 message and exit codes, and the lab finishes although a viewer failed.
 """
+
 from __future__ import annotations
 
 import json
@@ -24,16 +25,16 @@ from urllib.parse import urlparse
 import numpy as np
 import rospy
 import rostest
+from net_tools import LOOPBACK_HEX, listening
 from PIL import Image
 
-from net_tools import LOOPBACK_HEX, listening
 from viewer.meshcat_server import LOOPBACK
 from viewer.web_viewer import ROOT, client, scene_paths_expression, scene_ready_expression
 
 # rostest puts only this script's folder on sys.path; the test tools are in tests/tools.
 sys.path.append(str(Path(__file__).resolve().parents[1] / "tools"))
-from headless_browser import HeadlessBrowser  # noqa: E402
-from ros_params import wait_for_param  # noqa: E402
+from headless_browser import HeadlessBrowser
+from ros_params import wait_for_param
 
 #: Wall time allowed for the viewer to come up and for the page to load its scene, s.
 WAIT = 240.0
@@ -68,7 +69,10 @@ def _bbox(mask: np.ndarray) -> tuple[int, int]:
 def _run_viewer(port: str) -> subprocess.CompletedProcess:
     return subprocess.run(
         ["rosrun", "robot_control", "web_viewer_node.py", "__name:=viewer_port_check", f"_viewer_port:={port}"],
-        capture_output=True, text=True, timeout=WAIT, check=False,
+        capture_output=True,
+        text=True,
+        timeout=WAIT,
+        check=False,
     )
 
 
@@ -113,10 +117,17 @@ class ViewerLabTest(unittest.TestCase):
             browser.goto(self.url)
             browser.wait_for(scene_ready_expression(self.mesh_count), WAIT)
             paths_js = scene_paths_expression()
-            wanted = [f"{ROOT}/markers/target/0", f"{ROOT}/markers/reference/0", f"{ROOT}/markers/contact_force/0",
-                      f"{ROOT}/trail"]
-            browser.wait_for(f"(() => {{ const p = {paths_js}; return {json.dumps(wanted)}"
-                             ".every(w => p.some(x => x.startsWith(w))); })()", WAIT)
+            wanted = [
+                f"{ROOT}/markers/target/0",
+                f"{ROOT}/markers/reference/0",
+                f"{ROOT}/markers/contact_force/0",
+                f"{ROOT}/trail",
+            ]
+            browser.wait_for(
+                f"(() => {{ const p = {paths_js}; return {json.dumps(wanted)}"
+                ".every(w => p.some(x => x.startsWith(w))); })()",
+                WAIT,
+            )
             browser.evaluate(TWO_FRAMES_JS)
             full = self._shot(browser, "full")
             tool_x, tool_y = browser.evaluate(TOOL_PIXELS_JS)
@@ -131,7 +142,7 @@ class ViewerLabTest(unittest.TestCase):
         self.assertGreater(robot.mean(), 0.03, "hiding the robot changed almost nothing: is it drawn?")
         x, y = int(round(tool_x)), int(round(tool_y))
         self.assertTrue(0 <= x < WIDTH and 0 <= y < HEIGHT, f"tool projected outside the view at {x}, {y}")
-        window = robot[max(y - 6, 0):y + 7, max(x - 6, 0):x + 7]
+        window = robot[max(y - 6, 0) : y + 7, max(x - 6, 0) : x + 7]
         self.assertGreater(window.mean(), 0.5, f"the pixels at the tool ({x}, {y}) do not show the robot")
         width, height = _bbox(_changed(full, no_arm_no_table))
         self.assertGreater(width, 0.55 * WIDTH, f"arm and table span {width} of {WIDTH} px")

@@ -9,6 +9,7 @@ reference they are tested and benchmarked against. cvxpy is imported when a
 problem is built, so the planner itself does not need it. A tool of the tests
 (``tests/tools``), also used by ``bench/bench_planner.py``.
 """
+
 from __future__ import annotations
 
 from typing import Any

@@ -9,6 +9,7 @@ and captures the viewport as PNG. WebGL runs on SwiftShader (CPU).
 
 A tool of the tests (``tests/tools``), also used by the bench and ``docs/make_viewer_media.py``.
 """
+
 from __future__ import annotations
 
 import base64
@@ -97,8 +98,13 @@ class _Pipe:
         raw, _, self.buffer = self.buffer.partition(b"\0")
         return json.loads(raw)
 
-    def call(self, method: str, params: dict[str, Any] | None = None, session: str | None = None,
-             timeout: float = CALL_TIMEOUT) -> dict[str, Any]:
+    def call(
+        self,
+        method: str,
+        params: dict[str, Any] | None = None,
+        session: str | None = None,
+        timeout: float = CALL_TIMEOUT,
+    ) -> dict[str, Any]:
         """Send a command and return its result; BrowserError on a protocol error."""
         request = self.send(method, params, session)
         deadline = time.monotonic() + timeout
@@ -128,8 +134,16 @@ class HeadlessBrowser:
         # Chromium reads commands on fd 3 and writes answers on fd 4.
         redirect = f'exec 3<&{child_in} 4>&{child_out} {child_in}<&- {child_out}>&-; exec "$0" "$@"'
         self._process = subprocess.Popen(
-            ["/bin/bash", "-c", redirect, browser, *FLAGS, f"--user-data-dir={self._profile.name}",
-             f"--window-size={width},{height}", "about:blank"],
+            [
+                "/bin/bash",
+                "-c",
+                redirect,
+                browser,
+                *FLAGS,
+                f"--user-data-dir={self._profile.name}",
+                f"--window-size={width},{height}",
+                "about:blank",
+            ],
             stdin=subprocess.DEVNULL,
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
@@ -171,7 +185,8 @@ class HeadlessBrowser:
     def evaluate(self, expression: str) -> Any:
         """The value of a JavaScript expression in the page (JSON-serialisable values only)."""
         result = self._pipe.call(
-            "Runtime.evaluate", {"expression": expression, "returnByValue": True, "awaitPromise": True},
+            "Runtime.evaluate",
+            {"expression": expression, "returnByValue": True, "awaitPromise": True},
             session=self._session,
         )
         if "exceptionDetails" in result:
@@ -214,7 +229,7 @@ class HeadlessBrowser:
                 pass
         self._profile.cleanup()
 
-    def __enter__(self) -> "HeadlessBrowser":
+    def __enter__(self) -> HeadlessBrowser:
         return self
 
     def __exit__(self, *exc: object) -> None:

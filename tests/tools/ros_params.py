@@ -1,4 +1,5 @@
 """Waiting for a ROS parameter that a node sets once it is up (the web viewer's ``~url``, ``~console_url``)."""
+
 from __future__ import annotations
 
 import time

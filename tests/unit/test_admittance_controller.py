@@ -1,4 +1,5 @@
 """AdmittanceControl: the lab's discrete model against its closed forms, saturation, guards, IK coupling."""
+
 from __future__ import annotations
 
 import logging

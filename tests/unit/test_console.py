@@ -3,6 +3,7 @@
 The server is the loopback meshcat server with ``console=True``; the viewer
 node's side of its ZeroMQ link is played here by a PAIR socket.
 """
+
 from __future__ import annotations
 
 import asyncio
@@ -20,8 +21,8 @@ import zmq
 from topic_plot.core import SpecSyntaxError, parse_arguments
 from viewer.console import (
     DEFAULT_PLOTS,
-    BurstPacer,
     MAX_PUSH_FORCE,
+    BurstPacer,
     ControlError,
     ControlRequest,
     Decimator,
@@ -39,7 +40,9 @@ def test_presets_are_valid_plot_topics_arguments_and_the_launch_value_wins() -> 
         groups = parse_arguments(split_plot_text(text))
         assert all(path.startswith("/ur5/") for group in groups for path in group), exercise
     assert parse_arguments(split_plot_text(DEFAULT_PLOTS["2.3"])) == [
-        ["/ur5/contact_force/wrench/force/z"], ["/ur5/ee_pose/position/z", "/ur5/ee_pose_des/position/z"]]
+        ["/ur5/contact_force/wrench/force/z"],
+        ["/ur5/ee_pose/position/z", "/ur5/ee_pose_des/position/z"],
+    ]
     assert default_plot("2.3", " /a/x ") == "/a/x"
     assert default_plot("2.5") == DEFAULT_PLOTS["2.5"]
     with pytest.raises(SpecSyntaxError, match="no field given"):
@@ -200,8 +203,11 @@ def test_console_api_relays_same_origin_requests_and_refuses_others(console) -> 
     own = f"{LOOPBACK}:{server.port}"
     api = f"http://{own}/console/api/"
     json_type = {"Content-Type": "application/json"}
-    status, answer = _post(api + "control", {"action": "push", "force": [0, 0, 20], "duration": 1},
-                           {**json_type, "Origin": f"http://{own}"})
+    status, answer = _post(
+        api + "control",
+        {"action": "push", "force": [0, 0, 20], "duration": 1},
+        {**json_type, "Origin": f"http://{own}"},
+    )
     assert (status, answer["ok"], answer["message"]) == (200, True, "done")
     assert node.requests[-1]["control"] == {"action": "push", "force": [0.0, 0.0, 20.0], "duration": 1.0, "mass": 0.0}
     status, answer = _post(api + "plot", {"fields": "/a/x"}, {**json_type, "Origin": f"http://{own}"})
@@ -212,8 +218,12 @@ def test_console_api_relays_same_origin_requests_and_refuses_others(console) -> 
         (json_type, {"action": "pause"}, 403, "no Origin"),
         ({**json_type, "Host": "evil.example", "Origin": "http://evil.example"}, {"action": "pause"}, 403, "loopback"),
         ({"Content-Type": "text/plain", "Origin": f"http://{own}"}, {"action": "pause"}, 415, "JSON"),
-        ({**json_type, "Origin": f"http://{own}"}, {"action": "push", "force": [0, 0, 1e6], "duration": 1}, 400,
-         "stronger than"),
+        (
+            {**json_type, "Origin": f"http://{own}"},
+            {"action": "push", "force": [0, 0, 1e6], "duration": 1},
+            400,
+            "stronger than",
+        ),
         ({**json_type, "Origin": f"http://{own}"}, b"{not json", 400, "malformed JSON"),
     ]
     for headers, body, code, message in refused:
@@ -247,8 +257,9 @@ def test_console_websocket_broadcasts_to_same_origin_pages_only(console) -> None
         ws.close()
         return received
 
-    assert asyncio.run(late_page()) == [fields, {"type": "data", "series": {"/a/x": [[1.0], [2.0]]}}], \
+    assert asyncio.run(late_page()) == [fields, {"type": "data", "series": {"/a/x": [[1.0], [2.0]]}}], (
         "a page that connects later gets the fields and the samples so far"
+    )
 
     async def foreign(headers: dict[str, str]) -> None:
         request = tornado.httpclient.HTTPRequest(f"ws://{own}/console/ws", headers=headers)

@@ -1,4 +1,5 @@
 """FieldEvaluation's derived quantities on a hand-made snapshot: 2 control points, 2 obstacles."""
+
 from __future__ import annotations
 
 import numpy as np

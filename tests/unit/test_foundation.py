@@ -1,4 +1,5 @@
 """Foundation: the mounted UR5 model, the lab's parameters and Locosim's service definition."""
+
 from __future__ import annotations
 
 import subprocess
@@ -61,9 +62,14 @@ def test_control_points_lie_on_the_links(robot: pin.RobotWrapper) -> None:
     """upper_arm_link_middle halfway along the upper arm, forearm_link_end at the wrist."""
     model, data = robot.model, robot.data
     pin.framesForwardKinematics(model, data, LAB_Q0)
-    pos = {f: data.oMf[model.getFrameId(f)].translation for f in ("forearm_link", "forearm_link_middle", "forearm_link_end", "wrist_1_link")}
+    pos = {
+        f: data.oMf[model.getFrameId(f)].translation
+        for f in ("forearm_link", "forearm_link_middle", "forearm_link_end", "wrist_1_link")
+    }
     np.testing.assert_allclose(pos["forearm_link_end"], pos["wrist_1_link"], atol=1e-12)
-    np.testing.assert_allclose(pos["forearm_link_middle"], 0.5 * (pos["forearm_link"] + pos["forearm_link_end"]), atol=1e-12)
+    np.testing.assert_allclose(
+        pos["forearm_link_middle"], 0.5 * (pos["forearm_link"] + pos["forearm_link_end"]), atol=1e-12
+    )
 
 
 def test_tool0_fk_matches_dh_and_mount(robot: pin.RobotWrapper) -> None:
@@ -100,8 +106,21 @@ def test_lab_target_is_reachable(robot: pin.RobotWrapper) -> None:
 
 def test_params_values() -> None:
     p = conf.robot_params["ur5"]
-    for key in ("dt", "kp", "kd", "ki", "q_0", "joint_names", "ee_frame", "real_robot",
-                "control_type", "spawn_x", "spawn_y", "spawn_z", "buffer_size"):
+    for key in (
+        "dt",
+        "kp",
+        "kd",
+        "ki",
+        "q_0",
+        "joint_names",
+        "ee_frame",
+        "real_robot",
+        "control_type",
+        "spawn_x",
+        "spawn_y",
+        "spawn_z",
+        "buffer_size",
+    ):
         assert key in p, key
     # Locosim keys that would do nothing here are not offered (the lab refuses them by name).
     assert not {"control_mode", "gripper_sim", "w_postural"} & set(p)
@@ -125,9 +144,7 @@ def test_set_pids_md5_is_locosims() -> None:
 def test_urdf_is_generator_output() -> None:
     """robot_urdf/ur5.urdf is exactly what the committed generator writes (deterministic)."""
     root = repository_root()
-    result = subprocess.run(
-        [sys.executable, str(root / "robot_urdf" / "generate_ur5_urdf.py"), "--check"], check=False
-    )
+    result = subprocess.run([sys.executable, str(root / "robot_urdf" / "generate_ur5_urdf.py"), "--check"], check=False)
     assert result.returncode == 0, "robot_urdf/ur5.urdf is stale: run robot_urdf/generate_ur5_urdf.py"
 
 

@@ -1,4 +1,5 @@
 """The IK's numerics (ik_numerics) against independent computations: finite differences, eigh, brute force."""
+
 from __future__ import annotations
 
 import math

@@ -1,4 +1,5 @@
 """robotKinematics: accuracy, postural task, 6D task, unreachable targets, singular starts, wrapping."""
+
 from __future__ import annotations
 
 import math
@@ -86,14 +87,20 @@ def test_lab_target_is_the_constrained_posture_optimum(robot: pin.RobotWrapper, 
     def constraint(x: np.ndarray) -> np.ndarray:
         return _pose(robot, x).translation - LAB_TARGET
 
-    ref = minimize(lambda x: 0.5 * np.sum((x - LAB_Q0) ** 2), LAB_Q0, jac=lambda x: x - LAB_Q0,
-                   constraints=[{"type": "eq", "fun": constraint}], method="SLSQP",
-                   options={"ftol": 1e-14, "maxiter": 500})
+    ref = minimize(
+        lambda x: 0.5 * np.sum((x - LAB_Q0) ** 2),
+        LAB_Q0,
+        jac=lambda x: x - LAB_Q0,
+        constraints=[{"type": "eq", "fun": constraint}],
+        method="SLSQP",
+        options={"ftol": 1e-14, "maxiter": 500},
+    )
     assert ref.success
     np.testing.assert_allclose(q, ref.x, atol=1e-6)
     # First-order optimality: q - q0 has no component in the null space of J.
-    J = pin.computeFrameJacobian(robot.model, robot.data, q, robot.model.getFrameId("tool0"),
-                                 pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)[:3]
+    J = pin.computeFrameJacobian(
+        robot.model, robot.data, q, robot.model.getFrameId("tool0"), pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    )[:3]
     null_basis = np.linalg.svd(J)[2][3:]
     assert np.linalg.norm(null_basis @ (q - LAB_Q0)) < 1e-6
 
@@ -106,8 +113,9 @@ def test_postural_task_pulls_the_solution_toward_the_posture(robot: pin.RobotWra
         q_free, ok_free, _ = ik.endeffectorInverseKinematicsLineSearch(target, "tool0", LAB_Q0, postural_task=False)
         assert ok_free
         for q_posture in (LAB_Q0, q_true + rng.uniform(-0.5, 0.5, 6)):
-            q_post, ok_post, _ = ik.endeffectorInverseKinematicsLineSearch(target, "tool0", LAB_Q0,
-                                                                           q_postural=q_posture)
+            q_post, ok_post, _ = ik.endeffectorInverseKinematicsLineSearch(
+                target, "tool0", LAB_Q0, q_postural=q_posture
+            )
             assert ok_post
             assert np.linalg.norm(q_post - q_posture) < np.linalg.norm(q_free - q_posture)
 
@@ -121,8 +129,9 @@ def test_w_postural_is_accepted_and_changes_nothing(robot: pin.RobotWrapper, ik:
     expected = ik.endeffectorInverseKinematicsLineSearch(LAB_TARGET, "tool0", LAB_Q0, q_postural=LAB_Q0)
     for weight in (0.0, 1e-3, 0.1, 10.0):
         fresh = robotKinematics(robot, "tool0")
-        q, ok, out = fresh.endeffectorInverseKinematicsLineSearch(LAB_TARGET, "tool0", LAB_Q0, w_postural=weight,
-                                                                  q_postural=LAB_Q0)
+        q, ok, out = fresh.endeffectorInverseKinematicsLineSearch(
+            LAB_TARGET, "tool0", LAB_Q0, w_postural=weight, q_postural=LAB_Q0
+        )
         np.testing.assert_array_equal(q, expected[0])
         assert (ok, out) == expected[1:]
     for weight in (-1e-3, math.nan):
@@ -149,8 +158,9 @@ def test_unreachable_target_gives_the_closest_stretched_configuration(
     direction = np.array([0.6, 0.5, -0.62])
     direction /= np.linalg.norm(direction)
     target = shoulder + 2.0 * direction
-    q, ok, out = ik.endeffectorInverseKinematicsLineSearch(target, "tool0", LAB_Q0, postural_task=postural,
-                                                           q_postural=LAB_Q0)
+    q, ok, out = ik.endeffectorInverseKinematicsLineSearch(
+        target, "tool0", LAB_Q0, postural_task=postural, q_postural=LAB_Q0
+    )
     assert not ok and out
     assert np.all(np.isfinite(q))
     reached = _pose(robot, q).translation
@@ -163,8 +173,9 @@ def test_unreachable_target_gives_the_closest_stretched_configuration(
         return _pose(robot, x).translation - target
 
     rng = np.random.default_rng(14)
-    best = min(np.linalg.norm(least_squares(residual, start).fun)
-               for start in [LAB_Q0, *rng.uniform(-np.pi, np.pi, (4, 6))])
+    best = min(
+        np.linalg.norm(least_squares(residual, start).fun) for start in [LAB_Q0, *rng.uniform(-np.pi, np.pi, (4, 6))]
+    )
     assert np.linalg.norm(reached - target) <= best + 1e-6
 
 
@@ -175,8 +186,9 @@ def test_damped_step_is_bounded_at_a_singular_wrist(robot: pin.RobotWrapper) -> 
     ik = robotKinematics(robot, "tool0", settings)
     q_start = np.array([0.3, -1.2, 1.1, -1.0, 0.0, 0.5])
     start = _pose(robot, q_start)
-    J = pin.computeFrameJacobian(robot.model, robot.data, q_start, robot.model.getFrameId("tool0"),
-                                 pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+    J = pin.computeFrameJacobian(
+        robot.model, robot.data, q_start, robot.model.getFrameId("tool0"), pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    )
     sigma = np.linalg.svd(J, compute_uv=False)
     assert sigma[-1] < 1e-12
     # Goal rotated about the direction the aligned wrist cannot produce, and shifted 1 cm.
@@ -199,11 +211,9 @@ def test_singular_starts_converge(robot: pin.RobotWrapper, ik: robotKinematics) 
             q_start = rng.uniform(-2.0, 2.0, 6)
             q_start[joint] = 0.0
             goal = _pose(robot, q_start + rng.uniform(-0.3, 0.3, 6))
-            q, ok, _ = ik.endeffectorFrameInverseKinematicsLineSearch(goal.translation, goal.rotation, "tool0",
-                                                                     q_start)
+            q, ok, _ = ik.endeffectorFrameInverseKinematicsLineSearch(goal.translation, goal.rotation, "tool0", q_start)
             assert ok, (joint, q_start)
-            q, ok, _ = ik.endeffectorInverseKinematicsLineSearch(goal.translation, "tool0", q_start,
-                                                                 q_postural=LAB_Q0)
+            q, ok, _ = ik.endeffectorInverseKinematicsLineSearch(goal.translation, "tool0", q_start, q_postural=LAB_Q0)
             assert ok, (joint, q_start)
             assert np.linalg.norm(_pose(robot, q).translation - goal.translation) < ACCURACY
 
@@ -212,8 +222,9 @@ def test_warm_started_ticks_on_a_moving_target(robot: pin.RobotWrapper, ik: robo
     """Exercise 2.4's reference (q0 + 0.15 sin(2 pi 0.25 t)) through FK at 1 kHz: 1-2 Newton iterations per tick,
     every tick within accuracy, and no drift: back at the start target, the same configuration."""
     dt = 1e-3
-    q, ok, _ = ik.endeffectorInverseKinematicsLineSearch(_pose(robot, LAB_Q0).translation, "tool0", LAB_Q0,
-                                                         q_postural=LAB_Q0)
+    q, ok, _ = ik.endeffectorInverseKinematicsLineSearch(
+        _pose(robot, LAB_Q0).translation, "tool0", LAB_Q0, q_postural=LAB_Q0
+    )
     assert ok
     q_first = q.copy()
     for k in range(1, 4001):
@@ -241,9 +252,17 @@ def test_call_at_the_verified_optimum_answers_as_a_full_solve(
     monkeypatch.setattr(pin, "computeFrameJacobian", lambda *args: jacobians.append(1) or original(*args))
     posture = LAB_Q0 + 0.05
     # (target, posture, whether the call may skip the Jacobian: None when it depends on how the last call ended)
-    calls = [(target, LAB_Q0, True), (target + 3e-8, LAB_Q0, True), (target - 4e-8, LAB_Q0, True),
-             (target, posture, False), (target, posture, None), (target, LAB_Q0, False),
-             (target + 1e-5, LAB_Q0, False), (target + 2e-5, LAB_Q0, None), (target + 2e-5, LAB_Q0, None)]
+    calls = [
+        (target, LAB_Q0, True),
+        (target + 3e-8, LAB_Q0, True),
+        (target - 4e-8, LAB_Q0, True),
+        (target, posture, False),
+        (target, posture, None),
+        (target, LAB_Q0, False),
+        (target + 1e-5, LAB_Q0, False),
+        (target + 2e-5, LAB_Q0, None),
+        (target + 2e-5, LAB_Q0, None),
+    ]
     for goal, q_postural, skips in calls:
         before = len(jacobians)
         fresh = robotKinematics(robot, "tool0", settings)

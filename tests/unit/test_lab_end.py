@@ -1,4 +1,5 @@
 """The end of a lab run: its exit status for ``make run``, its headline figures, its progress lines (no ROS)."""
+
 from __future__ import annotations
 
 import json
@@ -11,8 +12,16 @@ from lab_exercises.L8_check_run import main, run_status
 
 
 def _summary(**figures) -> dict:
-    data = {"exercise": "2.3", "sim_time": 11.0, "wall_time": 5.5, "real_time_factor": 2.0, "ticks": 11000,
-            "missed_ticks": 0, "error": None, "final_joint_error": 1e-6}
+    data = {
+        "exercise": "2.3",
+        "sim_time": 11.0,
+        "wall_time": 5.5,
+        "real_time_factor": 2.0,
+        "ticks": 11000,
+        "missed_ticks": 0,
+        "error": None,
+        "final_joint_error": 1e-6,
+    }
     data.update(figures)
     return data
 
@@ -30,10 +39,19 @@ def test_run_status_is_the_summarys_error(tmp_path: Path, capsys) -> None:
 
 
 def test_headline_gives_the_pace_and_the_push_figures() -> None:
-    lines = headline(_summary(contact_force=[0.0, 0.0, 30.0], admittance_shift=[0.0, 0.0, 0.03],
-                              deflection=[0.0, 0.0, 0.0299], return_error=2.7e-7))
+    lines = headline(
+        _summary(
+            contact_force=[0.0, 0.0, 30.0],
+            admittance_shift=[0.0, 0.0, 0.03],
+            deflection=[0.0, 0.0, 0.0299],
+            return_error=2.7e-7,
+        )
+    )
     assert lines[0] == "2.3: 11.00 s simulated in 5.5 s (2.00x real time), 11000 ticks, 0 missed"
-    assert "contact force (0.0, 0.0, 30.0) N, admittance shift (0.0, 0.0, 30.0) mm, deflection (0.0, 0.0, 29.9) mm" in lines[1]
+    assert (
+        "contact force (0.0, 0.0, 30.0) N, admittance shift (0.0, 0.0, 30.0) mm, deflection (0.0, 0.0, 29.9) mm"
+        in lines[1]
+    )
     assert lines[2] == "2.3: 2 s after the push the tool is 0.27 um from the set-point"
     failed = headline(_summary(error="the simulator refused the PD gains"))
     assert failed[-1] == "2.3: stopped: the simulator refused the PD gains"

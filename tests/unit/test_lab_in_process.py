@@ -4,6 +4,7 @@ The full exercise checks run over ROS (tests/ros/lab_*.test); these are the
 fast ones: refusals of bad configuration and homing (the set-point limiter:
 test_set_point_limiter.py).
 """
+
 from __future__ import annotations
 
 import json
@@ -53,12 +54,20 @@ def test_scalar_gain_means_times_identity_and_lists_parse() -> None:
 
 
 def test_check_config_command_exits_non_zero_with_the_reason() -> None:
-    result = subprocess.run([sys.executable, "-m", "lab_exercises.L8_check_config", "exercise=2.3", "Kx=-1"],
-                            capture_output=True, text=True, check=False)
+    result = subprocess.run(
+        [sys.executable, "-m", "lab_exercises.L8_check_config", "exercise=2.3", "Kx=-1"],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
     assert result.returncode == 2
     assert "Kx" in result.stderr
-    ok = subprocess.run([sys.executable, "-m", "lab_exercises.L8_check_config", "exercise=2.3", "Kx=", "Dx=200"],
-                        capture_output=True, text=True, check=False)
+    ok = subprocess.run(
+        [sys.executable, "-m", "lab_exercises.L8_check_config", "exercise=2.3", "Kx=", "Dx=200"],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
     assert ok.returncode == 0, ok.stderr
 
 
@@ -75,10 +84,17 @@ def _push_deflection(stiffness: float, tmp_path) -> np.ndarray:
     """Mean tool deflection (m, base frame) over the last second of a push, from the logged joint states."""
     import pinocchio as pin
 
-    from lab_exercises.L8_admittance import LabAdmittanceController, SIMULATOR_START
+    from lab_exercises.L8_admittance import SIMULATOR_START, LabAdmittanceController
 
-    values = {"exercise": "2.3", "Kx": stiffness, "push_force": [12.0, -8.0, 20.0], "push_time": 0.5,
-              "push_duration": 2.0, "duration": 2.6, "results_dir": str(tmp_path / f"K{stiffness:g}")}
+    values = {
+        "exercise": "2.3",
+        "Kx": stiffness,
+        "push_force": [12.0, -8.0, 20.0],
+        "push_time": 0.5,
+        "push_duration": 2.0,
+        "duration": 2.6,
+        "results_dir": str(tmp_path / f"K{stiffness:g}"),
+    }
     lab, robot = _load(values)
     controller = LabAdmittanceController(lab, robot, "in_process", {"q_init": SIMULATOR_START.copy()})
     controller.startSimulator("tavolo", use_torque_control=False)
@@ -115,8 +131,15 @@ def test_potential_fields_reach_another_goal(tmp_path) -> None:
     robot = getRobotModel()
     q_goal = Q0 + np.array([1.0, 0, 0, 0, 0, 0])
     goal = np.array([0.5, 0.35, 1.75]) + robot.framePlacement(q_goal, robot.model.getFrameId("tool0")).translation
-    summary = run_lab({"exercise": "3", "control_type": "torque", "des_ee_goal": goal.tolist(), "duration": 25.0,
-                       "results_dir": str(tmp_path)})
+    summary = run_lab(
+        {
+            "exercise": "3",
+            "control_type": "torque",
+            "des_ee_goal": goal.tolist(),
+            "duration": 25.0,
+            "results_dir": str(tmp_path),
+        }
+    )
     assert summary["goal_error"] < 0.02
     assert summary["min_obstacle_distance"] > 0.02
 

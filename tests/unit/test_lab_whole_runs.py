@@ -16,6 +16,7 @@ Durations are shortened where the exercise allows it (the checks hold for
 any duration: the motion of each exercise is in its first seconds). Each
 case is its own test, so pytest-xdist can spread them over workers.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -112,8 +113,9 @@ def run_case(case: Case, folder, monkeypatch) -> Run:
     if lab["payload_mass"] > 0.0:
         options["payload_mass"] = lab["payload_mass"]
     controller = LabAdmittanceController(lab, robot, "in_process", options)
-    controller.startSimulator("tavolo_obstacles" if case.exercise == "3" else "tavolo",
-                              use_torque_control=case.control_type == "torque")
+    controller.startSimulator(
+        "tavolo_obstacles" if case.exercise == "3" else "tavolo", use_torque_control=case.control_type == "torque"
+    )
     controller.loadModelAndPublishers()
     simulator = controller.transport.simulator
     states, commands = [], []
@@ -140,8 +142,11 @@ def run_case(case: Case, folder, monkeypatch) -> Run:
     finally:
         controller.deregister_node()
     push_start = summary["exercise_start"] + lab["push_time"]
-    push = (float(np.linalg.norm(lab["push_force"])) if case.exercise in ("2.3", "2.4") else 0.0,
-            push_start, push_start + lab["push_duration"])
+    push = (
+        float(np.linalg.norm(lab["push_force"])) if case.exercise in ("2.3", "2.4") else 0.0,
+        push_start,
+        push_start + lab["push_duration"],
+    )
     return Run(
         time=np.array([s.time for s in states]),
         q=np.array([s.q for s in states]),

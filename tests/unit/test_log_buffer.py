@@ -1,4 +1,5 @@
 """LogBuffer against the plain record it stands for: a list of rows stacked at the end."""
+
 from __future__ import annotations
 
 import numpy as np

@@ -1,4 +1,5 @@
 """math_tools: Euler angles, skew, orientation error and Euler-rate maps vs independent constructions."""
+
 from __future__ import annotations
 
 import numpy as np

@@ -11,6 +11,7 @@ With the default damping (2, 2, 2, 0.5, 0.5, 0.05) N m s/rad the explicit
 largest eigenvalue of dt M^-1 B is below 0.01 along the runs (the limit is 2);
 ``test_explicit_damping_is_stable_at_1ms`` checks it.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass

@@ -1,4 +1,5 @@
 """Attractive (eq. 3) and repulsive (eqs. 4-5) fields: values, continuity, f = -grad U."""
+
 from __future__ import annotations
 
 import dataclasses

@@ -6,10 +6,16 @@ certificate (feasibility + normal-cone residual, which bounds the error of a
 projection) for the cylinder; the variational inequality <p - y, z - y> <= 0
 over sampled z in the obstacle.
 """
+
 from __future__ import annotations
 
 import numpy as np
 import pytest
+from convex_program import (  # tests/tools, on sys.path by tests/conftest.py
+    TIGHT_CLARABEL,
+    ParametricClosestPoint,
+    solve_closest_point,
+)
 from scipy.optimize import lsq_linear, nnls
 
 from base_controllers.components.obstacle_avoidance.convex_obstacles import (
@@ -19,11 +25,6 @@ from base_controllers.components.obstacle_avoidance.convex_obstacles import (
 )
 from base_controllers.components.obstacle_avoidance.obstacle_collection import ObstacleCollection
 from base_controllers.components.obstacle_avoidance.vertical_prisms import UNBOUNDED, VerticalPrisms
-from convex_program import (  # tests/tools, on sys.path by tests/conftest.py
-    TIGHT_CLARABEL,
-    ParametricClosestPoint,
-    solve_closest_point,
-)
 
 # The lab's obstacles, world frame (ERRATA: Locosim's values).
 CUBE = BoxObstacle.cube(0.25, np.array([0.125, 0.75, 0.975]))

@@ -1,4 +1,5 @@
 """The planner: kinematics, tau = sum J^T f + g - B qd against virtual work, bookkeeping, errors."""
+
 from __future__ import annotations
 
 import numpy as np

@@ -1,4 +1,5 @@
 """The one parameter parser and the one finite check: accepted forms, and refusals that name the parameter."""
+
 from __future__ import annotations
 
 import math
@@ -13,9 +14,18 @@ from ros_impedance_controller.parameter_parsing import as_bool, as_list, as_numb
 from viewer.console import ControlError, ControlRequest
 
 
-@pytest.mark.parametrize("value, expected", [
-    (True, True), (False, False), ("true", True), (" False ", False), ("TRUE", True), (1, True), (0, False),
-])
+@pytest.mark.parametrize(
+    "value, expected",
+    [
+        (True, True),
+        (False, False),
+        ("true", True),
+        (" False ", False),
+        ("TRUE", True),
+        (1, True),
+        (0, False),
+    ],
+)
 def test_as_bool_accepts_booleans_their_text_and_0_1(value: object, expected: bool) -> None:
     assert as_bool("parameter gui", value) is expected
 
@@ -38,14 +48,17 @@ def test_as_number_accepts_numbers_and_numeric_text(value: object, expected: flo
     assert as_number("parameter dt", value) == expected
 
 
-@pytest.mark.parametrize("value, words", [
-    ("fast", "must be a number, got 'fast'"),
-    (True, "must be a number, got True"),
-    (None, "must be a number, got None"),
-    ([1.0], "must be a number, got [1.0]"),
-    ("nan", "must be finite, got 'nan'"),
-    (math.inf, "must be finite, got inf"),
-])
+@pytest.mark.parametrize(
+    "value, words",
+    [
+        ("fast", "must be a number, got 'fast'"),
+        (True, "must be a number, got True"),
+        (None, "must be a number, got None"),
+        ([1.0], "must be a number, got [1.0]"),
+        ("nan", "must be finite, got 'nan'"),
+        (math.inf, "must be finite, got inf"),
+    ],
+)
 def test_as_number_refuses_naming_the_parameter(value: object, words: str) -> None:
     with pytest.raises(ParameterError) as error:
         as_number("parameter loop_hz", value)
@@ -74,7 +87,7 @@ def test_yaml_text_errors_name_the_parameter() -> None:
 def test_the_error_class_is_the_callers() -> None:
     with pytest.raises(ControlError, match="push duration"):
         as_number("push duration (s)", "x", error=ControlError)
-    with pytest.raises(ControlError, match="^payload mass \\(kg\\) must be a number, got True$"):
+    with pytest.raises(ControlError, match=r"^payload mass \(kg\) must be a number, got True$"):
         ControlRequest.parse({"action": "payload", "mass": True})
 
 

@@ -1,4 +1,5 @@
 """Contact force from joint torques and the Kalman payload estimate, against an arm model carrying the mass."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -21,8 +22,9 @@ def robot() -> pin.RobotWrapper:
     return getRobotModel("ur5")
 
 
-def _with_point_mass(robot: pin.RobotWrapper, mass: float,
-                     offset: np.ndarray | None = None) -> tuple[pin.Model, pin.Data]:
+def _with_point_mass(
+    robot: pin.RobotWrapper, mass: float, offset: np.ndarray | None = None
+) -> tuple[pin.Model, pin.Data]:
     """Copy of the model with a point mass rigidly attached at tool0 (+ offset in tool0's frame),
     added to the inertia of tool0's parent joint."""
     model = robot.model.copy()
@@ -57,8 +59,9 @@ def test_moving_arm_force_includes_the_payload_inertia(robot: pin.RobotWrapper) 
     data = robot.model.createData()
     pin.forwardKinematics(robot.model, data, q, qd, np.zeros(6))
     pin.updateFramePlacements(robot.model, data)
-    acc = pin.getFrameClassicalAcceleration(robot.model, data, robot.model.getFrameId("tool0"),
-                                            pin.ReferenceFrame.LOCAL_WORLD_ALIGNED).linear
+    acc = pin.getFrameClassicalAcceleration(
+        robot.model, data, robot.model.getFrameId("tool0"), pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    ).linear
     np.testing.assert_allclose(F, mass * (robot.model.gravity.linear - acc), atol=1e-9)
     # Ignoring qd would be wrong by the centripetal part.
     assert np.linalg.norm(estimateContactForce(robot, q, tau) - F) > 1e-2
@@ -77,8 +80,9 @@ def test_off_centre_payload_needs_the_6d_pseudo_inverse(robot: pin.RobotWrapper)
     R = robot.data.oMf[robot.model.getFrameId("tool0")].rotation
     np.testing.assert_allclose(w[3:], np.cross(R @ offset, [0.0, 0.0, -mass * GRAVITY]), atol=1e-9)
     # The lab's 3D form (J_lin^T)^+ reads the moment as force.
-    J = pin.computeFrameJacobian(robot.model, robot.data, q, robot.model.getFrameId("tool0"),
-                                 pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+    J = pin.computeFrameJacobian(
+        robot.model, robot.data, q, robot.model.getFrameId("tool0"), pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    )
     F_3d = np.linalg.pinv(J[:3].T) @ (pin.computeGeneralizedGravity(robot.model, robot.data, q) - tau)
     assert np.linalg.norm(F_3d - w[:3]) > 0.1
 

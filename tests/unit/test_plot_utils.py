@@ -1,4 +1,5 @@
 """Locosim-style plots: the PNG written, and the data on each axis equal to the arrays given."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -66,10 +67,15 @@ def test_plot_endeff_and_admittance_tracking_put_each_axis_in_its_subplot(tmp_pa
     endeff, tracking = figures
     for i in range(3):
         assert [line.get_ydata().tolist() for line in endeff.axes[i].get_lines()] == [
-            reference[:, i].tolist(), actual[:, i].tolist()]
+            reference[:, i].tolist(),
+            actual[:, i].tolist(),
+        ]
         position_ax, force_ax = tracking.axes[2 * i], tracking.axes[2 * i + 1]
         assert [line.get_ydata().tolist() for line in position_ax.get_lines()] == [
-            nominal[:, i].tolist(), reference[:, i].tolist(), actual[:, i].tolist()]
+            nominal[:, i].tolist(),
+            reference[:, i].tolist(),
+            actual[:, i].tolist(),
+        ]
         np.testing.assert_array_equal(force_ax.get_lines()[0].get_ydata(), force[:, i])
 
 

@@ -1,4 +1,5 @@
 """Polynomial trajectories: boundary conditions, peak speeds, derivatives vs finite differences."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -53,8 +54,9 @@ def test_clamped_outside_the_interval(poly_type: str) -> None:
 def test_peak_speed(poly_type: str, factor: float) -> None:
     traj = PolynomialTrajectory(P0, P1, T, poly_type, t0=T0)
     L = np.abs(P1 - P0)
-    res = minimize_scalar(lambda t: -np.abs(traj.evaluate(t)[1][1]), bounds=(T0, T0 + T), method="bounded",
-                          options={"xatol": 1e-10})
+    res = minimize_scalar(
+        lambda t: -np.abs(traj.evaluate(t)[1][1]), bounds=(T0, T0 + T), method="bounded", options={"xatol": 1e-10}
+    )
     assert res.x == pytest.approx(T0 + T / 2, abs=1e-6)
     np.testing.assert_allclose(np.abs(traj.evaluate(T0 + T / 2)[1]), factor * L / T, rtol=1e-12)
 

@@ -1,4 +1,5 @@
 """ProgressReport on a fake wall clock: when it logs, and the real-time factor it computes."""
+
 from __future__ import annotations
 
 import math

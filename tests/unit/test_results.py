@@ -1,4 +1,5 @@
 """write_json_atomic: what a reader of summary.json gets back."""
+
 from __future__ import annotations
 
 import json

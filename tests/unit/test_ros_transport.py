@@ -1,5 +1,8 @@
 """RosTransport's joint-state callback: joints reordered by name into the controller's order (no master needed)."""
+
 from __future__ import annotations
+
+from typing import ClassVar
 
 import numpy as np
 import pytest
@@ -7,8 +10,8 @@ import pytest
 rospy = pytest.importorskip("rospy")
 sensor_msgs = pytest.importorskip("sensor_msgs.msg")
 
-from base_controllers.transports.ros_transport import RosTransport  # noqa: E402
 from base_controllers.transports.robot_transport import TransportError  # noqa: E402
+from base_controllers.transports.ros_transport import RosTransport  # noqa: E402
 
 NAMES = ["a", "b", "c"]
 
@@ -100,7 +103,7 @@ class _Connections:
 class _ConnectingPublisher(_Publisher):
     """A /command publisher whose subscribers connect one by one; each message records who was connected."""
 
-    arrivals: list[str] = []
+    arrivals: ClassVar[list[str]] = []
 
     def __init__(self, *args: object, **kwargs: object) -> None:
         super().__init__(*args, **kwargs)
@@ -115,13 +118,18 @@ class _ConnectingPublisher(_Publisher):
         return len(self.impl.connected)
 
 
-@pytest.mark.parametrize("arrivals", [
-    [SIMULATOR],
-    ["/record", SIMULATOR],
-    ["/lab_restart_checker", "/record", "/rostopic_echo", SIMULATOR],
-], ids=["simulator alone", "recorder first", "three others first"])
+@pytest.mark.parametrize(
+    "arrivals",
+    [
+        [SIMULATOR],
+        ["/record", SIMULATOR],
+        ["/lab_restart_checker", "/record", "/rostopic_echo", SIMULATOR],
+    ],
+    ids=["simulator alone", "recorder first", "three others first"],
+)
 def test_the_first_command_waits_for_the_simulator_not_for_any_subscriber(
-        monkeypatch: pytest.MonkeyPatch, arrivals: list[str]) -> None:
+    monkeypatch: pytest.MonkeyPatch, arrivals: list[str]
+) -> None:
     """Whatever connects to /command first, the first command goes out once the simulator is connected.
 
     A recorder (rosbag, a test's checker) connected before the simulator made

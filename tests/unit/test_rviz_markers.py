@@ -1,4 +1,5 @@
 """The lab's rviz markers: the geometry each message carries (world frame, m), from the arguments."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -17,8 +18,12 @@ def _xyz(point) -> list[float]:
 def _common(marker: Marker, kind: int, ns: str, index: int) -> None:
     assert marker.type == kind and marker.action == Marker.ADD
     assert marker.header.frame_id == "world" and marker.ns == ns and marker.id == index
-    assert [marker.pose.orientation.x, marker.pose.orientation.y, marker.pose.orientation.z,
-            marker.pose.orientation.w] == [0.0, 0.0, 0.0, 1.0]
+    assert [
+        marker.pose.orientation.x,
+        marker.pose.orientation.y,
+        marker.pose.orientation.z,
+        marker.pose.orientation.w,
+    ] == [0.0, 0.0, 0.0, 1.0]
     assert [marker.color.r, marker.color.g, marker.color.b, marker.color.a] == pytest.approx(RED)
 
 

@@ -9,6 +9,7 @@ in the same order on Python floats (``math.sqrt`` and ``np.sqrt`` are both
 correctly rounded, ``min(max())`` is ``np.clip``), so the set-points must be
 equal bit for bit, not merely close.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -60,15 +61,15 @@ def _random_requests(rng: np.random.Generator, ticks: int) -> tuple[np.ndarray, 
         kind = rng.integers(4)
         if kind == 0:  # smooth: 0.3 rad at 1 rad/s, within any bound used (0.3 rad/s, 0.3 rad/s^2)
             phase = rng.uniform(0.0, 2.0 * np.pi, V_MAX.size)
-            q[k:k + n], qd[k:k + n] = offset + 0.3 * np.sin(t + phase), 0.3 * np.cos(t + phase)
+            q[k : k + n], qd[k : k + n] = offset + 0.3 * np.sin(t + phase), 0.3 * np.cos(t + phase)
         elif kind == 1:  # hold
-            q[k:k + n], qd[k:k + n] = offset, 0.0
+            q[k : k + n], qd[k : k + n] = offset, 0.0
         elif kind == 2:  # a jump of some joints, then hold
             offset = np.where(rng.random(V_MAX.size) < 0.5, rng.uniform(-0.5, 0.5, V_MAX.size) + offset, offset)
-            q[k:k + n], qd[k:k + n] = offset, 0.0
+            q[k : k + n], qd[k : k + n] = offset, 0.0
         else:  # a ramp at up to 4 rad/s, beyond some speed limits
             rate = rng.uniform(-4.0, 4.0, V_MAX.size)
-            q[k:k + n], qd[k:k + n] = offset + rate * (t - t[0]), rate
+            q[k : k + n], qd[k : k + n] = offset + rate * (t - t[0]), rate
         offset = q[k + n - 1].copy()
         k += n
     return q, qd
@@ -248,5 +249,6 @@ def test_feasible_acceleration_leaves_the_effort_share_to_any_acceleration_withi
     corners = np.array([[sx, sy] for sx in (-1, 1) for sy in (-1, 1)]) * bounds
     assert np.all(np.abs(corners @ mass.T + bias) <= 0.6 * effort + 1e-12)
     np.testing.assert_allclose(feasible_acceleration(mass, np.zeros(2), effort, np.full(2, 0.1), 0.6, 0.05), 0.1)
-    np.testing.assert_allclose(feasible_acceleration(mass, np.array([200.0, 0.0]), effort, nominal, 0.6, 0.05),
-                               0.05 * nominal)
+    np.testing.assert_allclose(
+        feasible_acceleration(mass, np.array([200.0, 0.0]), effort, nominal, 0.6, 0.05), 0.05 * nominal
+    )

@@ -5,6 +5,7 @@ gravity, Jacobians, forward kinematics), from closed forms (terminal
 velocity of a damped joint, static balance, lever arms) or from the lab's
 formulas (payload from joint torques).
 """
+
 from __future__ import annotations
 
 from pathlib import Path

@@ -5,6 +5,7 @@ PyBullet core with rospy's publishers, subscribers and services replaced by
 stand-ins that record what would go out. Each test plays one order of
 events that a loaded machine can produce and checks the steps the node makes.
 """
+
 from __future__ import annotations
 
 import importlib.util
@@ -22,7 +23,9 @@ from ros_impedance_controller.simulator_core import PyBulletSimulator
 rospy = pytest.importorskip("rospy")
 sensor_msgs = pytest.importorskip("sensor_msgs.msg")
 
-NODE_SCRIPT = Path(__file__).resolve().parents[2] / "ros_impedance_controller" / "scripts" / "ros_impedance_controller_node.py"
+NODE_SCRIPT = (
+    Path(__file__).resolve().parents[2] / "ros_impedance_controller" / "scripts" / "ros_impedance_controller_node.py"
+)
 Q0 = [0.5, -1.0, 1.0, -1.7, -1.7, 0.0]
 
 

@@ -1,4 +1,5 @@
 """The simulator's rospy-free parts: PID law, wrench schedule, sensor conversion, worlds, commands, command loss, throttling, pacing, parameters."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -13,8 +14,8 @@ from ros_impedance_controller.joint_command import CommandError, CommandSource, 
 from ros_impedance_controller.joint_controller import JointPIDController
 from ros_impedance_controller.node_config import PARAMETERS, ParameterError, parse_parameters
 from ros_impedance_controller.pacing import RealTimePacer
-from ros_impedance_controller.throttle import KeyedThrottle
 from ros_impedance_controller.sim_config import UR5_JOINT_NAMES, ControlType
+from ros_impedance_controller.throttle import KeyedThrottle
 from ros_impedance_controller.world_description import WorldError, available_worlds, load_world
 
 NAMES = list(UR5_JOINT_NAMES)
@@ -97,7 +98,9 @@ def test_environment_wrench_moves_the_reaction_from_the_com_to_the_origin() -> N
     rng = np.random.default_rng(5)
     force, com, origin = rng.normal(size=3), rng.normal(size=3), rng.normal(size=3)
     reading = np.concatenate([-force, np.cross(com - origin, force)])
-    np.testing.assert_allclose(environment_wrench(reading, com, origin), np.concatenate([force, np.zeros(3)]), atol=1e-12)
+    np.testing.assert_allclose(
+        environment_wrench(reading, com, origin), np.concatenate([force, np.zeros(3)]), atol=1e-12
+    )
     np.testing.assert_allclose(cross3(com, origin), np.cross(com, origin), atol=1e-15)
 
 
@@ -174,7 +177,14 @@ def test_reordered_names_are_mapped_by_name() -> None:
         ([], [0.0] * 5, [], "wrong length", "position", "position has 5 values for 6 joints"),
         ([], [0.0] * 6, [0.0] * 7, "wrong length", "effort", "effort has 7 values"),
         (["elbow"], [0.0], [], "unknown joint", "name", r"unknown joint\(s\) \['elbow'\]"),
-        (["elbow_joint", "elbow_joint"], [0.0, 0.0], [], "repeated joint", "name", r"repeated joint name\(s\) \['elbow_joint'\]"),
+        (
+            ["elbow_joint", "elbow_joint"],
+            [0.0, 0.0],
+            [],
+            "repeated joint",
+            "name",
+            r"repeated joint name\(s\) \['elbow_joint'\]",
+        ),
         ([], [0.0] * 6, [0, 0, float("nan"), 0, 0, 0], "non-finite value", "effort", "effort must be finite"),
         ([], [0.0, float("inf"), 0, 0, 0, 0], [], "non-finite value", "position", "position must be finite"),
         ([], [0.0, float("-inf"), 0, 0, 0, 0], [], "non-finite value", "position", "position must be finite"),

@@ -1,4 +1,5 @@
 """The rospy-free core of plot_topics: rqt_plot's field syntax, resolution, extraction, series, CSV and figure."""
+
 from __future__ import annotations
 
 import genpy
@@ -67,11 +68,18 @@ def _joints(t: float, q: list[float]) -> JointState:
         ("/a/x,/b/y", ["/a/x", "/b/y"]),
         ("/a/x,,/b/y,", ["/a/x", "/b/y"]),
         ("/foo/pos:vel", ["/foo/pos", "/foo/vel"]),
-        ("/ur5/contact_force/wrench/force/x:y:z",
-         ["/ur5/contact_force/wrench/force/x", "/ur5/contact_force/wrench/force/y",
-          "/ur5/contact_force/wrench/force/z"]),
-        ("/ur5/joint_states/position[0]:position[5]",
-         ["/ur5/joint_states/position[0]", "/ur5/joint_states/position[5]"]),
+        (
+            "/ur5/contact_force/wrench/force/x:y:z",
+            [
+                "/ur5/contact_force/wrench/force/x",
+                "/ur5/contact_force/wrench/force/y",
+                "/ur5/contact_force/wrench/force/z",
+            ],
+        ),
+        (
+            "/ur5/joint_states/position[0]:position[5]",
+            ["/ur5/joint_states/position[0]", "/ur5/joint_states/position[5]"],
+        ),
         ("/a/p/x:y,/b/q[2]/z", ["/a/p/x", "/a/p/y", "/b/q[2]/z"]),
         ("/vis/markers[1]/pose/position/x", ["/vis/markers[1]/pose/position/x"]),
     ],
@@ -82,12 +90,15 @@ def test_expand_argument_follows_rqt_plot(argument: str, expected: list[str]) ->
 
 def test_relative_names_are_resolved_in_the_namespace() -> None:
     assert expand_argument("contact_force/wrench/force/x:y", "/ur5") == [
-        "/ur5/contact_force/wrench/force/x", "/ur5/contact_force/wrench/force/y"]
+        "/ur5/contact_force/wrench/force/x",
+        "/ur5/contact_force/wrench/force/y",
+    ]
     assert expand_argument("a/x") == ["/a/x"]
 
 
-@pytest.mark.parametrize("argument", ["", ",", "/a//x", "/a/x[", "/a/x[-1]", "/a/x[1]y", "/a/1x", "/a:b", "/a/x:",
-                                      "/a/x::y", "/a/x y"])
+@pytest.mark.parametrize(
+    "argument", ["", ",", "/a//x", "/a/x[", "/a/x[-1]", "/a/x[1]y", "/a/1x", "/a:b", "/a/x:", "/a/x::y", "/a/x y"]
+)
 def test_bad_syntax_is_refused_naming_the_argument(argument: str) -> None:
     with pytest.raises(SpecSyntaxError) as error:
         expand_argument(argument)
@@ -103,7 +114,11 @@ def test_parse_arguments_gives_one_group_per_argument() -> None:
 def test_parse_field_path_steps_and_indices() -> None:
     assert parse_field_path("wrench/force/x") == (Step("wrench"), Step("force"), Step("x"))
     assert parse_field_path("markers[12]/pose/position/x") == (
-        Step("markers", 12), Step("pose"), Step("position"), Step("x"))
+        Step("markers", 12),
+        Step("pose"),
+        Step("position"),
+        Step("x"),
+    )
     assert str(Step("position", 3)) == "position[3]"
     with pytest.raises(SpecSyntaxError, match="x\\[a\\]"):
         parse_field_path("x[a]")
@@ -170,8 +185,9 @@ def test_bad_fields_are_refused_naming_them(path: str, error: type, named: list[
 
 
 def test_resolve_groups_keeps_the_layout() -> None:
-    groups = parse_arguments(["/ur5/contact_force/wrench/force/x:y:z",
-                              "/ur5/joint_states/position[0],/ur5/payload_estimate/data"])
+    groups = parse_arguments(
+        ["/ur5/contact_force/wrench/force/x:y:z", "/ur5/joint_states/position[0],/ur5/payload_estimate/data"]
+    )
     resolved = resolve_groups(groups, TOPICS, TOPICS.__getitem__, LOOKUP)
     assert [[f.spec for f in group] for group in resolved] == groups
     with pytest.raises(UnknownTopicError, match="/nothing/x"):
@@ -217,9 +233,18 @@ def test_message_time_is_the_stamp_else_the_receive_time() -> None:
 
 
 def _recording() -> Recording:
-    groups = resolve_groups(parse_arguments(["/ur5/contact_force/wrench/force/x:z", "/ur5/joint_states/position[1]",
-                                             "/ur5/contact_force/wrench/force/z"]),
-                            TOPICS, TOPICS.__getitem__, LOOKUP)
+    groups = resolve_groups(
+        parse_arguments(
+            [
+                "/ur5/contact_force/wrench/force/x:z",
+                "/ur5/joint_states/position[1]",
+                "/ur5/contact_force/wrench/force/z",
+            ]
+        ),
+        TOPICS,
+        TOPICS.__getitem__,
+        LOOKUP,
+    )
     recording = Recording(groups, TOPICS)
     for k in range(5):
         recording.add("/ur5/joint_states", _joints(0.001 * (k + 1), [0.0, -1.0 + 0.1 * k]), received=99.0)
@@ -231,7 +256,10 @@ def _recording() -> Recording:
 def test_recording_groups_fields_by_topic_and_sorts_by_time() -> None:
     recording = _recording()
     assert [f.spec for f in recording.fields] == [
-        "/ur5/contact_force/wrench/force/x", "/ur5/contact_force/wrench/force/z", "/ur5/joint_states/position[1]"]
+        "/ur5/contact_force/wrench/force/x",
+        "/ur5/contact_force/wrench/force/z",
+        "/ur5/joint_states/position[1]",
+    ]
     assert recording.counts() == {"/ur5/contact_force": 2, "/ur5/joint_states": 5}
     t, z = recording.data("/ur5/contact_force/wrench/force/z")
     np.testing.assert_array_equal(t, [0.0005, 0.0025])
@@ -244,8 +272,12 @@ def test_recording_groups_fields_by_topic_and_sorts_by_time() -> None:
 def test_csv_has_one_column_per_field_and_rows_in_time_order(tmp_path) -> None:
     path = _recording().write_csv(tmp_path / "out" / "data.csv")
     header, data = read_csv(path)
-    assert header == ["time", "/ur5/contact_force/wrench/force/x", "/ur5/contact_force/wrench/force/z",
-                      "/ur5/joint_states/position[1]"]
+    assert header == [
+        "time",
+        "/ur5/contact_force/wrench/force/x",
+        "/ur5/contact_force/wrench/force/z",
+        "/ur5/joint_states/position[1]",
+    ]
     assert data.shape == (7, 4)
     assert np.all(np.diff(data[:, 0]) >= 0)
     force_rows = data[~np.isnan(data[:, 2])]

@@ -1,4 +1,5 @@
 """plot_topics' command line on bags written here (no master): data, exit status and messages of the errors."""
+
 from __future__ import annotations
 
 import importlib.machinery
@@ -43,8 +44,9 @@ def bag_path(tmp_path_factory) -> Path:
         for k in range(1, int(DURATION * 100) + 1):
             t = 0.01 * k
             stamp = genpy.Time.from_sec(t)
-            joints = JointState(header=Header(stamp=stamp), name=[f"j{i}" for i in range(6)],
-                                position=[0.5 + 0.1 * t] + [0.0] * 5)
+            joints = JointState(
+                header=Header(stamp=stamp), name=[f"j{i}" for i in range(6)], position=[0.5 + 0.1 * t] + [0.0] * 5
+            )
             bag.write("/ur5/joint_states", joints, t=stamp)
             if k % 2 == 0:
                 force = WrenchStamped(header=Header(stamp=stamp, frame_id="world"))
@@ -66,15 +68,29 @@ def _run(capsys, *arguments: str) -> tuple[int, str, str]:
 
 def test_bag_to_png_and_csv(bag_path: Path, tmp_path: Path, capsys) -> None:
     png, csv_path = tmp_path / "force.png", tmp_path / "force.csv"
-    code, out, err = _run(capsys, "--bag", str(bag_path), "/ur5/contact_force/wrench/force/x:y:z",
-                          "/ur5/joint_states/position[0],/ur5/ee_pose/position/z", "--output", str(png),
-                          "--csv", str(csv_path))
+    code, out, err = _run(
+        capsys,
+        "--bag",
+        str(bag_path),
+        "/ur5/contact_force/wrench/force/x:y:z",
+        "/ur5/joint_states/position[0],/ur5/ee_pose/position/z",
+        "--output",
+        str(png),
+        "--csv",
+        str(csv_path),
+    )
     assert code == 0, err
     assert str(png) in out and str(csv_path) in out
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     header, data = read_csv(csv_path)
-    assert header == ["time", "/ur5/contact_force/wrench/force/x", "/ur5/contact_force/wrench/force/y",
-                      "/ur5/contact_force/wrench/force/z", "/ur5/joint_states/position[0]", "/ur5/ee_pose/position/z"]
+    assert header == [
+        "time",
+        "/ur5/contact_force/wrench/force/x",
+        "/ur5/contact_force/wrench/force/y",
+        "/ur5/contact_force/wrench/force/z",
+        "/ur5/joint_states/position[0]",
+        "/ur5/ee_pose/position/z",
+    ]
     force = data[~np.isnan(data[:, 3])]
     assert len(force) == 100
     np.testing.assert_array_equal(force[:, 3], [_push(t) for t in force[:, 0]])
@@ -87,16 +103,27 @@ def test_bag_to_png_and_csv(bag_path: Path, tmp_path: Path, capsys) -> None:
 
 
 def test_bag_duration_keeps_the_first_seconds(bag_path: Path, tmp_path: Path, capsys) -> None:
-    code, _out, err = _run(capsys, "--bag", str(bag_path), "/ur5/payload_estimate/data", "--duration", "0.5",
-                           "--output", str(tmp_path / "p.png"), "--csv", str(tmp_path / "p.csv"))
+    code, _out, err = _run(
+        capsys,
+        "--bag",
+        str(bag_path),
+        "/ur5/payload_estimate/data",
+        "--duration",
+        "0.5",
+        "--output",
+        str(tmp_path / "p.png"),
+        "--csv",
+        str(tmp_path / "p.csv"),
+    )
     assert code == 0, err
     _header, data = read_csv(tmp_path / "p.csv")
     np.testing.assert_allclose(data[:, 0], [0.1, 0.2, 0.3, 0.4, 0.5])
     np.testing.assert_array_equal(data[:, 1], 1.5)
 
 
-def test_headless_default_output_is_a_png_in_the_current_folder(bag_path: Path, tmp_path: Path, capsys,
-                                                                 monkeypatch) -> None:
+def test_headless_default_output_is_a_png_in_the_current_folder(
+    bag_path: Path, tmp_path: Path, capsys, monkeypatch
+) -> None:
     monkeypatch.chdir(tmp_path)
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
@@ -109,8 +136,10 @@ def test_headless_default_output_is_a_png_in_the_current_folder(bag_path: Path, 
 @pytest.mark.parametrize(
     ("field", "named"),
     [
-        ("/ur5/contact_forse/wrench/force/x", ["/ur5/contact_forse/wrench/force/x", "topics of L8.bag",
-                                               "did you mean /ur5/contact_force"]),
+        (
+            "/ur5/contact_forse/wrench/force/x",
+            ["/ur5/contact_forse/wrench/force/x", "topics of L8.bag", "did you mean /ur5/contact_force"],
+        ),
         ("/ur5/contact_force/wrench/forse/x", ["forse", "geometry_msgs/Wrench", "force, torque"]),
         ("/ur5/contact_force/header/frame_id", ["/ur5/contact_force/header/frame_id", "string, not a number"]),
         ("/ur5/joint_states/position", ["/ur5/joint_states/position", "array", "position[0]"]),
@@ -131,8 +160,9 @@ def test_bad_fields_exit_2_naming_them(bag_path: Path, tmp_path: Path, capsys, f
 
 
 def test_array_element_past_the_end_exits_1(bag_path: Path, tmp_path: Path, capsys) -> None:
-    code, _out, err = _run(capsys, "--bag", str(bag_path), "/ur5/joint_states/position[6]", "--output",
-                           str(tmp_path / "x.png"))
+    code, _out, err = _run(
+        capsys, "--bag", str(bag_path), "/ur5/joint_states/position[6]", "--output", str(tmp_path / "x.png")
+    )
     assert code == 1
     assert "/ur5/joint_states/position[6]" in err and "6 element" in err
 

@@ -1,12 +1,13 @@
 """The ur_robot_driver emulation's logic (no master) and the lab's real-robot refusals."""
+
 from __future__ import annotations
 
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from lab_exercises.L8_admittance import load_parameters
 from base_controllers.utils.parameters import ConfigError
+from lab_exercises.L8_admittance import load_parameters
 from ros_impedance_controller.errors import ParameterError
 from ros_impedance_controller.sim_config import ControlType, SimConfig
 from ros_impedance_controller.ur_driver_emulation import (
@@ -23,8 +24,7 @@ from ros_impedance_controller.ur_driver_emulation import (
     tool_force_exceeds,
 )
 
-JOINTS = ("shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint", "wrist_2_joint",
-          "wrist_3_joint")
+JOINTS = ("shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint", "wrist_2_joint", "wrist_3_joint")
 
 
 def test_driver_options_defaults_and_the_rest_untouched() -> None:
@@ -36,14 +36,17 @@ def test_driver_options_defaults_and_the_rest_untouched() -> None:
     assert not options.enabled and rest == {"world": "tavolo"}
 
 
-@pytest.mark.parametrize("params, words", [
-    ({"driver": "fanuc"}, ("driver", "fanuc")),
-    ({"driver": "ur", "loop_hz": 0}, ("loop_hz",)),
-    ({"driver": "ur", "ft_bias": "[1, 2]"}, ("ft_bias", "6 numbers")),
-    ({"driver": "ur", "ft_noise": "[-1, 0]"}, ("ft_noise",)),
-    ({"driver": "ur", "protective_stop_force": -5}, ("protective_stop_force",)),
-    ({"loop_hz": 125}, ("loop_hz", "driver:=ur")),
-])
+@pytest.mark.parametrize(
+    "params, words",
+    [
+        ({"driver": "fanuc"}, ("driver", "fanuc")),
+        ({"driver": "ur", "loop_hz": 0}, ("loop_hz",)),
+        ({"driver": "ur", "ft_bias": "[1, 2]"}, ("ft_bias", "6 numbers")),
+        ({"driver": "ur", "ft_noise": "[-1, 0]"}, ("ft_noise",)),
+        ({"driver": "ur", "protective_stop_force": -5}, ("protective_stop_force",)),
+        ({"loop_hz": 125}, ("loop_hz", "driver:=ur")),
+    ],
+)
 def test_bad_driver_options_are_refused_naming_them(params: dict, words: tuple[str, ...]) -> None:
     with pytest.raises(ParameterError) as error:
         pop_driver_options(params)
@@ -71,8 +74,9 @@ def test_controller_manager_starts_as_the_driver_and_refuses_a_conflict() -> Non
     assert manager.switch([POSITION_CONTROLLER], [], STRICT) == (False, [])
     assert {n: c.state for n, c in manager.loaded.items()} == before
     assert manager.switch([POSITION_CONTROLLER], ["nonexistent"], STRICT) == (False, [])
-    ok, started = manager.switch([POSITION_CONTROLLER], ["scaled_pos_joint_traj_controller", "nonexistent"],
-                                 BEST_EFFORT)
+    ok, started = manager.switch(
+        [POSITION_CONTROLLER], ["scaled_pos_joint_traj_controller", "nonexistent"], BEST_EFFORT
+    )
     assert ok and started == [POSITION_CONTROLLER]
     assert manager.running(POSITION_CONTROLLER)
     assert manager.loaded["scaled_pos_joint_traj_controller"].state == "stopped"
@@ -103,10 +107,13 @@ def test_currents_and_the_stop_threshold() -> None:
     assert not tool_force_exceeds(np.array([100.0, 100.0, 0.0, 50.0, 0.0, 0.0]), 150.0)
 
 
-@pytest.mark.parametrize("given, words", [
-    ({"exercise": "2.3", "control_type": "torque"}, ("'control_type'", "torque is refused with real_robot true")),
-    ({"exercise": "3", "control_type": "torque"}, ("'exercise'", "exercise 3", "refused with real_robot true")),
-])
+@pytest.mark.parametrize(
+    "given, words",
+    [
+        ({"exercise": "2.3", "control_type": "torque"}, ("'control_type'", "torque is refused with real_robot true")),
+        ({"exercise": "3", "control_type": "torque"}, ("'exercise'", "exercise 3", "refused with real_robot true")),
+    ],
+)
 def test_the_lab_refuses_what_the_real_robot_cannot_do(given: dict, words: tuple[str, ...]) -> None:
     values = {**given, "real_robot": "true"}
     with pytest.raises(ConfigError) as error:

@@ -1,4 +1,5 @@
 """The simulator's video recorder without ROS: options, render URDF, frames, GIF, the render process."""
+
 from __future__ import annotations
 
 import struct

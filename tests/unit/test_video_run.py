@@ -4,6 +4,7 @@ roslaunch (not rostest) runs the launch, so that the lab ending ends the
 launch and the simulator node writes the GIF at its shutdown, as for a user.
 The launch gets its own master on a free port.
 """
+
 from __future__ import annotations
 
 import json
@@ -34,8 +35,17 @@ def run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
     env = dict(os.environ)
     env["ROS_MASTER_URI"] = f"http://127.0.0.1:{_free_port()}"
     env["ROS_HOME"] = str(results / "ros_home")
-    command = ["roslaunch", "--screen", str(ROOT / "launch" / "L8_admittance.launch"), "exercise:=2.3",
-               "duration:=1.5", f"results_dir:={results}", "video:=true", f"video_fps:={FPS:g}", "video_size:=240x180"]
+    command = [
+        "roslaunch",
+        "--screen",
+        str(ROOT / "launch" / "L8_admittance.launch"),
+        "exercise:=2.3",
+        "duration:=1.5",
+        f"results_dir:={results}",
+        "video:=true",
+        f"video_fps:={FPS:g}",
+        "video_size:=240x180",
+    ]
     done = subprocess.run(command, env=env, capture_output=True, text=True, timeout=TIMEOUT, check=False)
     return results, done.stdout + done.stderr
 

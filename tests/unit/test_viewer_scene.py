@@ -1,4 +1,5 @@
 """The web viewer's ROS-free geometry: camera, marker shapes (rviz semantics), tool trail, COLLADA reader."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -42,14 +43,14 @@ def test_quaternion_and_axis_alignment() -> None:
 
 
 def test_sphere_box_cylinder_markers_are_scaled_unit_shapes() -> None:
-    sphere, = marker_shapes(rm.sphere("target", 0, np.array([1.0, 2.0, 3.0]), 0.04, RGBA))
+    (sphere,) = marker_shapes(rm.sphere("target", 0, np.array([1.0, 2.0, 3.0]), 0.04, RGBA))
     assert sphere.kind == "sphere" and sphere.rgba == pytest.approx(RGBA)
     expected = np.diag([0.04, 0.04, 0.04, 1.0])
     expected[:3, 3] = [1.0, 2.0, 3.0]
     np.testing.assert_allclose(sphere.transform, expected)
-    box, = marker_shapes(rm.box("obstacles", 0, np.zeros(3), np.array([0.1, 0.2, 0.3]), RGBA))
+    (box,) = marker_shapes(rm.box("obstacles", 0, np.zeros(3), np.array([0.1, 0.2, 0.3]), RGBA))
     np.testing.assert_allclose(np.diag(box.transform)[:3], [0.1, 0.2, 0.3])
-    cylinder, = marker_shapes(rm.cylinder("obstacles", 1, np.array([0.6, 0.25, 1.0]), 0.125, 0.3, RGBA))
+    (cylinder,) = marker_shapes(rm.cylinder("obstacles", 1, np.array([0.6, 0.25, 1.0]), 0.125, 0.3, RGBA))
     # meshcat's unit cylinder (axis y, diameter 1, height 1) mapped onto a vertical cylinder.
     axis = cylinder.transform[:3, :3] @ [0.0, 1.0, 0.0]
     np.testing.assert_allclose(axis, [0.0, 0.0, 0.3], atol=1e-12)
@@ -80,12 +81,12 @@ def test_zero_arrow_stays_finite() -> None:
 
 def test_line_list_and_strip() -> None:
     segments = [(np.zeros(3), np.ones(3)), (np.ones(3), np.array([2.0, 0.0, 0.0]))]
-    lines, = marker_shapes(rm.line_list("closest_points", 0, segments, RGBA))
+    (lines,) = marker_shapes(rm.line_list("closest_points", 0, segments, RGBA))
     assert lines.kind == "lines" and lines.points.shape == (4, 3)
     strip = rm.line_list("path", 0, [], RGBA)
     strip.type = 4
     strip.points = [Point(0, 0, 0), Point(1, 0, 0), Point(1, 1, 0)]
-    drawn, = marker_shapes(strip)
+    (drawn,) = marker_shapes(strip)
     np.testing.assert_allclose(drawn.points, [[0, 0, 0], [1, 0, 0], [1, 0, 0], [1, 1, 0]])
 
 

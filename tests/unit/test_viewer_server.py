@@ -3,6 +3,7 @@
 The scene is read back the way a browser gets it: over the server's
 websocket, as meshcat commands (msgpack).
 """
+
 from __future__ import annotations
 
 import asyncio
@@ -29,7 +30,7 @@ from viewer.web_viewer import ROBOT, ROOT, WebViewer
 
 # The /proc/net/tcp reader is shared with the viewer's rostest node (tests/ros).
 sys.path.append(str(Path(__file__).resolve().parents[1] / "ros"))
-from net_tools import LOOPBACK_HEX, listening  # noqa: E402
+from net_tools import LOOPBACK_HEX, listening
 
 Q_HOME = np.array([0.0, -0.8, 1.0, -1.8, -1.57, 0.0])
 #: Wall time a quiet websocket means "the whole scene has arrived", s.
@@ -124,7 +125,8 @@ def test_scene_holds_robot_world_camera(server, viewer) -> None:
     assert {p.split("/")[3] for p in robot} == names
     properties = {(m["path"], m["property"]): m["value"] for m in messages if m["type"] == "set_property"}
     assert properties[("/Cameras/default/rotated/<object>", "position")] == pytest.approx(
-        CameraView().meshcat_position())
+        CameraView().meshcat_position()
+    )
     assert properties[("/Grid", "visible")] is False
 
 
@@ -164,6 +166,11 @@ def test_markers_and_trail_reach_the_scene(server, viewer) -> None:
     deleted.action = 2
     viewer.set_markers([deleted])
     objects = {m["path"] for m in scene_messages(server.port) if m["type"] == "set_object"}
-    assert {f"{ROOT}/markers/target/0/0", f"{ROOT}/markers/contact_force/0/0", f"{ROOT}/markers/contact_force/0/1",
-            f"{ROOT}/markers/closest_points/0/0", f"{ROOT}/trail"} <= objects
+    assert {
+        f"{ROOT}/markers/target/0/0",
+        f"{ROOT}/markers/contact_force/0/0",
+        f"{ROOT}/markers/contact_force/0/1",
+        f"{ROOT}/markers/closest_points/0/0",
+        f"{ROOT}/trail",
+    } <= objects
     assert f"{ROOT}/markers/target/1/0" not in objects

@@ -1,4 +1,5 @@
 """spawn_world: the bodies PyBullet gets, checked by casting rays at them (the world file's numbers)."""
+
 from __future__ import annotations
 
 import pybullet as pb

@@ -11,6 +11,7 @@ in world axes, robot_program_running latched, and a protective stop.
 
 Private parameters: ``ft_bias`` (the bias the suite gives the emulation).
 """
+
 from __future__ import annotations
 
 import sys
@@ -36,7 +37,7 @@ from base_controllers.utils.robot_model import getRobotModel
 from ros_impedance_controller.srv import ApplyBodyWrench, ApplyBodyWrenchRequest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-import ur_documented_interface as ur  # noqa: E402
+import ur_documented_interface as ur
 
 WAIT = 120.0
 
@@ -65,8 +66,9 @@ class Streamer:
     def _on_wrench(self, msg: WrenchStamped) -> None:
         f, t = msg.wrench.force, msg.wrench.torque
         with self.lock:
-            self.wrenches.append((msg.header.stamp.to_sec(), msg.header.frame_id,
-                                  np.array([f.x, f.y, f.z, t.x, t.y, t.z])))
+            self.wrenches.append(
+                (msg.header.stamp.to_sec(), msg.header.frame_id, np.array([f.x, f.y, f.z, t.x, t.y, t.z]))
+            )
 
     def wait_states(self, count: int) -> None:
         with self.lock:
@@ -123,21 +125,28 @@ class UrInterfaceCheck(unittest.TestCase):
         self.assertEqual(frames, {ur.WRENCH_FRAME})
 
         # Controllers as the driver starts them.
-        listing = {c.name: c for c in rospy.ServiceProxy("/ur5/controller_manager/list_controllers",
-                                                          ListControllers)().controller}
+        listing = {
+            c.name: c
+            for c in rospy.ServiceProxy("/ur5/controller_manager/list_controllers", ListControllers)().controller
+        }
         for name in ur.RUNNING:
             self.assertEqual(listing[name].state, "running", name)
         for name in ur.STOPPED:
             self.assertNotEqual(listing[name].state, "running", name)
         self.assertNotIn(ur.POSITION_CONTROLLER, listing)
-        self.assertTrue(rospy.ServiceProxy("/ur5/controller_manager/load_controller", LoadController)(
-            ur.POSITION_CONTROLLER).ok)
-        listing = {c.name: c for c in rospy.ServiceProxy("/ur5/controller_manager/list_controllers",
-                                                          ListControllers)().controller}
+        self.assertTrue(
+            rospy.ServiceProxy("/ur5/controller_manager/load_controller", LoadController)(ur.POSITION_CONTROLLER).ok
+        )
+        listing = {
+            c.name: c
+            for c in rospy.ServiceProxy("/ur5/controller_manager/list_controllers", ListControllers)().controller
+        }
         self.assertEqual(listing[ur.POSITION_CONTROLLER].type, ur.POSITION_CONTROLLER_TYPE)
         switch = rospy.ServiceProxy("/ur5/controller_manager/switch_controller", SwitchController)
-        self.assertFalse(switch([ur.POSITION_CONTROLLER], [], 2, False, 0.0).ok,
-                         "two controllers claiming the same joints: a strict switch must fail")
+        self.assertFalse(
+            switch([ur.POSITION_CONTROLLER], [], 2, False, 0.0).ok,
+            "two controllers claiming the same joints: a strict switch must fail",
+        )
         self.assertTrue(switch([ur.POSITION_CONTROLLER], ["scaled_pos_joint_traj_controller"], 2, False, 0.0).ok)
         # The stream starts with a hold, as the lab's does: with the position controller running and this
         # publisher connected, the emulation (lockstep) takes no step before the first command.
@@ -167,10 +176,13 @@ class UrInterfaceCheck(unittest.TestCase):
         robot = getRobotModel("ur5")
         tool = robot.model.getFrameId("tool0")
         push = rospy.ServiceProxy("/pybullet/apply_body_wrench", ApplyBodyWrench)
-        request = ApplyBodyWrenchRequest(body_name="ur5::tool0", reference_frame="world",
-                                         reference_point=Point(0, 0, 0),
-                                         wrench=Wrench(force=Vector3(5.0, -10.0, 20.0), torque=Vector3(0, 0, 0)),
-                                         duration=rospy.Duration(1.0))
+        request = ApplyBodyWrenchRequest(
+            body_name="ur5::tool0",
+            reference_frame="world",
+            reference_point=Point(0, 0, 0),
+            wrench=Wrench(force=Vector3(5.0, -10.0, 20.0), torque=Vector3(0, 0, 0)),
+            duration=rospy.Duration(1.0),
+        )
         self.assertTrue(push(request).success)
         rec.wait_states(400)
         R = robot.framePlacement(rec.last_q(), tool, update_kinematics=True).rotation
@@ -188,8 +200,10 @@ class UrInterfaceCheck(unittest.TestCase):
         time.sleep(1.0)
         rec.wait_states(200)
         np.testing.assert_allclose(rec.last_q(), q_stopped, atol=1e-4, err_msg="the arm moved after the stop")
-        rospy.loginfo(f"ur interface: bias at rest {np.round(at_rest, 3).tolist()}, push read back "
-                      f"{np.round(world, 2).tolist()} N")
+        rospy.loginfo(
+            f"ur interface: bias at rest {np.round(at_rest, 3).tolist()}, push read back "
+            f"{np.round(world, 2).tolist()} N"
+        )
 
 
 if __name__ == "__main__":

@@ -25,6 +25,7 @@ of the lab's own figures where the case allows it. Names and types come from
 * ``refusals``: no driver: a clear error within the bounded wait, exit 1;
   torque mode and exercise 3 refused by roslaunch, naming the reason.
 """
+
 from __future__ import annotations
 
 import json
@@ -49,7 +50,7 @@ from std_msgs.msg import Float64MultiArray
 from base_controllers.utils.robot_model import getRobotModel, repository_root
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-import ur_documented_interface as ur  # noqa: E402
+import ur_documented_interface as ur
 
 Q0 = np.array([0.5, -1.0, 1.0, -1.7, -1.7, 0.0])
 GRAVITY = 9.81
@@ -130,8 +131,14 @@ class UrLabCheck(unittest.TestCase):
         """``rosrun robot_control L8_admittance.py`` with private parameters; (result, wall time)."""
         args = [f"_{name}:={value}" for name, value in params.items()]
         started = time.monotonic()
-        result = subprocess.run(["rosrun", "robot_control", "L8_admittance.py", *args], capture_output=True,
-                                text=True, timeout=self.timeout, check=False, env=dict(os.environ))
+        result = subprocess.run(
+            ["rosrun", "robot_control", "L8_admittance.py", *args],
+            capture_output=True,
+            text=True,
+            timeout=self.timeout,
+            check=False,
+            env=dict(os.environ),
+        )
         return result, time.monotonic() - started
 
     def check_position_only(self) -> None:
@@ -148,8 +155,11 @@ class UrLabCheck(unittest.TestCase):
         speeds = np.max(np.abs(qd), axis=1)
         top = float(np.max(speeds))
         when = float(t[int(np.argmax(speeds))])
-        self.assertLess(top, SPEED_CAP * SPEED_MARGIN,
-                        f"a joint moved at {top:.3f} rad/s at t = {when:.3f} s, over the real-robot cap")
+        self.assertLess(
+            top,
+            SPEED_CAP * SPEED_MARGIN,
+            f"a joint moved at {top:.3f} rad/s at t = {when:.3f} s, over the real-robot cap",
+        )
         return top
 
     def deflection(self, t: np.ndarray, q: np.ndarray, t0: float, t1: float) -> np.ndarray:
@@ -184,13 +194,22 @@ class UrLabCheck(unittest.TestCase):
         speeds = np.max(np.abs(qd[before]), axis=1)
         homing = float(np.max(speeds))
         stats = rospy.get_param("/pybullet/ur_driver_stats")
-        self.assertEqual((stats["stale_steps"], stats["lockstep_backlog"]), (0, 0),
-                         f"lockstep: every step must have exactly one new command: {stats}")
-        self.assertLess(homing, 0.3 * SPEED_MARGIN, f"homing at {homing:.3f} rad/s at t = "
-                        f"{t[before][int(np.argmax(speeds))]:.3f} s (exercise from {summary['exercise_start']} s, "
-                        f"{np.round(qd[before][int(np.argmax(speeds))], 3).tolist()}), over real_robot_homing_velocity")
-        rospy.loginfo(f"ur 1.1: final joint error {np.max(np.abs(q[-1] - Q0)):.2e} rad, top speed {top:.3f} rad/s, "
-                      f"homing {homing:.3f} rad/s")
+        self.assertEqual(
+            (stats["stale_steps"], stats["lockstep_backlog"]),
+            (0, 0),
+            f"lockstep: every step must have exactly one new command: {stats}",
+        )
+        self.assertLess(
+            homing,
+            0.3 * SPEED_MARGIN,
+            f"homing at {homing:.3f} rad/s at t = "
+            f"{t[before][int(np.argmax(speeds))]:.3f} s (exercise from {summary['exercise_start']} s, "
+            f"{np.round(qd[before][int(np.argmax(speeds))], 3).tolist()}), over real_robot_homing_velocity",
+        )
+        rospy.loginfo(
+            f"ur 1.1: final joint error {np.max(np.abs(q[-1] - Q0)):.2e} rad, top speed {top:.3f} rad/s, "
+            f"homing {homing:.3f} rad/s"
+        )
 
     def check_reach_1_3(self) -> None:
         summary = self.wait_for_lab()
@@ -221,8 +240,10 @@ class UrLabCheck(unittest.TestCase):
         before = self.deflection(t, q, start - 0.5, start)
         self.assertLess(float(np.linalg.norm(before)), 5e-4, f"zeroed sensor, yet a shift at rest {before.tolist()}")
         self.check_position_only()
-        rospy.loginfo(f"ur 2.3: deflection {np.round(shift * 1e3, 3).tolist()} mm over the last second "
-                      f"({relative * 100:.2f} % off K^-1 F), at rest before {np.linalg.norm(before) * 1e3:.3f} mm")
+        rospy.loginfo(
+            f"ur 2.3: deflection {np.round(shift * 1e3, 3).tolist()} mm over the last second "
+            f"({relative * 100:.2f} % off K^-1 F), at rest before {np.linalg.norm(before) * 1e3:.3f} mm"
+        )
 
     def check_bias_2_3(self) -> None:
         summary = self.wait_for_lab()
@@ -234,8 +255,10 @@ class UrLabCheck(unittest.TestCase):
         expected = self.fk(q[-1]).rotation @ bias / float(_param("Kx"))
         relative = float(np.linalg.norm(shift - expected) / np.linalg.norm(expected))
         self.assertLess(relative, 0.1, f"shift at rest {shift.tolist()} m, K^-1 R bias {expected.tolist()} m")
-        rospy.loginfo(f"ur 2.3 without zero_ftsensor: shift at rest {np.round(shift * 1e3, 2).tolist()} mm = "
-                      f"K^-1 R bias within {relative * 100:.1f} %")
+        rospy.loginfo(
+            f"ur 2.3 without zero_ftsensor: shift at rest {np.round(shift * 1e3, 2).tolist()} mm = "
+            f"K^-1 R bias within {relative * 100:.1f} %"
+        )
 
     def check_payload_2_5(self) -> None:
         summary = self.wait_for_lab()
@@ -246,8 +269,11 @@ class UrLabCheck(unittest.TestCase):
         t, q, _ = self.rec.arrays()
         with self.rec.lock:
             wrench = dict(self.rec.wrench)
-        masses = [-(self.fk(qi).rotation @ wrench[round(ti, 6)])[2] / GRAVITY
-                  for ti, qi in zip(t, q) if ti > t[-1] - 1.0 and round(ti, 6) in wrench]
+        masses = [
+            -(self.fk(qi).rotation @ wrench[round(ti, 6)])[2] / GRAVITY
+            for ti, qi in zip(t, q)
+            if ti > t[-1] - 1.0 and round(ti, 6) in wrench
+        ]
         self.assertGreater(len(masses), 100)
         sensed = float(np.mean(masses))
         self.assertLess(abs(sensed - mass) / mass, 0.03, f"the zeroed sensor reads {sensed} kg")
@@ -256,9 +282,15 @@ class UrLabCheck(unittest.TestCase):
     def check_stop_2_3(self) -> None:
         rospy.wait_for_service("/ur5/controller_manager/switch_controller", 60.0)
         push_time, push_duration = float(_param("push_time")), float(_param("push_duration"))
-        result, _ = self.run_lab(exercise="2.3", real_robot="true", start_simulator="false", duration=6.0,
-                                 push_time=push_time, push_duration=push_duration,
-                                 results_dir=str(self.results))
+        result, _ = self.run_lab(
+            exercise="2.3",
+            real_robot="true",
+            start_simulator="false",
+            duration=6.0,
+            push_time=push_time,
+            push_duration=push_duration,
+            results_dir=str(self.results),
+        )
         output = result.stdout + result.stderr
         self.assertNotEqual(result.returncode, 0, f"the lab must exit non-zero after a protective stop:\n{output}")
         self.assertIn("robot_program_running", output)
@@ -269,8 +301,9 @@ class UrLabCheck(unittest.TestCase):
         stats_later = rospy.get_param("/pybullet/ur_driver_stats")
         self.assertTrue(stats["stopped"], stats)
         start = float(summary["exercise_start"]) + push_time
-        self.assertTrue(start <= stats["stop_time"] <= start + push_duration, f"stop at {stats['stop_time']} s, "
-                        f"push from {start} s")
+        self.assertTrue(
+            start <= stats["stop_time"] <= start + push_duration, f"stop at {stats['stop_time']} s, push from {start} s"
+        )
         self.assertLessEqual(stats["commands_after_stop"], 2, f"commands after the stop: {stats}")
         self.assertEqual(stats_later["commands"], stats["commands"], "commands after the lab ended")
         with self.rec.lock:
@@ -278,8 +311,10 @@ class UrLabCheck(unittest.TestCase):
         time.sleep(0.5)
         with self.rec.lock:
             self.assertEqual(len(self.rec.commands), received)
-        rospy.loginfo(f"ur stop: at {stats['stop_time']:.3f} s ({stats['stop_reason']}), "
-                      f"{stats['commands_after_stop']} command(s) after it, lab exit {result.returncode}")
+        rospy.loginfo(
+            f"ur stop: at {stats['stop_time']:.3f} s ({stats['stop_reason']}), "
+            f"{stats['commands_after_stop']} command(s) after it, lab exit {result.returncode}"
+        )
 
     def check_free_1_1(self) -> None:
         summary = self.wait_for_lab()
@@ -298,15 +333,22 @@ class UrLabCheck(unittest.TestCase):
             self.assertEqual(stats["missed_on_time"], 0, f"steps missed on an unloaded machine: {stats}")
         _t, q, _ = self.rec.arrays()
         np.testing.assert_allclose(q[-1], Q0, atol=1e-3)
-        rospy.loginfo(f"ur 1.1 free-running: {summary['ticks']} ticks, {stats['commands']} commands, lab CPU "
-                      f"{cpu_per_tick * 1e3:.3f} ms a tick; missed: {stats['missed_on_time']} steps on time, "
-                      f"lab {summary['missed_ticks']} ticks; the emulation late {stats['late_steps']} steps "
-                      f"({stats['late_restarts']} restarts)")
+        rospy.loginfo(
+            f"ur 1.1 free-running: {summary['ticks']} ticks, {stats['commands']} commands, lab CPU "
+            f"{cpu_per_tick * 1e3:.3f} ms a tick; missed: {stats['missed_on_time']} steps on time, "
+            f"lab {summary['missed_ticks']} ticks; the emulation late {stats['late_steps']} steps "
+            f"({stats['late_restarts']} restarts)"
+        )
 
     def check_refusals(self) -> None:
         timeout = 3.0
-        result, wall = self.run_lab(exercise="1.1", real_robot="true", start_simulator="false",
-                                    driver_timeout=timeout, results_dir=str(self.results))
+        result, wall = self.run_lab(
+            exercise="1.1",
+            real_robot="true",
+            start_simulator="false",
+            driver_timeout=timeout,
+            results_dir=str(self.results),
+        )
         output = result.stdout + result.stderr
         self.assertEqual(result.returncode, 1, output)
         self.assertIn("no ur driver found at /ur5", output)
@@ -316,8 +358,13 @@ class UrLabCheck(unittest.TestCase):
             (["exercise:=2.3", "control_type:=torque"], "torque is refused with real_robot true"),
             (["exercise:=3"], "exercise 3 (potential fields) is refused with real_robot true"),
         ):
-            refused = subprocess.run(["roslaunch", launch, "real_robot:=true", *args], capture_output=True,
-                                     text=True, timeout=self.timeout, check=False)
+            refused = subprocess.run(
+                ["roslaunch", launch, "real_robot:=true", *args],
+                capture_output=True,
+                text=True,
+                timeout=self.timeout,
+                check=False,
+            )
             self.assertNotEqual(refused.returncode, 0, f"{args}: roslaunch must refuse")
             self.assertIn(reason, refused.stdout + refused.stderr, args)
         rospy.loginfo(f"ur refusals: no driver reported in {wall:.1f} s (driver_timeout {timeout} s)")

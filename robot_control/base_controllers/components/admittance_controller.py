@@ -15,6 +15,7 @@ Guards: ``|dp|`` is saturated at ``max_displacement`` (m) and the stored state
 is the saturated one, so nothing winds up; a non-finite force sample is
 replaced by the last finite one, with a throttled warning.
 """
+
 from __future__ import annotations
 
 import logging
@@ -139,8 +140,11 @@ class AdmittanceControl:
             self._ignored = 0
         else:
             if self._ignored % self.WARN_EVERY == 0:
-                _LOG.warning("non-finite contact force %s ignored, using the last valid one %s",
-                             force.tolist(), self._force.tolist())
+                _LOG.warning(
+                    "non-finite contact force %s ignored, using the last valid one %s",
+                    force.tolist(),
+                    self._force.tolist(),
+                )
             self._ignored += 1
         dp = self._A_inv.dot(self._force) + self._B.dot(self._dp)
         norm2 = dp.dot(dp)
@@ -159,6 +163,13 @@ class AdmittanceControl:
         dp = self.updateDisplacement(Fext)
         target = np.asarray(p_des, dtype=float) + dp
         q_des, self.ik_success, self.out_of_workspace = self.ikin.endeffectorInverseKinematicsLineSearch(
-            target, self.ee_frame, q_guess, False, False, postural_task=True, w_postural=self.w_postural,
-            q_postural=self.q_postural)
+            target,
+            self.ee_frame,
+            q_guess,
+            False,
+            False,
+            postural_task=True,
+            w_postural=self.w_postural,
+            q_postural=self.q_postural,
+        )
         return q_des, target

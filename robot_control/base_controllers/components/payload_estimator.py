@@ -13,6 +13,7 @@ tool (a payload whose centre of mass is off the tool origin) as force.
 Near a wrist singularity the unobservable wrench directions are dropped
 (truncated pseudo-inverse).
 """
+
 from __future__ import annotations
 
 import math
@@ -31,8 +32,14 @@ _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 _RCOND = 1e-6
 
 
-def estimateContactWrench(robot: pin.RobotWrapper, q: np.ndarray, tau: np.ndarray, frame: str = "tool0",
-                          qd: np.ndarray | None = None, data: pin.Data | None = None) -> np.ndarray:
+def estimateContactWrench(
+    robot: pin.RobotWrapper,
+    q: np.ndarray,
+    tau: np.ndarray,
+    frame: str = "tool0",
+    qd: np.ndarray | None = None,
+    data: pin.Data | None = None,
+) -> np.ndarray:
     """Wrench ``[F (N); M (N m)]`` the environment applies at ``frame``, world-aligned, from joint torques.
 
     ``q`` (rad), ``qd`` (rad/s, default zero) and ``tau`` (N m, the joint
@@ -57,8 +64,14 @@ def estimateContactWrench(robot: pin.RobotWrapper, q: np.ndarray, tau: np.ndarra
     return Vt.T.dot(inv_s * U.T.dot(bias - tau))
 
 
-def estimateContactForce(robot: pin.RobotWrapper, q: np.ndarray, tau: np.ndarray, frame: str = "tool0",
-                         qd: np.ndarray | None = None, data: pin.Data | None = None) -> np.ndarray:
+def estimateContactForce(
+    robot: pin.RobotWrapper,
+    q: np.ndarray,
+    tau: np.ndarray,
+    frame: str = "tool0",
+    qd: np.ndarray | None = None,
+    data: pin.Data | None = None,
+) -> np.ndarray:
     """Force (N, world/base-aligned) the environment applies at ``frame``: the force part of
     :func:`estimateContactWrench`, ``F = (J^T)^+ (g(q) + C(q, qd) qd - tau)``."""
     return estimateContactWrench(robot, q, tau, frame, qd, data)[:3]
@@ -72,10 +85,21 @@ class PayloadEstimator:
     rate); measurement ``z = m + v``, ``v ~ N(0, measurement_noise)`` (kg^2).
     """
 
-    def __init__(self, dt: float, process_noise: float = 1e-4, measurement_noise: float = 1e-2,
-                 initial_mass: float = 0.0, initial_variance: float = 100.0, gravity: float = GRAVITY) -> None:
-        for name, value in (("dt", dt), ("measurement_noise", measurement_noise),
-                            ("initial_variance", initial_variance), ("gravity", gravity)):
+    def __init__(
+        self,
+        dt: float,
+        process_noise: float = 1e-4,
+        measurement_noise: float = 1e-2,
+        initial_mass: float = 0.0,
+        initial_variance: float = 100.0,
+        gravity: float = GRAVITY,
+    ) -> None:
+        for name, value in (
+            ("dt", dt),
+            ("measurement_noise", measurement_noise),
+            ("initial_variance", initial_variance),
+            ("gravity", gravity),
+        ):
             if not (math.isfinite(value) and value > 0.0):
                 raise ValueError(f"{name} must be finite and > 0, got {value!r}")
         if not (math.isfinite(process_noise) and process_noise >= 0.0):

@@ -16,6 +16,7 @@ Euler angles) and s.
 way (the lab's hint) and returns the rotation matrix with the world-frame
 angular velocity and acceleration.
 """
+
 from __future__ import annotations
 
 import math
@@ -47,17 +48,20 @@ def time_scaling(poly_type: str, tau: float) -> tuple[float, float, float]:
         return t2 * (3.0 - 2.0 * tau), 6.0 * tau * (1.0 - tau), 6.0 - 12.0 * tau
     if poly_type == "quintic":
         t3 = t2 * tau
-        return (t3 * (10.0 - 15.0 * tau + 6.0 * t2),
-                30.0 * t2 * (1.0 - 2.0 * tau + t2),
-                60.0 * tau * (1.0 - 3.0 * tau + 2.0 * t2))
+        return (
+            t3 * (10.0 - 15.0 * tau + 6.0 * t2),
+            30.0 * t2 * (1.0 - 2.0 * tau + t2),
+            60.0 * tau * (1.0 - 3.0 * tau + 2.0 * t2),
+        )
     raise ValueError(f"poly_type must be one of {POLY_TYPES}, got {poly_type!r}")
 
 
 class PolynomialTrajectory:
     """Rest-to-rest polynomial from ``p0`` to ``p1`` in ``duration`` seconds, starting at ``t0``."""
 
-    def __init__(self, p0: np.ndarray, p1: np.ndarray, duration: float, poly_type: PolyType = "quintic",
-                 t0: float = 0.0) -> None:
+    def __init__(
+        self, p0: np.ndarray, p1: np.ndarray, duration: float, poly_type: PolyType = "quintic", t0: float = 0.0
+    ) -> None:
         if poly_type not in POLY_TYPES:
             raise ValueError(f"poly_type must be one of {POLY_TYPES}, got {poly_type!r}")
         if not (math.isfinite(duration) and duration > 0.0):
@@ -102,8 +106,15 @@ class EulerOrientationTrajectory:
     where the Euler-rate map is singular.
     """
 
-    def __init__(self, rpy0: np.ndarray, rpy1: np.ndarray, duration: float, poly_type: PolyType = "quintic",
-                 t0: float = 0.0, shortest: bool = True) -> None:
+    def __init__(
+        self,
+        rpy0: np.ndarray,
+        rpy1: np.ndarray,
+        duration: float,
+        poly_type: PolyType = "quintic",
+        t0: float = 0.0,
+        shortest: bool = True,
+    ) -> None:
         start = np.array(rpy0, dtype=float).reshape(-1)
         end = np.array(rpy1, dtype=float).reshape(-1)
         if start.shape != (3,) or end.shape != (3,):

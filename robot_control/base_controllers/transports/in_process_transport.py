@@ -1,4 +1,5 @@
 """Transport that drives the PyBullet simulator core directly, without ROS."""
+
 from __future__ import annotations
 
 from collections.abc import Mapping
@@ -8,7 +9,7 @@ import numpy as np
 
 from base_controllers.transports.robot_transport import JointStateSample, RobotTransport, TransportError, WrenchRequest
 from base_controllers.utils.robot_model import urdf_path
-from ros_impedance_controller.sim_config import SimConfig
+from ros_impedance_controller.sim_config import ControlType, SimConfig
 
 
 def simulator_config(robot_name: str, params: Mapping[str, Any], control_type: str, **sim_options: Any) -> SimConfig:
@@ -20,16 +21,17 @@ def simulator_config(robot_name: str, params: Mapping[str, Any], control_type: s
     (``world``, ``payload_mass``, ...). Raises ValueError naming a bad value.
     """
     return SimConfig(
-        urdf_path=str(urdf_path(robot_name)),
-        joint_names=list(params["joint_names"]),
+        urdf_path=urdf_path(robot_name),
+        joint_names=tuple(params["joint_names"]),
         spawn=(float(params["spawn_x"]), float(params["spawn_y"]), float(params["spawn_z"])),
         dt=float(params["dt"]),
-        control_type=control_type,
+        control_type=ControlType(control_type),
         kp=np.asarray(params["kp"], dtype=float),
         kd=np.asarray(params["kd"], dtype=float),
         ki=np.asarray(params["ki"], dtype=float),
         **sim_options,
     )
+
 
 if TYPE_CHECKING:
     from ros_impedance_controller.sim_state import SimState
@@ -52,8 +54,9 @@ class InProcessTransport(RobotTransport):
         self._fresh = True
 
     @classmethod
-    def for_robot(cls, robot_name: str, params: Mapping[str, Any], control_type: str,
-                  **sim_options: Any) -> InProcessTransport:
+    def for_robot(
+        cls, robot_name: str, params: Mapping[str, Any], control_type: str, **sim_options: Any
+    ) -> InProcessTransport:
         """A transport to a new PyBullet simulator core built from the robot parameters (``simulator_config``)."""
         from ros_impedance_controller.simulator_core import PyBulletSimulator
 

@@ -1,4 +1,5 @@
 """The interface between a controller and the robot (simulated or real)."""
+
 from __future__ import annotations
 
 import sys

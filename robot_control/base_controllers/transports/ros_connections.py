@@ -14,6 +14,7 @@ names the publishing node, and a publisher's connection to a subscriber
 carries that subscriber's node name as its endpoint id (rospy's TCPROS, the
 same in ros_comm 1.15 and Noetic's 1.16). No rospy import here.
 """
+
 from __future__ import annotations
 
 from typing import Any

@@ -1,4 +1,5 @@
 """ROS pieces the ROS transports share (``RosTransport``, ``UrDriverTransport``): the push request, the release."""
+
 from __future__ import annotations
 
 import threading

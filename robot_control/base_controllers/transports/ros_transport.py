@@ -13,6 +13,7 @@ middle of a ``publish``). Commands are dropped from then on (the simulator
 holds the arm on command loss) and ``shutdown()``, called once the loop has
 ended, releases the topics.
 """
+
 from __future__ import annotations
 
 import threading
@@ -183,8 +184,10 @@ class RosTransport(RobotTransport):
         deadline = time.monotonic() + CONNECT_WAIT
         while not is_connected_to(self._pub, node) and not self.is_shutdown():
             if time.monotonic() > deadline:
-                raise TransportError(f"{node or 'the simulator'} did not connect to /command within {CONNECT_WAIT:g} s: "
-                                     "is the simulator running?")
+                raise TransportError(
+                    f"{node or 'the simulator'} did not connect to /command within {CONNECT_WAIT:g} s: "
+                    "is the simulator running?"
+                )
             time.sleep(0.001)
         self._connected = node is not None
 

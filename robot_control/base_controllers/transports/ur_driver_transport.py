@@ -25,14 +25,15 @@ set-points of a catch-up span at most that many periods); further behind, it
 skips to the newest state (a real arm must never get a burst of stale
 set-points) and the skipped periods count as missed ticks.
 """
+
 from __future__ import annotations
 
 import collections
 import threading
 import time
 import warnings
-from typing import Any
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 import rospy
@@ -82,8 +83,13 @@ class UrDriverTransport(RobotTransport):
         driver_timeout: how long ``connect`` waits for the driver, s (wall).
     """
 
-    def __init__(self, joint_names: list[str], robot_name: str,
-                 tool_rotation: Callable[[np.ndarray], np.ndarray], driver_timeout: float = 10.0) -> None:
+    def __init__(
+        self,
+        joint_names: list[str],
+        robot_name: str,
+        tool_rotation: Callable[[np.ndarray], np.ndarray],
+        driver_timeout: float = 10.0,
+    ) -> None:
         self.joint_names = list(joint_names)
         self.robot_name = robot_name
         self.period: float | None = None
@@ -106,12 +112,15 @@ class UrDriverTransport(RobotTransport):
         self._driver_node: str | None = None
         self._command = Float64MultiArray()
         self._pub = _direct_publisher(f"{self._ns}/{POSITION_CONTROLLER}/command", Float64MultiArray)
-        self._sub_program = rospy.Subscriber(f"{self._ns}/ur_hardware_interface/robot_program_running", Bool,
-                                             self._on_program_running, queue_size=10)
-        self._sub_wrench = rospy.Subscriber(f"{self._ns}/wrench", WrenchStamped, self._on_wrench,
-                                            queue_size=STATE_QUEUE, tcp_nodelay=True)
-        self._sub_state = rospy.Subscriber(f"{self._ns}/joint_states", JointState, self._on_state,
-                                           queue_size=STATE_QUEUE, tcp_nodelay=True)
+        self._sub_program = rospy.Subscriber(
+            f"{self._ns}/ur_hardware_interface/robot_program_running", Bool, self._on_program_running, queue_size=10
+        )
+        self._sub_wrench = rospy.Subscriber(
+            f"{self._ns}/wrench", WrenchStamped, self._on_wrench, queue_size=STATE_QUEUE, tcp_nodelay=True
+        )
+        self._sub_state = rospy.Subscriber(
+            f"{self._ns}/joint_states", JointState, self._on_state, queue_size=STATE_QUEUE, tcp_nodelay=True
+        )
         rospy.on_shutdown(self._on_ros_shutdown)
 
     # ------------------------------------------------------------------ callbacks
@@ -137,16 +146,21 @@ class UrDriverTransport(RobotTransport):
             try:
                 self._order = np.array([list(msg.name).index(n) for n in self.joint_names])
             except ValueError:
-                rospy.logerr_throttle(5.0, f"{self._ns}/joint_states lacks a joint of {self.joint_names}: "
-                                           f"got {list(msg.name)}")
+                rospy.logerr_throttle(
+                    5.0, f"{self._ns}/joint_states lacks a joint of {self.joint_names}: got {list(msg.name)}"
+                )
                 return
             self._names = msg.name
         if self._driver_node is None:
             self._driver_node = publisher_node(msg)
         order = self._order
         effort = np.array(msg.effort, dtype=float)[order] if len(msg.effort) else np.zeros(len(self.joint_names))
-        sample = JointStateSample(time=msg.header.stamp.to_sec(), q=np.array(msg.position, dtype=float)[order],
-                                  qd=np.array(msg.velocity, dtype=float)[order], tau=effort)
+        sample = JointStateSample(
+            time=msg.header.stamp.to_sec(),
+            q=np.array(msg.position, dtype=float)[order],
+            qd=np.array(msg.velocity, dtype=float)[order],
+            tau=effort,
+        )
         with self._cond:
             self._states.append((sample, time.monotonic()))
             self._latest = sample
@@ -162,8 +176,12 @@ class UrDriverTransport(RobotTransport):
 
     def _services(self) -> dict[str, str]:
         cm = f"{self._ns}/controller_manager"
-        return {"list": f"{cm}/list_controllers", "load": f"{cm}/load_controller",
-                "switch": f"{cm}/switch_controller", "zero": f"{self._ns}/ur_hardware_interface/zero_ftsensor"}
+        return {
+            "list": f"{cm}/list_controllers",
+            "load": f"{cm}/load_controller",
+            "switch": f"{cm}/switch_controller",
+            "zero": f"{self._ns}/ur_hardware_interface/zero_ftsensor",
+        }
 
     def connect(self) -> float:
         """Wait for the driver, start the position group controller; the measured control period, s.
@@ -219,9 +237,11 @@ class UrDriverTransport(RobotTransport):
         deadline = time.monotonic() + self._driver_timeout
         while not is_connected_to(self._pub, self._driver_node) and not self.is_shutdown():
             if time.monotonic() > deadline:
-                raise TransportError(f"{self._driver_node or 'the driver'} did not subscribe {self._pub.resolved_name} "
-                                     f"within {self._driver_timeout:g} s: "
-                                     f"{POSITION_CONTROLLER} started but does not listen")
+                raise TransportError(
+                    f"{self._driver_node or 'the driver'} did not subscribe {self._pub.resolved_name} "
+                    f"within {self._driver_timeout:g} s: "
+                    f"{POSITION_CONTROLLER} started but does not listen"
+                )
             time.sleep(0.005)
 
     def _start_position_controller(self, services: dict[str, str]) -> None:
@@ -238,8 +258,13 @@ class UrDriverTransport(RobotTransport):
         elif known[POSITION_CONTROLLER].state == "running":
             return
         joints = set(self.joint_names)
-        stop = [c.name for c in controllers if c.name != POSITION_CONTROLLER and c.state == "running"
-                and any(joints & set(r.resources) for r in c.claimed_resources)]
+        stop = [
+            c.name
+            for c in controllers
+            if c.name != POSITION_CONTROLLER
+            and c.state == "running"
+            and any(joints & set(r.resources) for r in c.claimed_resources)
+        ]
         if not self._call(services["switch"], SwitchController, [POSITION_CONTROLLER], stop, STRICT, False, 0.0).ok:
             raise TransportError(f"{services['switch']} refused to start {POSITION_CONTROLLER} and stop {stop}")
         rospy.loginfo(f"ur driver: started {POSITION_CONTROLLER}, stopped {stop}")
@@ -248,8 +273,9 @@ class UrDriverTransport(RobotTransport):
         """Median interval of ``PERIOD_SAMPLES`` joint-state stamps, s."""
         with self._cond:
             self._states.clear()
-            if not self._cond.wait_for(lambda: len(self._states) > PERIOD_SAMPLES or self.is_shutdown(),
-                                       self._driver_timeout):
+            if not self._cond.wait_for(
+                lambda: len(self._states) > PERIOD_SAMPLES or self.is_shutdown(), self._driver_timeout
+            ):
                 raise TransportError(f"{self._ns}/joint_states stopped during start-up")
             stamps = np.array([s.time for s, _ in self._states])
         period = round(float(np.median(np.diff(stamps))), 9)
@@ -271,8 +297,10 @@ class UrDriverTransport(RobotTransport):
         if self._program_running is False:
             if not self._stop_logged:
                 self._stop_logged = True
-                rospy.logerr("ur driver: robot_program_running turned false (protective or emergency stop, or the "
-                             "program was stopped): streaming stopped; it does not resume by itself")
+                rospy.logerr(
+                    "ur driver: robot_program_running turned false (protective or emergency stop, or the "
+                    "program was stopped): streaming stopped; it does not resume by itself"
+                )
             raise RobotProgramStopped(
                 "robot program stopped (robot_program_running false: protective or emergency stop): "
                 "streaming stopped, not resumed"
@@ -283,11 +311,13 @@ class UrDriverTransport(RobotTransport):
             self._check_program()
             self._drop_backlog()
             ready = self._cond.wait_for(
-                lambda: self._states or self._program_running is False or self.is_shutdown(), timeout)
+                lambda: self._states or self._program_running is False or self.is_shutdown(), timeout
+            )
             self._check_program()
             if not ready:
-                raise TransportError(f"no joint state on {self._ns}/joint_states for {timeout:.1f} s: "
-                                     "is the driver still running?")
+                raise TransportError(
+                    f"no joint state on {self._ns}/joint_states for {timeout:.1f} s: is the driver still running?"
+                )
             if not self._states:
                 raise TransportError("shut down while waiting for a joint state")
             self._drop_backlog()
@@ -301,14 +331,18 @@ class UrDriverTransport(RobotTransport):
         if backlog <= 1 or (self._streaming and backlog <= CATCH_UP_STATES):
             return
         if self._streaming:
-            rospy.logwarn_throttle(5.0, f"ur driver: the controller fell {backlog} joint states behind (the machine "
-                                        "is too busy): skipping to the newest one")
+            rospy.logwarn_throttle(
+                5.0,
+                f"ur driver: the controller fell {backlog} joint states behind (the machine "
+                "is too busy): skipping to the newest one",
+            )
         newest = self._states[-1]
         self._states.clear()
         self._states.append(newest)
 
     def _world_wrench(self, sample: JointStateSample) -> np.ndarray:
         """The wrench of the sample's stamp (waited for briefly), rotated into world axes; lock held."""
+
         def matching() -> np.ndarray | None:
             for stamp, wrench in reversed(self._wrenches):
                 if abs(stamp - sample.time) < 1e-6:
@@ -351,8 +385,10 @@ class UrDriverTransport(RobotTransport):
 
         name = PUSH_SERVICE
         if not self._push_service:
-            rospy.logwarn(f"real robot: no simulated push; push the tool by hand now, gently "
-                          f"({request.force.tolist()} N for the exercise), the emergency stop at hand")
+            rospy.logwarn(
+                f"real robot: no simulated push; push the tool by hand now, gently "
+                f"({request.force.tolist()} N for the exercise), the emergency stop at hand"
+            )
             return False
         try:
             return bool(rospy.ServiceProxy(name, ApplyBodyWrench)(apply_body_wrench_request(request)).success)

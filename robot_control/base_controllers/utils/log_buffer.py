@@ -1,4 +1,5 @@
 """Growable per-tick log of named numpy signals (Locosim's ``*_log`` arrays)."""
+
 from __future__ import annotations
 
 import numpy as np

@@ -12,6 +12,7 @@ Conventions:
 Module-level functions are the API; :class:`Math` exposes the same functions
 as methods for code written against Locosim's ``Math()`` object.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -22,6 +23,7 @@ from ros_impedance_controller.finite import finite_vector
 
 __all__ = [
     "Math",
+    "Tomega",
     "angularAccelerationToEulerAccelerations",
     "angularVelocityToEulerRates",
     "computeOrientationError",
@@ -31,7 +33,6 @@ __all__ = [
     "rot2eul",
     "skew",
     "svd",
-    "Tomega",
 ]
 
 
@@ -107,9 +108,7 @@ def angularVelocityToEulerRates(rpy: np.ndarray, omega: np.ndarray) -> np.ndarra
     return inverse @ _as_vector3(omega, "omega")
 
 
-def eulerAccelerationsToAngularAcceleration(
-    rpy: np.ndarray, rpy_dot: np.ndarray, rpy_ddot: np.ndarray
-) -> np.ndarray:
+def eulerAccelerationsToAngularAcceleration(rpy: np.ndarray, rpy_dot: np.ndarray, rpy_ddot: np.ndarray) -> np.ndarray:
     """World-frame angular acceleration (rad/s^2): ``omega_dot = T rpy_ddot + T_dot rpy_dot``."""
     rpy = _as_vector3(rpy, "rpy")
     rpy_dot = _as_vector3(rpy_dot, "rpy_dot")
@@ -117,9 +116,7 @@ def eulerAccelerationsToAngularAcceleration(
     return Tomega(rpy) @ _as_vector3(rpy_ddot, "rpy_ddot") + t_dot @ rpy_dot
 
 
-def angularAccelerationToEulerAccelerations(
-    rpy: np.ndarray, rpy_dot: np.ndarray, omega_dot: np.ndarray
-) -> np.ndarray:
+def angularAccelerationToEulerAccelerations(rpy: np.ndarray, rpy_dot: np.ndarray, omega_dot: np.ndarray) -> np.ndarray:
     """Roll-pitch-yaw accelerations (rad/s^2) giving the world-frame angular acceleration ``omega_dot``."""
     rpy = _as_vector3(rpy, "rpy")
     rpy_dot = _as_vector3(rpy_dot, "rpy_dot")

@@ -6,6 +6,7 @@ numbers, booleans, lists or strings (``"[a, b, c]"`` is parsed as YAML). A
 scalar given where a matrix is expected means that value times identity; a
 scalar where a vector is expected is refused (give every element).
 """
+
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping

@@ -3,6 +3,7 @@
 Every function takes arrays with time along axis 0 and returns the figure
 file it wrote. Units are SI and written on the axes.
 """
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -10,8 +11,8 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402  (the backend must be chosen first)
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
 AXES = ("x", "y", "z")
 
@@ -30,8 +31,15 @@ def _save(fig: plt.Figure, path: Path) -> Path:
     return path
 
 
-def plotJoint(name: str, time: np.ndarray, actual: np.ndarray, desired: np.ndarray | None,
-              joint_names: list[str], unit: str, path: Path) -> Path:
+def plotJoint(
+    name: str,
+    time: np.ndarray,
+    actual: np.ndarray,
+    desired: np.ndarray | None,
+    joint_names: list[str],
+    unit: str,
+    path: Path,
+) -> Path:
     """One subplot per joint: actual (and desired) ``name`` vs time."""
     n = actual.shape[1]
     fig, grid = plt.subplots(n, 1, figsize=(8, 1.6 * n), sharex=True, squeeze=False)
@@ -48,8 +56,9 @@ def plotJoint(name: str, time: np.ndarray, actual: np.ndarray, desired: np.ndarr
     return _save(fig, path)
 
 
-def plotEndeff(title: str, time: np.ndarray, series: dict[str, np.ndarray], unit: str, path: Path,
-               labels: tuple[str, ...] = AXES) -> Path:
+def plotEndeff(
+    title: str, time: np.ndarray, series: dict[str, np.ndarray], unit: str, path: Path, labels: tuple[str, ...] = AXES
+) -> Path:
     """One subplot per Cartesian coordinate; ``series`` maps a legend label to an (N, 3) array."""
     styles = ("r--", "b", "g-.", "m:", "k")
     fig, axes = plt.subplots(len(labels), 1, figsize=(8, 2.0 * len(labels)), sharex=True)
@@ -64,8 +73,14 @@ def plotEndeff(title: str, time: np.ndarray, series: dict[str, np.ndarray], unit
     return _save(fig, path)
 
 
-def plotAdmittanceTracking(time: np.ndarray, p_nominal: np.ndarray, p_reference: np.ndarray,
-                           p_actual: np.ndarray, force: np.ndarray, path: Path) -> Path:
+def plotAdmittanceTracking(
+    time: np.ndarray,
+    p_nominal: np.ndarray,
+    p_reference: np.ndarray,
+    p_actual: np.ndarray,
+    force: np.ndarray,
+    path: Path,
+) -> Path:
     """Per axis: nominal set-point, admittance reference, actual tool position, and the contact force."""
     fig, axes = plt.subplots(3, 2, figsize=(11, 6.5), sharex=True)
     for i, axis in enumerate(AXES):
@@ -87,8 +102,14 @@ def plotAdmittanceTracking(time: np.ndarray, p_nominal: np.ndarray, p_reference:
     return _save(fig, path)
 
 
-def plotSignals(title: str, time: np.ndarray, series: dict[str, np.ndarray], ylabel: str, path: Path,
-                hlines: dict[str, float] | None = None) -> Path:
+def plotSignals(
+    title: str,
+    time: np.ndarray,
+    series: dict[str, np.ndarray],
+    ylabel: str,
+    path: Path,
+    hlines: dict[str, float] | None = None,
+) -> Path:
     """Scalar signals vs time on one axis (payload estimate, goal error, distances)."""
     fig, ax = plt.subplots(figsize=(8, 3.5))
     for label, values in series.items():

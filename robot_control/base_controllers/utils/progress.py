@@ -1,4 +1,5 @@
 """A progress line every few wall seconds: simulated time, duration, real-time factor (no rospy)."""
+
 from __future__ import annotations
 
 import math
@@ -19,8 +20,9 @@ class ProgressReport:
     wall s).
     """
 
-    def __init__(self, log: Callable[[str], None], period: float = PROGRESS_PERIOD,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+    def __init__(
+        self, log: Callable[[str], None], period: float = PROGRESS_PERIOD, clock: Callable[[], float] = time.monotonic
+    ) -> None:
         self._log = log
         self._period = float(period)
         self._clock = clock

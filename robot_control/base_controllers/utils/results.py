@@ -6,6 +6,7 @@ first, in well under a second; the plots, which take seconds (more on a busy
 machine), after it, under a ``SigtermWatch`` so that a SIGTERM ends them at
 once and cleanly instead of a SIGKILL in the middle of a file.
 """
+
 from __future__ import annotations
 
 import json
@@ -56,7 +57,7 @@ def write_signals_atomic(path: Path, signals: dict[str, np.ndarray]) -> Path:
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
         with tmp.open("wb") as file:
-            np.savez(file, **signals)
+            np.savez(file, **signals)  # type: ignore[arg-type]  # numpy's stub types **kwds as its own allow_pickle
         tmp.replace(path)
     finally:
         tmp.unlink(missing_ok=True)

@@ -5,6 +5,7 @@ The URDF is ``robot_urdf/ur5.urdf`` of this repository. Its mesh URIs are
 example-robot-data package, found from Python, so no ROS environment is
 needed to build the model.
 """
+
 from __future__ import annotations
 
 import os

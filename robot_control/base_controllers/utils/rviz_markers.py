@@ -2,6 +2,7 @@
 
 Message construction only: the caller publishes the ``MarkerArray`` (topic ``/vis``).
 """
+
 from __future__ import annotations
 
 from collections.abc import Iterable
@@ -26,8 +27,9 @@ def _marker(kind: int, ns: str, index: int, color: tuple[float, float, float, fl
     return marker
 
 
-def sphere(ns: str, index: int, center: np.ndarray, diameter: float,
-           color: tuple[float, float, float, float]) -> Marker:
+def sphere(
+    ns: str, index: int, center: np.ndarray, diameter: float, color: tuple[float, float, float, float]
+) -> Marker:
     """A sphere at ``center`` (world, m)."""
     marker = _marker(Marker.SPHERE, ns, index, color)
     marker.pose.position = Point(*map(float, center))
@@ -35,8 +37,7 @@ def sphere(ns: str, index: int, center: np.ndarray, diameter: float,
     return marker
 
 
-def box(ns: str, index: int, center: np.ndarray, size: np.ndarray,
-        color: tuple[float, float, float, float]) -> Marker:
+def box(ns: str, index: int, center: np.ndarray, size: np.ndarray, color: tuple[float, float, float, float]) -> Marker:
     """An axis-aligned box (world, m)."""
     marker = _marker(Marker.CUBE, ns, index, color)
     marker.pose.position = Point(*map(float, center))
@@ -44,8 +45,9 @@ def box(ns: str, index: int, center: np.ndarray, size: np.ndarray,
     return marker
 
 
-def cylinder(ns: str, index: int, center: np.ndarray, radius: float, height: float,
-             color: tuple[float, float, float, float]) -> Marker:
+def cylinder(
+    ns: str, index: int, center: np.ndarray, radius: float, height: float, color: tuple[float, float, float, float]
+) -> Marker:
     """A vertical cylinder (world, m)."""
     marker = _marker(Marker.CYLINDER, ns, index, color)
     marker.pose.position = Point(*map(float, center))
@@ -53,8 +55,14 @@ def cylinder(ns: str, index: int, center: np.ndarray, radius: float, height: flo
     return marker
 
 
-def arrow(ns: str, index: int, start: np.ndarray, vector: np.ndarray,
-          color: tuple[float, float, float, float], shaft: float = 0.01) -> Marker:
+def arrow(
+    ns: str,
+    index: int,
+    start: np.ndarray,
+    vector: np.ndarray,
+    color: tuple[float, float, float, float],
+    shaft: float = 0.01,
+) -> Marker:
     """An arrow from ``start`` along ``vector`` (world, m)."""
     marker = _marker(Marker.ARROW, ns, index, color)
     marker.points = [Point(*map(float, start)), Point(*map(float, np.asarray(start) + np.asarray(vector)))]
@@ -62,8 +70,13 @@ def arrow(ns: str, index: int, start: np.ndarray, vector: np.ndarray,
     return marker
 
 
-def line_list(ns: str, index: int, segments: Iterable[tuple[np.ndarray, np.ndarray]],
-              color: tuple[float, float, float, float], width: float = 0.005) -> Marker:
+def line_list(
+    ns: str,
+    index: int,
+    segments: Iterable[tuple[np.ndarray, np.ndarray]],
+    color: tuple[float, float, float, float],
+    width: float = 0.005,
+) -> Marker:
     """Segments (pairs of world points), e.g. control point to closest obstacle point."""
     marker = _marker(Marker.LINE_LIST, ns, index, color)
     for a, b in segments:

@@ -10,6 +10,7 @@ that moves within the limits passes through unchanged.
 gives the bound the arm's drives can follow at the present state, from the
 mass matrix, the gravity and velocity torques and the effort limits.
 """
+
 from __future__ import annotations
 
 import math
@@ -17,8 +18,9 @@ import math
 import numpy as np
 
 
-def feasible_acceleration(mass: np.ndarray, bias: np.ndarray, effort: np.ndarray, a_nominal: np.ndarray,
-                          share: float, floor: float) -> np.ndarray:
+def feasible_acceleration(
+    mass: np.ndarray, bias: np.ndarray, effort: np.ndarray, a_nominal: np.ndarray, share: float, floor: float
+) -> np.ndarray:
     """Joint acceleration bounds (rad/s^2) the drives can give at the present state.
 
     ``s a_nominal``, with the largest ``s`` in [floor, 1] such that any joint
@@ -97,8 +99,10 @@ class SetPointLimiter:
         """Acceleration limits (rad/s^2, > 0, one per joint or one for all) from this tick on."""
         values = np.asarray(a_max, dtype=float)
         if values.ndim > 1 or values.size not in (1, self._v_max.size):
-            raise ValueError(f"a_max must be one acceleration limit for all joints or one per joint "
-                             f"({self._v_max.size}), got {values}")
+            raise ValueError(
+                f"a_max must be one acceleration limit for all joints or one per joint "
+                f"({self._v_max.size}), got {values}"
+            )
         _positive("a_max", values)
         self._a_max = _read_only(np.broadcast_to(values, self._v_max.shape).copy())
         # Per-joint constants of a tick, as Python floats: a dt, (a dt)^2 and 8 a.
@@ -130,8 +134,15 @@ class SetPointLimiter:
         positions, speeds = [], []
         reached = True
         for target, q, rate, v, v_max, dv, dv2, eight_a in zip(
-                q_target.tolist(), q_now.tolist(), qd_target.tolist(), self.v.tolist(),
-                self._v_max_list, self._dv_list, self._dv2_list, self._eight_a_list):
+            q_target.tolist(),
+            q_now.tolist(),
+            qd_target.tolist(),
+            self.v.tolist(),
+            self._v_max_list,
+            self._dv_list,
+            self._dv2_list,
+            self._eight_a_list,
+        ):
             error = target - q
             wanted = error / dt
             reach = abs(wanted)

@@ -63,7 +63,7 @@ class AdmittancePush(Exercise):
         self.push_applied = True
         force = c.lab["push_force"]
         start = c.exercise_start + c.lab["push_time"]
-        ok = c.transport.apply_body_wrench(
+        ok = c._robot_transport().apply_body_wrench(
             f"{c.robot_name}::tool0", force, np.zeros(3), c.lab["push_duration"], start_time=start
         )
         if ok:

@@ -4,6 +4,7 @@ Gazebo's ``apply_body_wrench`` semantics: a force applied at a point and a
 pure torque, held from ``start_time`` for ``duration`` seconds of simulated
 time (a negative duration holds it until cleared).
 """
+
 from __future__ import annotations
 
 import math

@@ -4,6 +4,7 @@ Each class also derives from the builtin it always was (``ValueError`` for a
 bad value, ``RuntimeError`` for a failure), so ``except ValueError`` keeps
 catching what it caught.
 """
+
 from __future__ import annotations
 
 

@@ -4,6 +4,7 @@
 ``finite_vector`` converts and checks a vector of a given size, with a
 message naming what is wrong.
 """
+
 from __future__ import annotations
 
 import math

@@ -8,14 +8,13 @@ centre of mass and o its frame origin, i.e. the reaction about c. The
 sensor reports what the environment applies on the tool instead: the
 negated reading, moved to the tool frame origin.
 """
+
 from __future__ import annotations
 
 import numpy as np
 
 
-def environment_wrench(
-    reaction: np.ndarray, child_com_world: np.ndarray, child_origin_world: np.ndarray
-) -> np.ndarray:
+def environment_wrench(reaction: np.ndarray, child_com_world: np.ndarray, child_origin_world: np.ndarray) -> np.ndarray:
     """Wrench (N, N m) on the sensor's child about its frame origin, world axes.
 
     ``reaction`` is PyBullet's world-space joint reaction (fx, fy, fz, mx, my,

@@ -6,6 +6,7 @@ simulator steps with: the last valid one, or, once valid commands stop for
 longer than a timeout of wall time, a hold of the position measured at
 that moment (the caller supplies it, gravity-compensated).
 """
+
 from __future__ import annotations
 
 import math
@@ -32,7 +33,7 @@ class JointCommand:
     tau_ffwd: np.ndarray
 
     @classmethod
-    def hold(cls, q: ArrayLike, tau_ffwd: ArrayLike | None = None) -> "JointCommand":
+    def hold(cls, q: ArrayLike, tau_ffwd: ArrayLike | None = None) -> JointCommand:
         """Stay at ``q`` (rad) at rest, with feed-forward ``tau_ffwd`` (N m; default none)."""
         positions = np.array(q, dtype=float)
         tau = np.zeros_like(positions) if tau_ffwd is None else np.array(tau_ffwd, dtype=float)
@@ -204,7 +205,9 @@ class CommandSource:
         """Wall time without a valid command after which the arm is held, s."""
         return self._timeout
 
-    def accept(self, names: Sequence[str], position: Sequence[float], velocity: Sequence[float], effort: Sequence[float]) -> bool:
+    def accept(
+        self, names: Sequence[str], position: Sequence[float], velocity: Sequence[float], effort: Sequence[float]
+    ) -> bool:
         """Merge one message into the command in force; True when it ends a hold.
 
         Raises CommandError (and nothing changes) on a malformed message.

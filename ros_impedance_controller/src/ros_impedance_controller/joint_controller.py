@@ -7,6 +7,7 @@ saturated at the joints' effort limits. Position mode
 the joint speed limits and the braking the drive can do, ahead of an
 effort-limited velocity loop. Units: rad, rad/s, N m, s.
 """
+
 from __future__ import annotations
 
 import math
@@ -75,9 +76,7 @@ class JointPIDController:
         """Saturation torque of each joint, N m."""
         return self._limits.copy()
 
-    def set_gains(
-        self, joint_names: Sequence[str], *, kp: ArrayLike, kd: ArrayLike, ki: ArrayLike
-    ) -> None:
+    def set_gains(self, joint_names: Sequence[str], *, kp: ArrayLike, kd: ArrayLike, ki: ArrayLike) -> None:
         """Set the gains of the named joints; all or nothing.
 
         Raises ValueError (gains unchanged) on an unknown joint, a repeated
@@ -86,9 +85,7 @@ class JointPIDController:
         names = list(joint_names)
         values = [np.asarray(v, dtype=float).reshape(-1) for v in (kp, ki, kd)]
         if any(v.size != len(names) for v in values):
-            raise ValueError(
-                f"set_gains: {len(names)} joints but {[v.size for v in values]} kp/ki/kd values"
-            )
+            raise ValueError(f"set_gains: {len(names)} joints but {[v.size for v in values]} kp/ki/kd values")
         if len(set(names)) != len(names):
             raise ValueError(f"set_gains: repeated joint in {names}")
         unknown = [name for name in names if name not in self._index]

@@ -12,6 +12,7 @@ the run (each of its commands one step late), so it does not drive a step;
 the controller's answer to the newer state does. An unstamped command (stamp
 0) answers whatever is current.
 """
+
 from __future__ import annotations
 
 #: Nanoseconds in a second.

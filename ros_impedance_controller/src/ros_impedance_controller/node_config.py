@@ -5,6 +5,7 @@ Every private parameter of ``/ur5/ros_impedance_controller`` is listed in
 message that names it. Launch arguments arrive as strings, numbers or
 booleans, lists possibly as YAML text ("[0, -1.5, 1]"): all are accepted.
 """
+
 from __future__ import annotations
 
 from collections.abc import Mapping

@@ -1,4 +1,5 @@
 """Caps simulated time against the wall clock (the ``max_rtf`` parameter; no rospy)."""
+
 from __future__ import annotations
 
 import time

@@ -8,6 +8,7 @@ gives the refused value. Used by the simulator node, the video recorder,
 the UR driver emulation, the web viewer, its console and the lab's
 parameters (``base_controllers.utils.parameters``).
 """
+
 from __future__ import annotations
 
 import math

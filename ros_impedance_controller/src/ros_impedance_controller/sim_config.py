@@ -3,6 +3,7 @@
 Units: SI throughout (m, s, rad, N m, kg). Gains are per joint, in the order
 of ``joint_names``: ``kp`` in N m/rad, ``kd`` in N m s/rad, ``ki`` in N m/(rad s).
 """
+
 from __future__ import annotations
 
 import math
@@ -37,7 +38,7 @@ class ControlType(str, Enum):
     POSITION = "position"
 
     @classmethod
-    def parse(cls, value: "str | ControlType") -> "ControlType":
+    def parse(cls, value: str | ControlType) -> ControlType:
         """The control type named by ``value`` ("torque" or "position")."""
         try:
             return cls(value)

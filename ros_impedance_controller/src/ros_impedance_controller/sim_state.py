@@ -1,4 +1,5 @@
 """What the simulator reports after each step (no rospy)."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass

@@ -29,17 +29,18 @@ Physics choices (see the project's FACTS notes):
   ``config.sensor_joint``, turned into the wrench that the environment
   applies on the tool (``ft_sensor``).
 """
+
 from __future__ import annotations
 
 import math
 import tempfile
 from collections.abc import Sequence
-from typing import Any
 from pathlib import Path
+from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike
 import pybullet as pb
+from numpy.typing import ArrayLike
 
 from .body_wrench import BodyWrench, WrenchSchedule
 from .errors import ImpedanceControllerError
@@ -113,7 +114,9 @@ class PyBulletSimulator:
         self._config = config
         self._client = pb.connect(pb.GUI if config.gui else pb.DIRECT)
         if self._client < 0:
-            raise SimulatorError("cannot connect to PyBullet" + (" with a GUI (is there a display?)" if config.gui else ""))
+            raise SimulatorError(
+                "cannot connect to PyBullet" + (" with a GUI (is there a display?)" if config.gui else "")
+            )
         self._tmpdir = tempfile.TemporaryDirectory(prefix="pybullet_urdf_")
         try:
             self._build()
@@ -148,7 +151,9 @@ class PyBulletSimulator:
         self._payload_index = self._links[cfg.payload_link]
         # PyBullet builds its inverse-dynamics model of a body at the first call and never
         # updates it: build it now, with the URDF's payload mass, and add the difference later.
-        self._model_payload_mass = float(pb.getDynamicsInfo(self._robot, self._payload_index, physicsClientId=client)[0])
+        self._model_payload_mass = float(
+            pb.getDynamicsInfo(self._robot, self._payload_index, physicsClientId=client)[0]
+        )
         zeros = [0.0] * len(self._dof_joints)
         pb.calculateInverseDynamics(self._robot, zeros, zeros, zeros, physicsClientId=client)
         self._payload_mass = self._model_payload_mass
@@ -159,7 +164,9 @@ class PyBulletSimulator:
         self._steps = 0
         self._read_joints_and_sensor()
         n = len(self._joints)
-        self._state = SimState(time=0.0, q=np.array(self._q), qd=np.array(self._qd), tau=np.zeros(n), wrench=np.zeros(6))
+        self._state = SimState(
+            time=0.0, q=np.array(self._q), qd=np.array(self._qd), tau=np.zeros(n), wrench=np.zeros(6)
+        )
 
     def _load_robot(self) -> int:
         cfg = self._config
@@ -231,8 +238,9 @@ class PyBulletSimulator:
         for i, joint in enumerate(self._joints):
             pb.changeDynamics(self._robot, joint, jointDamping=float(self._damping[i]), physicsClientId=client)
         # PyBullet keeps one maxJointVelocity per body (the last one set): the lowest limit, for every joint.
-        pb.changeDynamics(self._robot, self._joints[0], maxJointVelocity=float(self._speed_limits.min()),
-                          physicsClientId=client)
+        pb.changeDynamics(
+            self._robot, self._joints[0], maxJointVelocity=float(self._speed_limits.min()), physicsClientId=client
+        )
         # Off goes PyBullet's default velocity motor; in torque mode the same motor,
         # with target 0 and the friction torque as its force, is the Coulomb friction.
         self._torque_mode = cfg.control_type is ControlType.TORQUE
@@ -436,7 +444,9 @@ class PyBulletSimulator:
         if values is None:
             values = np.asarray(value, dtype=float).reshape(-1).tolist()
             if len(values) != count:
-                raise ValueError(f"{name} must have {count} values (joints {list(self.joint_names)}), got {len(values)}")
+                raise ValueError(
+                    f"{name} must have {count} values (joints {list(self.joint_names)}), got {len(values)}"
+                )
         if not all_finite(values):
             raise ValueError(f"{name} must be finite, got {values}")
         return values
@@ -451,7 +461,9 @@ class PyBulletSimulator:
         reaction = states[-1][2]
         if self._sensor_at_origin:
             return [-r for r in reaction]
-        link = pb.getLinkState(self._robot, self._sensor_child, computeForwardKinematics=True, physicsClientId=self._client)
+        link = pb.getLinkState(
+            self._robot, self._sensor_child, computeForwardKinematics=True, physicsClientId=self._client
+        )
         return environment_wrench(np.asarray(reaction), np.asarray(link[0]), np.asarray(link[4])).tolist()
 
     def _apply_joint_torques(self, tau: Sequence[float]) -> None:
@@ -462,9 +474,7 @@ class PyBulletSimulator:
     def _apply_servo_friction(self) -> None:
         """Coulomb friction as a torque opposing motion (the servo motor is busy tracking)."""
         scale = _FRICTION_SMOOTHING_VELOCITY
-        self._apply_joint_torques(
-            [-f * max(-1.0, min(1.0, v / scale)) for f, v in zip(self._friction_list, self._qd)]
-        )
+        self._apply_joint_torques([-f * max(-1.0, min(1.0, v / scale)) for f, v in zip(self._friction_list, self._qd)])
 
     def _dof_positions(self, positions: Sequence[float]) -> list[float]:
         """PyBullet's degrees of freedom (inverse-dynamics order): ``positions`` of the driven joints, the others as they are."""
@@ -491,7 +501,13 @@ class PyBulletSimulator:
         extra_mass = self._payload_mass - self._model_payload_mass
         if extra_mass != 0.0:
             linear, _ = pb.calculateJacobian(
-                self._robot, self._payload_index, [0.0, 0.0, 0.0], dof_positions, zeros, zeros, physicsClientId=self._client
+                self._robot,
+                self._payload_index,
+                [0.0, 0.0, 0.0],
+                dof_positions,
+                zeros,
+                zeros,
+                physicsClientId=self._client,
             )
             weight = extra_mass * self._config.gravity
             tau = [t + weight * jz for t, jz in zip(tau, linear[2])]
@@ -589,13 +605,13 @@ class PyBulletSimulator:
                 point = (origin + rotation @ wrench.point).tolist()
             pb.applyExternalForce(self._robot, wrench.link_index, force, point, pb.WORLD_FRAME, physicsClientId=client)
             if torque.any():
-                pb.applyExternalTorque(self._robot, wrench.link_index, torque.tolist(), pb.WORLD_FRAME, physicsClientId=client)
+                pb.applyExternalTorque(
+                    self._robot, wrench.link_index, torque.tolist(), pb.WORLD_FRAME, physicsClientId=client
+                )
 
     # ------------------------------------------------------------------ configuration
 
-    def set_pids(
-        self, joint_names: Sequence[str], *, kp: ArrayLike, kd: ArrayLike, ki: ArrayLike
-    ) -> None:
+    def set_pids(self, joint_names: Sequence[str], *, kp: ArrayLike, kd: ArrayLike, ki: ArrayLike) -> None:
         """Set torque-mode gains of the named joints (Locosim's /set_pids).
 
         All or nothing: ValueError on an unknown joint or a negative or
@@ -624,7 +640,11 @@ class PyBulletSimulator:
         self._pid.reset_integral()
         self._read_joints_and_sensor()
         self._state = SimState(
-            time=self._state.time, q=np.array(self._q), qd=np.array(self._qd), tau=self._state.tau, wrench=self._state.wrench
+            time=self._state.time,
+            q=np.array(self._q),
+            qd=np.array(self._qd),
+            tau=self._state.tau,
+            wrench=self._state.wrench,
         )
 
     def set_payload_mass(self, mass: float) -> None:
@@ -652,7 +672,7 @@ class PyBulletSimulator:
             self._client = -1
         self._tmpdir.cleanup()
 
-    def __enter__(self) -> "PyBulletSimulator":
+    def __enter__(self) -> PyBulletSimulator:
         return self
 
     def __exit__(self, *exc: object) -> None:

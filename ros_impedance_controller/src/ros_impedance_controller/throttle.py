@@ -4,6 +4,7 @@ rospy's ``log*_throttle`` keys on the calling line: two different faults
 reported from the same line would hide each other. ``KeyedThrottle`` lets
 each kind through once per period and counts what it held back.
 """
+
 from __future__ import annotations
 
 import time

@@ -13,6 +13,7 @@ that are plain logic, unit-tested without a master:
   that ``zero_ftsensor`` removes;
 * :func:`motor_currents`: the ``effort`` of the driver's joint states.
 """
+
 from __future__ import annotations
 
 import collections
@@ -151,29 +152,57 @@ class ControllerManager:
     configured: dict[str, tuple[str, str, bool]] = field(default_factory=dict)
 
     @classmethod
-    def ur_default(cls, joint_names: Sequence[str]) -> "ControllerManager":
+    def ur_default(cls, joint_names: Sequence[str]) -> ControllerManager:
         """The manager as ur_robot_driver's ur5e_bringup starts it, plus Locosim's position group controller."""
         configured = {
-            "joint_state_controller": ("joint_state_controller/JointStateController",
-                                       "hardware_interface::JointStateInterface", False),
-            "scaled_pos_joint_traj_controller": ("position_controllers/ScaledJointTrajectoryController",
-                                                 "scaled_controllers::ScaledPositionJointInterface", True),
-            "speed_scaling_state_controller": ("scaled_controllers/SpeedScalingStateController",
-                                               "scaled_controllers::SpeedScalingInterface", False),
-            "force_torque_sensor_controller": ("force_torque_sensor_controller/ForceTorqueSensorController",
-                                               "hardware_interface::ForceTorqueSensorInterface", False),
-            "pos_joint_traj_controller": ("position_controllers/JointTrajectoryController",
-                                          "hardware_interface::PositionJointInterface", True),
-            "joint_group_vel_controller": ("velocity_controllers/JointGroupVelocityController",
-                                           "hardware_interface::VelocityJointInterface", True),
+            "joint_state_controller": (
+                "joint_state_controller/JointStateController",
+                "hardware_interface::JointStateInterface",
+                False,
+            ),
+            "scaled_pos_joint_traj_controller": (
+                "position_controllers/ScaledJointTrajectoryController",
+                "scaled_controllers::ScaledPositionJointInterface",
+                True,
+            ),
+            "speed_scaling_state_controller": (
+                "scaled_controllers/SpeedScalingStateController",
+                "scaled_controllers::SpeedScalingInterface",
+                False,
+            ),
+            "force_torque_sensor_controller": (
+                "force_torque_sensor_controller/ForceTorqueSensorController",
+                "hardware_interface::ForceTorqueSensorInterface",
+                False,
+            ),
+            "pos_joint_traj_controller": (
+                "position_controllers/JointTrajectoryController",
+                "hardware_interface::PositionJointInterface",
+                True,
+            ),
+            "joint_group_vel_controller": (
+                "velocity_controllers/JointGroupVelocityController",
+                "hardware_interface::VelocityJointInterface",
+                True,
+            ),
             POSITION_CONTROLLER: (JOINT_GROUP_POSITION, "hardware_interface::PositionJointInterface", True),
         }
         manager = cls(tuple(joint_names), configured=configured)
-        for name in ("joint_state_controller", "scaled_pos_joint_traj_controller", "speed_scaling_state_controller",
-                     "force_torque_sensor_controller", "pos_joint_traj_controller", "joint_group_vel_controller"):
+        for name in (
+            "joint_state_controller",
+            "scaled_pos_joint_traj_controller",
+            "speed_scaling_state_controller",
+            "force_torque_sensor_controller",
+            "pos_joint_traj_controller",
+            "joint_group_vel_controller",
+        ):
             manager.load(name)
-        for name in ("joint_state_controller", "scaled_pos_joint_traj_controller", "speed_scaling_state_controller",
-                     "force_torque_sensor_controller"):
+        for name in (
+            "joint_state_controller",
+            "scaled_pos_joint_traj_controller",
+            "speed_scaling_state_controller",
+            "force_torque_sensor_controller",
+        ):
             manager.loaded[name].state = "running"
         return manager
 
@@ -276,5 +305,6 @@ def driver_sim_config(config: Any, options: UrDriverOptions) -> Any:
 
     from .sim_config import ControlType
 
-    return replace(config, dt=options.period, substeps=physics_substeps(options.period),
-                   control_type=ControlType.POSITION)
+    return replace(
+        config, dt=options.period, substeps=physics_substeps(options.period), control_type=ControlType.POSITION
+    )

@@ -39,6 +39,7 @@ step the emulation took on schedule passed between two commands of a stream
 held it, are ``late_steps`` and do not count). Statistics for the tests go to the
 parameter ``/pybullet/ur_driver_stats`` (every 0.5 s and at the end).
 """
+
 from __future__ import annotations
 
 import collections
@@ -103,8 +104,9 @@ class UrDriverNode:
     commands and controllers.
     """
 
-    def __init__(self, simulator: PyBulletSimulator, options: NodeOptions, driver: UrDriverOptions,
-                 payload_mass: float = 0.0) -> None:
+    def __init__(
+        self, simulator: PyBulletSimulator, options: NodeOptions, driver: UrDriverOptions, payload_mass: float = 0.0
+    ) -> None:
         self._sim = simulator
         self._options = options
         self._driver = driver
@@ -128,10 +130,21 @@ class UrDriverNode:
         self._program_running = True
         self._stop_reason = ""
         #: Counters and the protective stop, written together to STATS_PARAM.
-        self._stats: dict[str, int] = {"steps": 0, "lockstep_steps": 0, "free_steps": 0, "late_restarts": 0,
-                                       "commands": 0, "commands_refused": 0, "commands_after_stop": 0,
-                                       "stale_steps": 0, "zeroed": 0, "late_steps": 0, "missed_on_time": 0,
-                                       "lockstep_backlog": 0, "streaming_free_steps": 0}
+        self._stats: dict[str, int] = {
+            "steps": 0,
+            "lockstep_steps": 0,
+            "free_steps": 0,
+            "late_restarts": 0,
+            "commands": 0,
+            "commands_refused": 0,
+            "commands_after_stop": 0,
+            "stale_steps": 0,
+            "zeroed": 0,
+            "late_steps": 0,
+            "missed_on_time": 0,
+            "lockstep_backlog": 0,
+            "streaming_free_steps": 0,
+        }
         self._stop_stats: dict[str, bool | float | str] = {"stopped": False, "stop_time": -1.0, "stop_reason": ""}
         self._fresh_command = False
         #: Free-running steps kept on schedule since the last command (a gap of more than one: missed steps).
@@ -163,8 +176,10 @@ class UrDriverNode:
         self._running_pub.publish(Bool(data=True))
         with self._lock:
             self._publish(self._sim.get_state(), self._sensor.read(self._sim.get_state().wrench, self._tool_rotation()))
-        rospy.loginfo(f"ur driver emulation at /{self._robot}: {self._driver.loop_hz:g} Hz, lockstep "
-                      f"{self._options.lockstep}, protective stop above {self._driver.protective_stop_force:g} N")
+        rospy.loginfo(
+            f"ur driver emulation at /{self._robot}: {self._driver.loop_hz:g} Hz, lockstep "
+            f"{self._options.lockstep}, protective stop above {self._driver.protective_stop_force:g} N"
+        )
         timer = rospy.Timer(rospy.Duration(STATS_PERIOD), lambda _event: self._write_stats())
         period = self._driver.period
         due = time.monotonic()
@@ -298,8 +313,11 @@ class UrDriverNode:
                 return
             if len(data) != len(self._joints) or not all_finite(data):
                 self._stats["commands_refused"] += 1
-                rospy.logerr_throttle(5.0, f"joint_group_pos_controller: command of {len(data)} values {data} not "
-                                           f"executed: needs {len(self._joints)} finite positions")
+                rospy.logerr_throttle(
+                    5.0,
+                    f"joint_group_pos_controller: command of {len(data)} values {data} not "
+                    f"executed: needs {len(self._joints)} finite positions",
+                )
                 return
             self._queue.append(np.array(data, dtype=float))
             if self._streaming and self._steps_since_command > 1:
@@ -315,9 +333,14 @@ class UrDriverNode:
         with self._lock:
             states = [
                 ControllerState(
-                    name=c.name, state=c.state, type=c.type,
-                    claimed_resources=[HardwareInterfaceResources(hardware_interface=c.hardware_interface,
-                                                                  resources=self._manager.resources(c.name))],
+                    name=c.name,
+                    state=c.state,
+                    type=c.type,
+                    claimed_resources=[
+                        HardwareInterfaceResources(
+                            hardware_interface=c.hardware_interface, resources=self._manager.resources(c.name)
+                        )
+                    ],
                 )
                 for c in self._manager.loaded.values()
             ]
@@ -327,9 +350,13 @@ class UrDriverNode:
         with self._lock:
             ok = self._manager.load(request.name)
             if ok and request.name == POSITION_CONTROLLER and self._command_sub is None:
-                self._command_sub = rospy.Subscriber(f"/{self._robot}/{POSITION_CONTROLLER}/command",
-                                                     Float64MultiArray, self._on_command, queue_size=500,
-                                                     tcp_nodelay=True)
+                self._command_sub = rospy.Subscriber(
+                    f"/{self._robot}/{POSITION_CONTROLLER}/command",
+                    Float64MultiArray,
+                    self._on_command,
+                    queue_size=500,
+                    tcp_nodelay=True,
+                )
         if not ok:
             rospy.logerr(f"load_controller {request.name!r} failed: unknown or already loaded")
         return LoadControllerResponse(ok=ok)
@@ -345,8 +372,9 @@ class UrDriverNode:
     def _on_switch(self, request: SwitchController._request_class) -> SwitchControllerResponse:
         with self._lock:
             was_running = self._manager.running(POSITION_CONTROLLER)
-            ok, started = self._manager.switch(list(request.start_controllers), list(request.stop_controllers),
-                                               int(request.strictness))
+            ok, started = self._manager.switch(
+                list(request.start_controllers), list(request.stop_controllers), int(request.strictness)
+            )
             q = self._sim.get_state().q.copy()
             if POSITION_CONTROLLER in started:
                 self._command = q  # the controller starts by holding the current position
@@ -355,11 +383,15 @@ class UrDriverNode:
                 self._hold = q
                 self._streaming = False
         if ok:
-            rospy.loginfo(f"switch_controller: started {list(request.start_controllers)}, "
-                          f"stopped {list(request.stop_controllers)}")
+            rospy.loginfo(
+                f"switch_controller: started {list(request.start_controllers)}, "
+                f"stopped {list(request.stop_controllers)}"
+            )
         else:
-            rospy.logerr(f"switch_controller refused: start {list(request.start_controllers)}, "
-                         f"stop {list(request.stop_controllers)} (unknown controller or two claim the same joints)")
+            rospy.logerr(
+                f"switch_controller refused: start {list(request.start_controllers)}, "
+                f"stop {list(request.stop_controllers)} (unknown controller or two claim the same joints)"
+            )
         return SwitchControllerResponse(ok=ok)
 
     # ------------------------------------------------------------------ hardware interface
@@ -373,8 +405,9 @@ class UrDriverNode:
                 self._sim.set_payload_mass(self._payload_mass)
                 self._payload_pending = False
         if mounted:
-            rospy.loginfo(f"zero_ftsensor: sensor zeroed with the tool empty; payload of {self._payload_mass} kg "
-                          "mounted now")
+            rospy.loginfo(
+                f"zero_ftsensor: sensor zeroed with the tool empty; payload of {self._payload_mass} kg mounted now"
+            )
         return TriggerResponse(success=True, message="Successfully zeroed the force torque sensor")
 
     def _on_protective_stop(self, _request: object) -> TriggerResponse:

@@ -1,4 +1,5 @@
 """Turns ``package://`` URIs of a URDF into file paths PyBullet can open (no rospy)."""
+
 from __future__ import annotations
 
 import re

@@ -32,6 +32,7 @@ node's own ones are checked): ``video`` (bool, default false),
 ("480x360" or [480, 360], pixels), ``results_dir`` (folder of the GIF;
 required with ``video``).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -250,10 +251,13 @@ class FrameRenderer:
             robot_file = Path(self._tmpdir.name) / "robot.urdf"
             text = render_urdf(resolve_package_uris(Path(urdf_path).read_text()), Path(self._tmpdir.name))
             robot_file.write_text(text)
-            self._robot = pb.loadURDF(str(robot_file), basePosition=list(spawn), useFixedBase=True,
-                                      physicsClientId=self._client)
-            names = {pb.getJointInfo(self._robot, j, physicsClientId=self._client)[1].decode(): j
-                     for j in range(pb.getNumJoints(self._robot, physicsClientId=self._client))}
+            self._robot = pb.loadURDF(
+                str(robot_file), basePosition=list(spawn), useFixedBase=True, physicsClientId=self._client
+            )
+            names = {
+                pb.getJointInfo(self._robot, j, physicsClientId=self._client)[1].decode(): j
+                for j in range(pb.getNumJoints(self._robot, physicsClientId=self._client))
+            }
             missing = [n for n in joint_names if n not in names]
             if missing:
                 raise VideoError(f"robot URDF has no joints {missing}")
@@ -268,9 +272,11 @@ class FrameRenderer:
         self.size = size
         width, height = size
         self._view = pb.computeViewMatrixFromYawPitchRoll(
-            list(camera.target), camera.distance, camera.yaw, camera.pitch, 0.0, 2, physicsClientId=self._client)
+            list(camera.target), camera.distance, camera.yaw, camera.pitch, 0.0, 2, physicsClientId=self._client
+        )
         self._projection = pb.computeProjectionMatrixFOV(
-            camera.fov, width / height, 0.05, 20.0, physicsClientId=self._client)
+            camera.fov, width / height, 0.05, 20.0, physicsClientId=self._client
+        )
 
     def render(self, q: Sequence[float], sim_time: float | None = None) -> Any:
         """The robot at joint positions ``q`` (rad) as an RGB ``PIL.Image``, labelled with ``sim_time`` (s) if given."""
@@ -281,8 +287,14 @@ class FrameRenderer:
             pb.resetJointState(self._robot, joint, float(value), 0.0, physicsClientId=self._client)
         width, height = self.size
         _, _, rgba, _, _ = pb.getCameraImage(
-            width, height, self._view, self._projection, renderer=pb.ER_TINY_RENDERER,
-            flags=pb.ER_NO_SEGMENTATION_MASK, physicsClientId=self._client)
+            width,
+            height,
+            self._view,
+            self._projection,
+            renderer=pb.ER_TINY_RENDERER,
+            flags=pb.ER_NO_SEGMENTATION_MASK,
+            physicsClientId=self._client,
+        )
         pixels = np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)
         image = Image.fromarray(pixels[:, :, :3], "RGB")
         if sim_time is not None:
@@ -325,8 +337,15 @@ class FrameStore:
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
         first, *rest = self._frames
-        first.save(tmp, format="GIF", save_all=True, append_images=rest, duration=self.frame_duration_ms,
-                   loop=0, optimize=False)
+        first.save(
+            tmp,
+            format="GIF",
+            save_all=True,
+            append_images=rest,
+            duration=self.frame_duration_ms,
+            loop=0,
+            optimize=False,
+        )
         tmp.replace(path)
         return path
 
@@ -361,8 +380,10 @@ class VideoReport:
         if self.error:
             return f"video: no GIF ({self.error})"
         width, height = options.size
-        return (f"video: {self.path} ({self.frames} frames, {width}x{height}, {options.fps:g} per simulated s); "
-                f"{self.render_ms:.1f} ms of CPU per frame, rendered after the run, {self.dropped} dropped")
+        return (
+            f"video: {self.path} ({self.frames} frames, {width}x{height}, {options.fps:g} per simulated s); "
+            f"{self.render_ms:.1f} ms of CPU per frame, rendered after the run, {self.dropped} dropped"
+        )
 
 
 class VideoRecorder:
@@ -372,8 +393,14 @@ class VideoRecorder:
     robot and world (``SimConfig``'s); ``options``: ``VideoOptions``.
     """
 
-    def __init__(self, options: VideoOptions, urdf_path: Path, joint_names: Sequence[str],
-                 spawn: Sequence[float], world: str | None) -> None:
+    def __init__(
+        self,
+        options: VideoOptions,
+        urdf_path: Path,
+        joint_names: Sequence[str],
+        spawn: Sequence[float],
+        world: str | None,
+    ) -> None:
         self.options = options
         self._format = _record_format(len(joint_names))
         self._period = 1.0 / options.fps
@@ -383,18 +410,32 @@ class VideoRecorder:
         self._stderr = tempfile.TemporaryFile()  # noqa: SIM115  (the renderer's stderr until close())
         width, height = options.size
         command = [
-            sys.executable, "-m", "ros_impedance_controller.video_recorder",
-            "--urdf", str(urdf_path), "--joints", ",".join(joint_names),
-            "--spawn", ",".join(str(float(v)) for v in spawn), "--world", world or "",
-            "--size", f"{width}x{height}", "--fps", str(options.fps), "--out", str(options.path),
+            sys.executable,
+            "-m",
+            "ros_impedance_controller.video_recorder",
+            "--urdf",
+            str(urdf_path),
+            "--joints",
+            ",".join(joint_names),
+            "--spawn",
+            ",".join(str(float(v)) for v in spawn),
+            "--world",
+            world or "",
+            "--size",
+            f"{width}x{height}",
+            "--fps",
+            str(options.fps),
+            "--out",
+            str(options.path),
         ]
         env = dict(os.environ)
         package_root = str(Path(__file__).resolve().parents[1])
         env["PYTHONPATH"] = package_root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
         child_end, self._pipe = os.pipe()
         # Own session: roslaunch's Ctrl-C to the node's process group must not kill the GIF being written.
-        self._process = subprocess.Popen(command, stdin=child_end, stdout=subprocess.PIPE,
-                                         stderr=self._stderr, env=env, start_new_session=True)
+        self._process = subprocess.Popen(
+            command, stdin=child_end, stdout=subprocess.PIPE, stderr=self._stderr, env=env, start_new_session=True
+        )
         os.close(child_end)
         os.set_blocking(self._pipe, False)
         try:
@@ -403,7 +444,7 @@ class VideoRecorder:
             pass  # the default pipe (64 kB) holds about 1,000 requests
 
     @classmethod
-    def for_simulation(cls, options: VideoOptions, config: Any) -> "VideoRecorder":
+    def for_simulation(cls, options: VideoOptions, config: Any) -> VideoRecorder:
         """A recorder of the robot and world of a ``SimConfig``."""
         return cls(options, config.urdf_path, config.joint_names, config.spawn, config.world)
 
@@ -431,8 +472,13 @@ class VideoRecorder:
         try:
             out, _ = self._process.communicate(timeout=timeout)
         except subprocess.TimeoutExpired:
-            return VideoReport(None, 0, self.dropped, 0.0,
-                               f"still rendering after {timeout} s; {self.options.path} appears when it is done")
+            return VideoReport(
+                None,
+                0,
+                self.dropped,
+                0.0,
+                f"still rendering after {timeout} s; {self.options.path} appears when it is done",
+            )
         self._stderr.seek(0)
         errors = self._stderr.read().decode(errors="replace").strip().splitlines()
         self._stderr.close()
@@ -473,8 +519,9 @@ def main(argv: list[str] | None = None) -> int:
     os.nice(RENDER_NICENESS)
     joints = args.joints.split(",")
     # Built first, so that a bad robot or world fails now rather than at the end of the run.
-    renderer = FrameRenderer(Path(args.urdf), joints, [float(v) for v in args.spawn.split(",")],
-                             args.world or None, parse_size(args.size))
+    renderer = FrameRenderer(
+        Path(args.urdf), joints, [float(v) for v in args.spawn.split(",")], args.world or None, parse_size(args.size)
+    )
     try:
         requests = read_requests(sys.stdin.fileno(), _record_format(len(joints)))
         stride = time_lapse_stride(len(requests))

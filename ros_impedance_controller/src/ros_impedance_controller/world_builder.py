@@ -1,4 +1,5 @@
 """Puts a ``World`` into a PyBullet client as static bodies (no rospy)."""
+
 from __future__ import annotations
 
 import pybullet as pb

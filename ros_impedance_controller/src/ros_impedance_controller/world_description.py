@@ -20,6 +20,7 @@ A world file (``worlds/<name>.yaml`` of this package) holds::
 
 Every object is static and world-aligned.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass

@@ -1,5 +1,6 @@
 """The wrench services (``/pybullet/apply_body_wrench``, ``/pybullet/clear_body_wrenches``), shared by the
 simulator node and the UR driver emulation."""
+
 from __future__ import annotations
 
 import threading
@@ -23,8 +24,9 @@ def advertise_wrench_services(sim: PyBulletSimulator, lock: threading.Condition 
     rospy.Service("/pybullet/clear_body_wrenches", Empty, clear)
 
 
-def apply_body_wrench(sim: PyBulletSimulator, lock: threading.Condition | threading.Lock,
-                      request: ApplyBodyWrench._request_class) -> ApplyBodyWrenchResponse:
+def apply_body_wrench(
+    sim: PyBulletSimulator, lock: threading.Condition | threading.Lock, request: ApplyBodyWrench._request_class
+) -> ApplyBodyWrenchResponse:
     """Schedule the request's wrench (force N, torque N m, in ``reference_frame``, at ``reference_point`` m)
     from ``start_time`` for ``duration`` (simulated s) on ``sim``, under ``lock``.
 

@@ -24,6 +24,7 @@ second order); or at a stationary point of ``|r|`` (``stationary``): no step
 lowers it (line-search failure, ``|J^T r| < stationarity_tolerance``), or its
 relative decrease falls below ``stall_tolerance``.
 """
+
 from __future__ import annotations
 
 import logging
@@ -76,8 +77,9 @@ class Task(ABC):
 class PositionTask(Task):
     """``r = p_des - p(q)`` (m): the frame's position, 3 linear Jacobian rows."""
 
-    def __init__(self, model: pin.Model, data: pin.Data, frame_id: int, settings: IKSettings,
-                 p_des: np.ndarray) -> None:
+    def __init__(
+        self, model: pin.Model, data: pin.Data, frame_id: int, settings: IKSettings, p_des: np.ndarray
+    ) -> None:
         super().__init__(model, data, frame_id, settings)
         self.p_des = p_des
 
@@ -88,14 +90,21 @@ class PositionTask(Task):
         return J6[:3]
 
     def met(self, r: np.ndarray) -> bool:
-        return r.dot(r) < self.settings.position_tolerance ** 2
+        return r.dot(r) < self.settings.position_tolerance**2
 
 
 class PoseTask(Task):
     """``r = [p_des - p; R log3(R^T R_des)]`` (m, rad): position and world-frame orientation error, 6 rows."""
 
-    def __init__(self, model: pin.Model, data: pin.Data, frame_id: int, settings: IKSettings,
-                 p_des: np.ndarray, R_des: np.ndarray) -> None:
+    def __init__(
+        self,
+        model: pin.Model,
+        data: pin.Data,
+        frame_id: int,
+        settings: IKSettings,
+        p_des: np.ndarray,
+        R_des: np.ndarray,
+    ) -> None:
         super().__init__(model, data, frame_id, settings)
         self.p_des, self.R_des = p_des, R_des
 
@@ -108,7 +117,7 @@ class PoseTask(Task):
 
     def met(self, r: np.ndarray) -> bool:
         st = self.settings
-        return r[:3].dot(r[:3]) < st.position_tolerance ** 2 and r[3:].dot(r[3:]) < st.orientation_tolerance ** 2
+        return r[:3].dot(r[:3]) < st.position_tolerance**2 and r[3:].dot(r[3:]) < st.orientation_tolerance**2
 
 
 @dataclass
@@ -153,12 +162,18 @@ def solve_gauss_newton(task: Task, q: np.ndarray, settings: IKSettings, verbose:
             stationary = True
             break
         if verbose:
-            _LOG.debug("IK %s iter %d: |r| %.3e alpha %.3g |dq| %.3e", type(task).__name__, iteration, en, alpha,
-                       math.sqrt(dq.dot(dq)))
+            _LOG.debug(
+                "IK %s iter %d: |r| %.3e alpha %.3g |dq| %.3e",
+                type(task).__name__,
+                iteration,
+                en,
+                alpha,
+                math.sqrt(dq.dot(dq)),
+            )
         q = q + alpha * dq
         r = trial  # the line search's last evaluation is at q
         if task.met(r):
-            if alpha == 1.0 and dq.dot(dq) < st.step_tolerance ** 2:
+            if alpha == 1.0 and dq.dot(dq) < st.step_tolerance**2:
                 met = True
                 break
         elif en - math.sqrt(r.dot(r)) <= st.stall_tolerance * en:

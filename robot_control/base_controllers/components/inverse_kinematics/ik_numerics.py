@@ -4,6 +4,7 @@ Angles in rad, positions in m. ``J`` is a LOCAL_WORLD_ALIGNED frame Jacobian
 (linear rows in m/rad first, then the angular rows: the joint axes of a chain
 of revolute joints), ``e`` a task error.
 """
+
 from __future__ import annotations
 
 import math
@@ -50,8 +51,9 @@ def cap_step(dq: np.ndarray, max_step: float) -> float:
     return scale
 
 
-def backtrack(merit_of_alpha: Callable[[float], float], merit0: float, slope: float, settings: IKSettings,
-              first: float = 1.0) -> float:
+def backtrack(
+    merit_of_alpha: Callable[[float], float], merit0: float, slope: float, settings: IKSettings, first: float = 1.0
+) -> float:
     """Armijo backtracking: the largest ``alpha = first beta^k`` (``beta = line_search_factor``,
     ``k < max_line_search_steps``) with ``merit(alpha) <= merit0 + armijo alpha slope``; 0.0 if none.
 

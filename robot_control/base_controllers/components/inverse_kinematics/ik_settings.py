@@ -5,6 +5,7 @@ orientation rows in rad/rad), ``e`` the task error (m, or rad for the 6D
 task's orientation part). Every field is checked on construction: a bad value
 raises :class:`ValueError` naming it.
 """
+
 from __future__ import annotations
 
 import math
@@ -12,10 +13,24 @@ from dataclasses import dataclass
 
 __all__ = ["IKSettings"]
 
-_POSITIVE = ("position_tolerance", "orientation_tolerance", "postural_tolerance", "step_tolerance",
-             "stationarity_tolerance", "stall_tolerance", "max_task_step", "max_step", "singular_value_threshold",
-             "max_damping", "damping_error_scale", "error_damping", "min_reduced_curvature", "penalty_margin",
-             "armijo", "infeasible_ratio")
+_POSITIVE = (
+    "position_tolerance",
+    "orientation_tolerance",
+    "postural_tolerance",
+    "step_tolerance",
+    "stationarity_tolerance",
+    "stall_tolerance",
+    "max_task_step",
+    "max_step",
+    "singular_value_threshold",
+    "max_damping",
+    "damping_error_scale",
+    "error_damping",
+    "min_reduced_curvature",
+    "penalty_margin",
+    "armijo",
+    "infeasible_ratio",
+)
 
 
 @dataclass(frozen=True)

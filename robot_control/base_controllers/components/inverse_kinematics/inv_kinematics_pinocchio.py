@@ -37,6 +37,7 @@ its KKT factorisation (same answers; in the lab's exercise 2.3 they halve the
 IK's cost). The result is wrapped per joint by multiples of 2 pi to the value
 nearest the guess inside the joint limits.
 """
+
 from __future__ import annotations
 
 import logging
@@ -163,14 +164,14 @@ class robotKinematics:
         q_guess = self._joint_vector(q0, self._neutral, "q0")
         if postural_task:
             q_post = self._joint_vector(q_postural, self._neutral, "q_postural")
-            result = self._warm_start.solve(self.model, self.data, fid, p_des, q_guess, q_post, self.settings,
-                                            verbose)
+            result = self._warm_start.solve(self.model, self.data, fid, p_des, q_guess, q_post, self.settings, verbose)
             q, success, out_of_workspace = self._finish(result, q_guess, wrap, verbose)
             self._warm_start.returned(q, success)
             return q, success, out_of_workspace
         else:
-            result = solve_gauss_newton(PositionTask(self.model, self.data, fid, self.settings, p_des), q_guess,
-                                        self.settings, verbose)
+            result = solve_gauss_newton(
+                PositionTask(self.model, self.data, fid, self.settings, p_des), q_guess, self.settings, verbose
+            )
         return self._finish(result, q_guess, wrap, verbose)
 
     def endeffectorFrameInverseKinematicsLineSearch(
@@ -190,13 +191,18 @@ class robotKinematics:
         """
         p_des = self._target(ee_pos_des)
         R_des = np.array(w_R_e_des, dtype=float)
-        if R_des.shape != (3, 3) or not np.all(np.isfinite(R_des)) or \
-                np.max(np.abs(R_des.T @ R_des - np.eye(3))) > 1e-6 or np.linalg.det(R_des) < 0.0:
+        if (
+            R_des.shape != (3, 3)
+            or not np.all(np.isfinite(R_des))
+            or np.max(np.abs(R_des.T @ R_des - np.eye(3))) > 1e-6
+            or np.linalg.det(R_des) < 0.0
+        ):
             raise ValueError(f"w_R_e_des must be a 3x3 rotation matrix, got {w_R_e_des!r}")
         fid = self._frame_id(frame_name)
         q_guess = self._joint_vector(q0, self._neutral, "q0")
-        result = solve_gauss_newton(PoseTask(self.model, self.data, fid, self.settings, p_des, R_des), q_guess,
-                                    self.settings, verbose)
+        result = solve_gauss_newton(
+            PoseTask(self.model, self.data, fid, self.settings, p_des, R_des), q_guess, self.settings, verbose
+        )
         return self._finish(result, q_guess, wrap, verbose)
 
     # ------------------------------------------------------------ helpers
@@ -237,8 +243,9 @@ class robotKinematics:
                 return False
         return True
 
-    def _finish(self, result: GaussNewtonResult, q_guess: np.ndarray, wrap: bool,
-                verbose: bool) -> tuple[np.ndarray, bool, bool]:
+    def _finish(
+        self, result: GaussNewtonResult, q_guess: np.ndarray, wrap: bool, verbose: bool
+    ) -> tuple[np.ndarray, bool, bool]:
         """Record the solve, wrap ``result.q`` near the guess; returns ``(q, ik_success, out_of_workspace)``."""
         self.iterations = result.iterations
         self.error_norm = math.sqrt(result.residual.dot(result.residual))
@@ -252,6 +259,11 @@ class robotKinematics:
                 success = False
                 _LOG.warning("IK solution outside the joint limits, clipped to %s", q)
         if verbose:
-            _LOG.info("IK: %d iterations, error %.3e, success %s, stationary %s",
-                      self.iterations, self.error_norm, success, result.stationary)
+            _LOG.info(
+                "IK: %d iterations, error %.3e, success %s, stationary %s",
+                self.iterations,
+                self.error_norm,
+                success,
+                result.stationary,
+            )
         return q, success, result.stationary and not success

@@ -29,6 +29,7 @@ step shorter than ``step_tolerance`` that lands within ``position_tolerance``.
 ``q_postural`` is far from the solution set: the constraint curvature times
 the multiplier outweighs the identity Hessian.)
 """
+
 from __future__ import annotations
 
 import logging
@@ -89,8 +90,16 @@ class PosturalResult(GaussNewtonResult):
     factorisation: KKTFactorisation | None
 
 
-def solve_postural(model: pin.Model, data: pin.Data, frame_id: int, p_des: np.ndarray, q: np.ndarray,
-                   q_postural: np.ndarray, settings: IKSettings, verbose: bool = False) -> PosturalResult:
+def solve_postural(
+    model: pin.Model,
+    data: pin.Data,
+    frame_id: int,
+    p_des: np.ndarray,
+    q: np.ndarray,
+    q_postural: np.ndarray,
+    settings: IKSettings,
+    verbose: bool = False,
+) -> PosturalResult:
     """SQP from ``q`` (rad) for the position ``p_des`` (m) of ``frame_id`` and the posture ``q_postural`` (rad).
 
     ``met``: the position tolerance reached; ``stationary``: stopped, unmet,
@@ -126,7 +135,7 @@ def solve_postural(model: pin.Model, data: pin.Data, frame_id: int, p_des: np.nd
         Vr, Zt = Vt[:3], Vt[3:]
         Vz = Vt.dot(z)
         reduced_gradient = Vz[3:]
-        if en < tol and reduced_gradient.dot(reduced_gradient) < st.postural_tolerance ** 2:
+        if en < tol and reduced_gradient.dot(reduced_gradient) < st.postural_tolerance**2:
             verified = position
             break
         ue = U.T.dot(e)
@@ -166,7 +175,10 @@ def solve_postural(model: pin.Model, data: pin.Data, frame_id: int, p_des: np.nd
                     else:
                         alpha = backtrack(
                             lambda a: merit_of(q + a * dq),  # noqa: B023  (called here)
-                            merit, slope, st, first=st.line_search_factor,
+                            merit,
+                            slope,
+                            st,
+                            first=st.line_search_factor,
                         )
                         q_new = q + alpha * dq
         if alpha == 0.0 and en >= tol and math.sqrt((s * ue).dot(s * ue)) >= st.stationarity_tolerance:
@@ -181,16 +193,25 @@ def solve_postural(model: pin.Model, data: pin.Data, frame_id: int, p_des: np.nd
             stationary = en >= tol
             break
         if verbose:
-            _LOG.debug("IK postural iter %d: |e| %.3e |Z^T z| %.3e alpha %.3g mu %.3g", iteration, en,
-                       math.sqrt(reduced_gradient.dot(reduced_gradient)), alpha, mu)
+            _LOG.debug(
+                "IK postural iter %d: |e| %.3e |Z^T z| %.3e alpha %.3g mu %.3g",
+                iteration,
+                en,
+                math.sqrt(reduced_gradient.dot(reduced_gradient)),
+                alpha,
+                mu,
+            )
         q = q_new
         kept = factorisation if alpha == 1.0 else None
         en_new = math.sqrt(e.dot(e))  # the line search's last evaluation is at q
-        if en_new < tol and alpha == 1.0 and dq.dot(dq) < st.step_tolerance ** 2:
+        if en_new < tol and alpha == 1.0 and dq.dot(dq) < st.step_tolerance**2:
             break
         dz = q_postural - q
-        if en_new >= tol and en - en_new <= st.stall_tolerance * en and \
-                merit - (0.5 * dz.dot(dz) + mu * en_new) <= st.stall_tolerance * merit:
+        if (
+            en_new >= tol
+            and en - en_new <= st.stall_tolerance * en
+            and merit - (0.5 * dz.dot(dz) + mu * en_new) <= st.stall_tolerance * merit
+        ):
             stationary = True
             break
     else:

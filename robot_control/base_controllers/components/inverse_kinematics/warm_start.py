@@ -30,6 +30,7 @@ The state belongs to one :class:`robotKinematics`; it is cleared when its
 settings change. A solver shared by two unrelated call sequences stays
 correct, but loses both shortcuts.
 """
+
 from __future__ import annotations
 
 import math
@@ -68,8 +69,17 @@ class WarmStart:
         self._optimum = None
         self._factorisation = None
 
-    def solve(self, model: pin.Model, data: pin.Data, frame_id: int, p_des: np.ndarray, q_guess: np.ndarray,
-              q_postural: np.ndarray, settings: IKSettings, verbose: bool = False) -> GaussNewtonResult:
+    def solve(
+        self,
+        model: pin.Model,
+        data: pin.Data,
+        frame_id: int,
+        p_des: np.ndarray,
+        q_guess: np.ndarray,
+        q_postural: np.ndarray,
+        settings: IKSettings,
+        verbose: bool = False,
+    ) -> GaussNewtonResult:
         """:func:`solve_postural` from ``q_guess``, through the shortcuts when they apply; remembers the new ones."""
         if frame_id != self._frame_id:
             self.clear()
@@ -79,14 +89,14 @@ class WarmStart:
         # numbers costs 2-3 us, as much as the rest of this shortcut.
         if optimum is not None and q_guess.tolist() == optimum[0] and q_postural.tolist() == optimum[1]:
             error = p_des - optimum[2]
-            if error.dot(error) < settings.position_tolerance ** 2:
+            if error.dot(error) < settings.position_tolerance**2:
                 self._optimum = optimum
                 return GaussNewtonResult(q_guess, error, True, False, 1)
         q_start, chord_steps = q_guess, 0
         kkt = self._factorisation
         if kkt is not None and settings.chord_radius > 0.0:
             d = q_guess - kkt.q
-            if d.dot(d) <= settings.chord_radius ** 2:
+            if d.dot(d) <= settings.chord_radius**2:
                 chord = _chord_steps(model, data, frame_id, kkt, p_des, q_guess, q_postural, settings)
                 if chord is not None and chord.met:
                     return chord
@@ -108,8 +118,16 @@ class WarmStart:
         self._factorisation = result.factorisation
 
 
-def _chord_steps(model: pin.Model, data: pin.Data, frame_id: int, kkt: KKTFactorisation, p_des: np.ndarray,
-                 q: np.ndarray, q_postural: np.ndarray, settings: IKSettings) -> GaussNewtonResult | None:
+def _chord_steps(
+    model: pin.Model,
+    data: pin.Data,
+    frame_id: int,
+    kkt: KKTFactorisation,
+    p_des: np.ndarray,
+    q: np.ndarray,
+    q_postural: np.ndarray,
+    settings: IKSettings,
+) -> GaussNewtonResult | None:
     """Chord steps from ``q`` with ``kkt`` (module docstring); None when not even one step is kept.
 
     ``met`` when an iterate meets ``position_tolerance`` (then it is the
@@ -133,7 +151,7 @@ def _chord_steps(model: pin.Model, data: pin.Data, frame_id: int, kkt: KKTFactor
         dq_range = (gain * U.T.dot(e)).dot(Vr)
         y = solve_floored(kkt.H, Zt.dot(g - W.dot(dq_range)), st.min_reduced_curvature)
         dq = dq_range + y.dot(Zt)
-        if dq.dot(dq) >= st.step_tolerance ** 2:
+        if dq.dot(dq) >= st.step_tolerance**2:
             return result
         nu = kkt.nu + U.dot(gain * Vr.dot(g - W.dot(dq)))
         mu = math.sqrt(nu.dot(nu)) + st.penalty_margin

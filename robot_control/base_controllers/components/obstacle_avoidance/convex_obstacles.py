@@ -5,6 +5,7 @@ Each obstacle holds its parameters, gives the lab's constraint form of eq. 6
 closest-point queries in closed form through ``VerticalPrisms`` (see there
 for the formulas and for the behaviour inside and on an obstacle).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass, field

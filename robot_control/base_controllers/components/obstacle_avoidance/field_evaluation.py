@@ -4,6 +4,7 @@ All positions, closest points and forces are in the world frame (m, N);
 torques in N m in the model's joint order. Index k runs over control points
 (``control_point_frames``), index i over obstacles (``obstacle_names``).
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass

@@ -23,6 +23,7 @@ Each tick (``computeTorques``) computes, for the joint state given with
 The result of the last tick (distances, closest points, forces, potentials,
 torques) is kept in ``last_evaluation`` for markers, plots and summaries.
 """
+
 from __future__ import annotations
 
 import dataclasses

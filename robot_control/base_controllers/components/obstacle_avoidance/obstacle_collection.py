@@ -5,6 +5,7 @@ Boxes and vertical cylinders (``PrismObstacle``) are packed into one
 number; any other ``ConvexObstacle`` is queried on its own. Query results are
 in the list's order (column i = obstacle i).
 """
+
 from __future__ import annotations
 
 from collections.abc import Iterable

@@ -26,6 +26,7 @@ along the outward normal, and U_r = U_r(rho_min) + F_min (rho_min - s). Both
 are continuous in s, and f_r = -grad U_r still holds wherever n is the
 gradient of s.
 """
+
 from __future__ import annotations
 
 import math

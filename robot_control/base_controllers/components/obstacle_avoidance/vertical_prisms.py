@@ -31,6 +31,7 @@ also gives the signed distance and an outward unit normal:
   caps), the upper face before the lower; on a cylinder's axis the side's
   normal is +x.
 """
+
 from __future__ import annotations
 
 from typing import NamedTuple
@@ -82,9 +83,7 @@ class VerticalPrisms:
         half_heights: (m,) half-heights along z, m.
     """
 
-    def __init__(
-        self, centers: ArrayLike, half_widths: ArrayLike, radii: ArrayLike, half_heights: ArrayLike
-    ) -> None:
+    def __init__(self, centers: ArrayLike, half_widths: ArrayLike, radii: ArrayLike, half_heights: ArrayLike) -> None:
         self._centers = np.asarray(centers, dtype=float).reshape(-1, 3)
         count = self._centers.shape[0]
         self._half_widths = np.asarray(half_widths, dtype=float).reshape(count, 2)
