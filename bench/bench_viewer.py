@@ -25,9 +25,7 @@ run without it; ``ratio`` is the median of these pairs' ratios, ``ours`` and
 from __future__ import annotations
 
 import json
-import os
 import re
-import socket
 import subprocess
 import sys
 import tempfile
@@ -36,8 +34,10 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-# The headless browser is the tests' tool.
+# The headless browser and the ROS environment are the tests' tools.
 sys.path.append(str(ROOT / "tests" / "tools"))
+from ros_env import free_port, ros_env  # noqa: E402
+
 DURATION = 10.0
 #: Back-to-back pairs (baseline, viewer); the browser and video rows use REPEATS_OTHERS pairs.
 REPEATS = 5
@@ -55,21 +55,13 @@ CONSOLE_FIELDS = (
 )
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def _median(values: list[float]) -> float:
     ordered = sorted(values)
     return ordered[len(ordered) // 2]
 
 
 def _launch(results: Path, extra: list[str]) -> subprocess.Popen:
-    env = dict(os.environ)
-    env["ROS_MASTER_URI"] = f"http://127.0.0.1:{_free_port()}"
-    env["ROS_HOME"] = str(results / "ros_home")
+    env = ros_env(free_port(), results / "ros_home")
     command = [
         "roslaunch",
         "--screen",

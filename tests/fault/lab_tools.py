@@ -10,9 +10,7 @@ from __future__ import annotations
 import json
 import math
 import os
-import random
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -20,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from ros_env import free_port, ros_env  # noqa: F401  (re-exported for the lab tests; tests/tools, on sys.path by tests/conftest.py)
 
 REPO = Path(__file__).resolve().parents[2]
 LAB_LAUNCH = REPO / "launch" / "L8_admittance.launch"
@@ -30,46 +29,6 @@ Q0 = np.array([0.5, -1.0, 1.0, -1.7, -1.7, 0.0])
 SPEED_LIMIT = 3.15
 #: Wall time allowed for anything that should take seconds, s (generous: shared machine).
 WAIT = 120.0
-
-
-#: Where ``free_port`` looks: below the kernel's ephemeral range, if it can be read (Linux's default starts at 32768).
-_EPHEMERAL_RANGE = Path("/proc/sys/net/ipv4/ip_local_port_range")
-
-
-def free_port() -> int:
-    """A TCP port on loopback that nothing listens on now, outside the kernel's ephemeral range.
-
-    A master is started on it seconds later (more on a busy machine). A port
-    the kernel handed out (port 0) goes back to its ephemeral pool, and every
-    ROS node of any test on the machine binds its XML-RPC and TCPROS servers
-    from that pool: one of them could take it first (seen at load 24: the
-    "master" answered "lookupNode is not supported"). Below the pool only
-    another test's ``free_port`` can pick the same port.
-    """
-    try:
-        low = int(_EPHEMERAL_RANGE.read_text().split()[0])
-    except (OSError, ValueError, IndexError):
-        low = 32768
-    candidates = random.Random().sample(range(max(1024, low - 12000), low), 200)
-    for port in candidates:
-        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
-            try:
-                sock.bind(("127.0.0.1", port))
-            except OSError:
-                continue
-            return port
-    raise AssertionError(f"no free TCP port below {low} on 127.0.0.1")
-
-
-def ros_env(port: int, home: Path) -> dict[str, str]:
-    """The current environment with its own master on ``port`` and its own ROS_HOME (logs)."""
-    env = dict(os.environ)
-    env["ROS_MASTER_URI"] = f"http://127.0.0.1:{port}"
-    env["ROS_IP"] = "127.0.0.1"
-    env.pop("ROS_HOSTNAME", None)
-    env["ROS_HOME"] = str(home)
-    env["MPLBACKEND"] = "Agg"
-    return env
 
 
 class Process:

@@ -199,7 +199,9 @@ class ConsoleLabTest(unittest.TestCase):
             WAIT,
         )
         plotted = self._series(FORCE_SPEC)
-        before = plotted[(plotted[:, 0] > onset - 1.0) & (plotted[:, 0] < onset)]
+        # Half a control period of margin: the chart's times (JSON floats of the stamps) and this node's
+        # (rospy's to_sec) may round the same stamp a few ulp apart.
+        before = plotted[(plotted[:, 0] > onset - 1.0) & (plotted[:, 0] < onset - 0.0005)]
         self.assertGreater(len(before), 10, "too few plotted samples before the push")
         self.assertLess(
             np.max(np.abs(before[:, 1])),

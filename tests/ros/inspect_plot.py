@@ -29,6 +29,7 @@ import json
 import os
 import signal
 import subprocess
+import sys
 import unittest
 from pathlib import Path
 
@@ -36,16 +37,19 @@ import numpy as np
 import rosbag
 import rospy
 import rostest
+
+# rostest puts only this script's folder on sys.path; the test tools are in tests/tools.
+sys.path.append(str(Path(__file__).resolve().parents[1] / "tools"))
 from inspect_common import (
     FORCE_SPEC,
     JOINT_COLUMN,
     LAB_TOPICS,
     check_push_csv,
-    free_port,
     plot_topics,
     start_plot_topics,
     workdir,
 )
+from ros_env import free_port
 
 from topic_plot.core import read_csv
 
@@ -59,7 +63,7 @@ MIN_BAG_SHARE = 0.95
 def lab_environment() -> dict:
     """The environment of a lab run on a master of its own (a free port on loopback)."""
     env = dict(os.environ)
-    env["ROS_MASTER_URI"] = f"http://127.0.0.1:{free_port()}"
+    env["ROS_MASTER_URI"] = f"http://127.0.0.1:{free_port()}"  # ROS_HOME stays the suite's
     return env
 
 

@@ -8,14 +8,13 @@ The launch gets its own master on a free port.
 from __future__ import annotations
 
 import json
-import os
-import socket
 import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
 from PIL import Image, ImageChops
+from ros_env import free_port, ros_env  # tests/tools, on sys.path by tests/conftest.py
 
 ROOT = Path(__file__).resolve().parents[2]
 FPS = 10.0
@@ -23,18 +22,10 @@ FPS = 10.0
 TIMEOUT = 600
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @pytest.fixture(scope="module")
 def run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
     results = tmp_path_factory.mktemp("video_run")
-    env = dict(os.environ)
-    env["ROS_MASTER_URI"] = f"http://127.0.0.1:{_free_port()}"
-    env["ROS_HOME"] = str(results / "ros_home")
+    env = ros_env(free_port(), results / "ros_home")
     command = [
         "roslaunch",
         "--screen",
