@@ -26,6 +26,7 @@
   <arg name="video_size" default="480x360" doc="GIF size, pixels"/>
   <arg name="robot_name" default="ur5"/>
   <arg name="required" default="true" doc="the launch ends when the lab node ends"/>
+  <arg name="fast_path" default="true" doc="false: the lab's messages through genpy and rospy's threads (the reference path)"/>
   <arg name="duration" default=""/>
   <arg name="homing_velocity" default=""/>
   <arg name="amplitude" default=""/>
@@ -72,6 +73,7 @@
   <param name="L8_admittance/checked_config" command="python3 -m lab_exercises.L8_check_config 'exercise=$(arg exercise)' 'control_type=$(arg _control_type)' 'payload_mass=$(arg _payload_mass)' 'duration=$(arg duration)' 'homing_velocity=$(arg homing_velocity)' 'amplitude=$(arg amplitude)' 'frequency=$(arg frequency)' 'ee_reference=$(arg ee_reference)' 'ee_orient_reference=$(arg ee_orient_reference)' 'poly_type=$(arg poly_type)' 'poly_duration=$(arg poly_duration)' 'poly_orientation=$(arg poly_orientation)' 'w_postural=$(arg w_postural)' 'Kx=$(arg Kx)' 'Dx=$(arg Dx)' 'max_displacement=$(arg max_displacement)' 'push_force=$(arg push_force)' 'push_time=$(arg push_time)' 'push_duration=$(arg push_duration)' 'payload_process_noise=$(arg payload_process_noise)' 'payload_measurement_noise=$(arg payload_measurement_noise)' 'payload_settle_time=$(arg payload_settle_time)' 'des_ee_goal=$(arg des_ee_goal)' 'k_a=$(arg k_a)' 'd_attr=$(arg d_attr)' 'k_r=$(arg k_r)' 'd_0=$(arg d_0)' 'planner_damping=$(arg planner_damping)' 'publish_decimation=$(arg publish_decimation)' 'dt=$(arg dt)' 'kp=$(arg kp)' 'kd=$(arg kd)' 'ki=$(arg ki)' 'q_0=$(arg q_0)' 'control_mode=$(arg control_mode)' 'real_robot=$(arg real_robot)' 'buffer_size=$(arg buffer_size)'"/>
 
   <param name="/use_sim_time" value="true"/>
+  <param name="/ros_transport/fast_path" value="$(arg fast_path)"/>
 
   <include if="$(arg sim)" file="$(dirname)/ros_impedance_controller_ur5.launch">
     <arg name="control_type" value="$(arg _control_type)"/>

@@ -1,12 +1,16 @@
 """RosTransport's joint-state callback: joints reordered by name into the controller's order (no master needed)."""
 from __future__ import annotations
 
+import io
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 
 rospy = pytest.importorskip("rospy")
 sensor_msgs = pytest.importorskip("sensor_msgs.msg")
 
+from base_controllers.transports import ros_transport  # noqa: E402
 from base_controllers.transports.ros_transport import RosTransport  # noqa: E402
 from base_controllers.transports.robot_transport import TransportError  # noqa: E402
 
@@ -14,25 +18,44 @@ NAMES = ["a", "b", "c"]
 
 
 class _Publisher:
-    """Stands in for rospy.Publisher: the transport is built without a master."""
+    """Stands in for rospy.Publisher and Subscriber: the transport is built without a master.
+
+    ``publish`` serialises the message as rospy would and keeps what genpy reads back.
+    """
 
     def __init__(self, *args: object, **kwargs: object) -> None:
         del args, kwargs
-        self.stamps: list = []
+        self.sent: list = []
+        self.impl = SimpleNamespace(connections=[])  # no publisher: nothing to read directly
 
     def publish(self, message: object) -> None:
-        self.stamps.append(message.header.stamp)
+        message.header.seq = len(self.sent)
+        buff = io.BytesIO()
+        message.serialize(buff)
+        self.sent.append(sensor_msgs.JointState().deserialize(buff.getvalue()))
 
     def unregister(self) -> None:
         pass
 
 
-@pytest.fixture()
-def transport(monkeypatch: pytest.MonkeyPatch) -> RosTransport:
+@pytest.fixture(params=[False, True], ids=["plain", "fast"])
+def transport(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch) -> RosTransport:
     monkeypatch.setattr(rospy, "Publisher", _Publisher)
     monkeypatch.setattr(rospy, "Subscriber", _Publisher)
     monkeypatch.setattr(rospy, "on_shutdown", lambda hook: None)
-    return RosTransport(NAMES, "ur5")
+    monkeypatch.setattr(rospy, "get_param", lambda name, default=None: default)
+    return RosTransport(NAMES, "ur5", fast_path=request.param)
+
+
+def _feed(transport: RosTransport, message: object) -> None:
+    """Deliver a joint state as rospy's thread would, on the transport's path."""
+    if not transport.fast_path:
+        transport._on_state(message)
+        return
+    buff = io.BytesIO()
+    message.serialize(buff)
+    raw = ros_transport._RawJointState().deserialize(buff.getvalue())
+    transport._on_raw_state(raw)
 
 
 def _state(names: list[str], position: list[float], effort: list[float], secs: int = 1) -> object:
@@ -50,7 +73,7 @@ def test_states_in_any_joint_order_come_out_in_the_controllers(transport: RosTra
         ([], [1.0, 2.0, 3.0], [4.0, 5.0, 6.0], [4.0, 5.0, 6.0]),
     ]
     for k, (names, position, effort, tau) in enumerate(cases):
-        transport._on_state(_state(names, position, effort, secs=k))
+        _feed(transport, _state(names, position, effort, secs=k))
         sample = transport.wait_for_state(0.1)
         np.testing.assert_array_equal(sample.q, [1.0, 2.0, 3.0], err_msg=str(names))
         np.testing.assert_array_equal(sample.qd, [10.0, 20.0, 30.0], err_msg=str(names))
@@ -61,8 +84,8 @@ def test_states_in_any_joint_order_come_out_in_the_controllers(transport: RosTra
 def test_a_state_without_a_controller_joint_is_refused_every_time(transport: RosTransport) -> None:
     for _ in range(2):
         with pytest.raises(TransportError, match="lacks a joint"):
-            transport._on_state(_state(["a", "b", "x"], [1.0, 2.0, 3.0], []))
-    transport._on_state(_state(NAMES, [1.0, 2.0, 3.0], []))
+            _feed(transport, _state(["a", "b", "x"], [1.0, 2.0, 3.0], []))
+    _feed(transport, _state(NAMES, [1.0, 2.0, 3.0], []))
     np.testing.assert_array_equal(transport.wait_for_state(0.1).q, [1.0, 2.0, 3.0])
 
 
@@ -70,6 +93,26 @@ def test_a_command_carries_the_stamp_of_the_latest_state(transport: RosTransport
     """Lockstep pairs the command of step k with its state: the command's stamp is that state's."""
     transport.send_command(np.zeros(3), np.zeros(3), np.zeros(3))  # before any state: time 0
     for secs in (3, 4):
-        transport._on_state(_state(NAMES, [0.1, 0.2, 0.3], [1.0, 2.0, 3.0], secs=secs))
+        _feed(transport, _state(NAMES, [0.1, 0.2, 0.3], [1.0, 2.0, 3.0], secs=secs))
         transport.send_command(np.zeros(3), np.zeros(3), np.zeros(3))
-    assert [stamp.to_sec() for stamp in transport._pub.stamps] == [0.0, 3.5, 4.5]
+    assert [message.header.stamp.to_sec() for message in transport._pub.sent] == [0.0, 3.5, 4.5]
+
+
+def test_the_fast_path_names_the_joints_of_a_command_only_when_the_orders_differ(transport: RosTransport) -> None:
+    """DESIGN.md: /command names are optional when in the simulator's order; the values are the same either way."""
+    q, qd, tau = np.array([0.1, 0.2, 0.3]), np.array([1.0, 2.0, 3.0]), np.array([-1.0, -2.0, -3.0])
+    for names in (NAMES, ["c", "a", "b"], NAMES):
+        _feed(transport, _state(names, [0.0, 0.0, 0.0], []))
+        transport.wait_for_state(0.1)
+        transport.send_command(q, qd, tau)
+        sent = transport._pub.sent[-1]
+        expected_names = [] if transport.fast_path and names == NAMES else NAMES
+        assert sent.name == expected_names
+        assert (list(sent.position), list(sent.velocity), list(sent.effort)) == (q.tolist(), qd.tolist(), tau.tolist())
+
+
+def test_a_malformed_joint_state_is_a_transport_error(transport: RosTransport) -> None:
+    if not transport.fast_path:
+        pytest.skip("genpy reads the messages of the plain path")
+    with pytest.raises(TransportError, match="malformed"):
+        transport._on_raw_state(ros_transport._RawJointState().deserialize(b"\x01\x02"))

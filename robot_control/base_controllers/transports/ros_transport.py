@@ -12,17 +12,36 @@ runs at any point of the control loop (in the signal handler, possibly in the
 middle of a ``publish``). Commands are dropped from then on (the simulator
 holds the arm on command loss) and ``shutdown()``, called once the loop has
 ended, releases the topics.
+
+Fast path (parameter ``/ros_transport/fast_path``, default true; false gives
+the plain rospy path, the reference the tests compare it with):
+
+- Messages are read and written in their wire format (``ros_wire``), not
+  through genpy's objects. /command goes without joint names when the
+  simulator's order is the controller's (DESIGN.md: names optional).
+- In lockstep (the simulator's ``~lockstep``, default true) the control
+  loop's thread reads the joint states and the wrench off their sockets
+  itself: rospy's receiving thread of each subscription delivers the first
+  message, then parks in the callback and hands its connection over (the
+  bytes it had read ahead included). No message is handed between threads
+  after that. In lockstep one state is in flight at a time, so reading it
+  where it is used changes nothing but the cost; without lockstep the
+  simulator runs free and rospy's threads keep draining the sockets.
 """
 from __future__ import annotations
 
+import socket
 import threading
+import time
 import warnings
+from collections.abc import Callable
 
 import numpy as np
 import rospy
 from geometry_msgs.msg import Point, Vector3, Wrench, WrenchStamped
 from sensor_msgs.msg import JointState
 
+from base_controllers.transports import ros_wire
 from base_controllers.transports.robot_transport import JointStateSample, RobotTransport, TransportError
 
 
@@ -40,6 +59,122 @@ def _direct_publisher(topic: str, message_class: type) -> rospy.Publisher:
 
 #: Longest wait for the wrench of a step after its joint state, s (wall).
 WRENCH_WAIT = 0.002
+#: Boolean parameter: false sends every message through genpy and rospy's threads (the reference path).
+FAST_PATH_PARAM = "/ros_transport/fast_path"
+#: The simulator's lockstep parameter, under the robot's namespace.
+LOCKSTEP_PARAM = "/{robot}/ros_impedance_controller/lockstep"
+#: Longest blocking read of a socket between two looks at the shutdown flag, s.
+_POLL = 0.05
+_RECV_SIZE = 65536
+
+
+class _RawJointState(JointState):
+    """sensor_msgs/JointState as received: rospy stores the bytes, ``ros_wire`` decodes them."""
+
+    def __init__(self) -> None:  # noqa: D107 (no fields: rospy fills ``raw`` only)
+        self.raw = b""
+
+    def deserialize(self, str: bytes) -> _RawJointState:  # noqa: A002 (genpy's signature)
+        self.raw = str
+        return self
+
+
+class _RawWrenchStamped(WrenchStamped):
+    """geometry_msgs/WrenchStamped as received, decoded by ``ros_wire``."""
+
+    def __init__(self) -> None:  # noqa: D107
+        self.raw = b""
+
+    def deserialize(self, str: bytes) -> _RawWrenchStamped:  # noqa: A002
+        self.raw = str
+        return self
+
+
+class _WireCommand(JointState):
+    """A /command serialised by ``ros_wire`` from the fields ``send_command`` sets (rospy sets the seq)."""
+
+    def __init__(self) -> None:  # noqa: D107
+        super().__init__()
+        self.wire: tuple = (0, 0, ros_wire.NO_NAMES, np.zeros(0), np.zeros(0), np.zeros(0))
+
+    def serialize(self, buff) -> None:
+        secs, nsecs, names, q, qd, tau = self.wire
+        buff.write(ros_wire.encode_joint_state(self.header.seq, secs, nsecs, names, q, qd, tau))
+
+
+class _DirectConnection:
+    """The TCPROS connection of one subscription, read by the control loop's thread.
+
+    Built on rospy's receiving thread, in the subscription's callback, from
+    the connection rospy made (its socket and the bytes it had read ahead);
+    that thread then waits in ``park()`` until ``release()``, when it gets
+    back the bytes read ahead here and goes on receiving.
+    """
+
+    def __init__(self, connection) -> None:
+        self._connection = connection
+        self._socket: socket.socket = connection.socket
+        read_buff = connection.read_buff
+        self._buffer = bytearray(read_buff.getvalue()[:read_buff.tell()])
+        self._released = threading.Event()
+        self._socket.settimeout(_POLL)
+
+    @classmethod
+    def of(cls, subscriber: rospy.Subscriber) -> _DirectConnection | None:
+        """The direct connection of a subscription with exactly one publisher; None otherwise."""
+        connections = list(subscriber.impl.connections)
+        if len(connections) != 1 or getattr(connections[0], "socket", None) is None:
+            return None
+        return cls(connections[0])
+
+    def newest(self, timeout: float, stopping: Callable[[], bool]) -> bytearray | None:
+        """The newest complete message of what has arrived (older ones dropped, as queue_size 1 does).
+
+        Waits up to ``timeout`` s (wall) for one; None on timeout or once
+        ``stopping()``. ConnectionError when the publisher closed the connection.
+        """
+        deadline = time.monotonic() + timeout
+        while True:
+            message = self._pop_newest()
+            if message is not None:
+                return message
+            if stopping() or time.monotonic() >= deadline:
+                return None
+            try:
+                chunk = self._socket.recv(_RECV_SIZE)
+            except socket.timeout:
+                continue
+            if not chunk:
+                raise ConnectionError("the publisher closed the connection")
+            self._buffer += chunk
+
+    def _pop_newest(self) -> bytearray | None:
+        buffer, offset, newest = self._buffer, 0, None
+        while len(buffer) - offset >= 4:
+            (size,) = ros_wire.UINT32.unpack_from(buffer, offset)
+            end = offset + 4 + size
+            if end > len(buffer):
+                break
+            newest = (offset + 4, end)
+            offset = end
+        if newest is None:
+            return None
+        message = buffer[newest[0]:newest[1]]
+        del buffer[:offset]
+        return message
+
+    def park(self) -> None:
+        """On rospy's receiving thread: wait until released, then give rospy the bytes read ahead."""
+        self._released.wait()
+        read_buff = self._connection.read_buff
+        if read_buff is None:  # rospy closed the connection
+            return
+        read_buff.seek(0)
+        read_buff.truncate(0)
+        read_buff.write(bytes(self._buffer))
+
+    def release(self) -> None:
+        self._released.set()
 
 
 class RosTransport(RobotTransport):
@@ -48,32 +183,46 @@ class RosTransport(RobotTransport):
     Args:
         joint_names: the controller's joint order.
         robot_name: namespace of the state topics (``/ur5/joint_states``).
+        fast_path: wire-format messages and, in lockstep, direct reads (see
+            the module's text); None reads ``FAST_PATH_PARAM`` (default true).
     """
 
-    def __init__(self, joint_names: list[str], robot_name: str = "ur5") -> None:
+    def __init__(self, joint_names: list[str], robot_name: str = "ur5", fast_path: bool | None = None) -> None:
         self.joint_names = list(joint_names)
         self.robot_name = robot_name
+        self.fast_path = bool(rospy.get_param(FAST_PATH_PARAM, True)) if fast_path is None else fast_path
+        self._direct_reads = self.fast_path and bool(rospy.get_param(LOCKSTEP_PARAM.format(robot=robot_name), True))
         self._cond = threading.Condition()
         self._state: JointStateSample | None = None
         self._seq = 0
         self._returned_seq = 0
-        #: Joint names of the last state message and their indices in ``joint_names`` order
-        #: (None: the message is already in that order, or unnamed).
-        self._names: list[str] | None = None
+        #: Joint names of the last state message (as received: a list, or its wire bytes) and their
+        #: indices in ``joint_names`` order (None: the message is already in that order, or unnamed).
+        self._names: list[str] | bytes | None = None
         self._order: np.ndarray | None = None
         self._wrench = np.zeros(6)
         self._wrench_time = -1.0
         self._stamp = rospy.Time(0)
-        self._command = JointState()
-        self._command.name = list(self.joint_names)
+        self._stamp_wire = (0, 0)
+        self._state_direct: _DirectConnection | None = None
+        self._wrench_direct: _DirectConnection | None = None
         self._stopping = False
         self._released = False
+        if self.fast_path:
+            self._command: JointState = _WireCommand()
+            self._command_names = ros_wire.encode_names(self.joint_names)
+            state_class, on_state, wrench_class, on_wrench = (
+                _RawJointState, self._on_raw_state, _RawWrenchStamped, self._on_raw_wrench)
+        else:
+            self._command = JointState()
+            self._command.name = list(self.joint_names)
+            state_class, on_state, wrench_class, on_wrench = JointState, self._on_state, WrenchStamped, self._on_wrench
         self._pub = _direct_publisher("/command", JointState)
         self._sub_wrench = rospy.Subscriber(
-            f"/{robot_name}/wrench", WrenchStamped, self._on_wrench, queue_size=1, tcp_nodelay=True
+            f"/{robot_name}/wrench", wrench_class, on_wrench, queue_size=1, tcp_nodelay=True
         )
         self._sub_state = rospy.Subscriber(
-            f"/{robot_name}/joint_states", JointState, self._on_state, queue_size=1, tcp_nodelay=True
+            f"/{robot_name}/joint_states", state_class, on_state, queue_size=1, tcp_nodelay=True
         )
         rospy.on_shutdown(self._on_ros_shutdown)
 
@@ -82,7 +231,9 @@ class RosTransport(RobotTransport):
         with self._cond:
             self._stopping = True
             self._cond.notify_all()
+        self._release_direct()
 
+    # ------------------------------------------------------------------ plain path (genpy messages)
     def _on_wrench(self, msg: WrenchStamped) -> None:
         f, t = msg.wrench.force, msg.wrench.torque
         wrench = np.array([f.x, f.y, f.z, t.x, t.y, t.z])
@@ -97,25 +248,148 @@ class RosTransport(RobotTransport):
         except ValueError as exc:
             raise TransportError(f"joint state lacks a joint of the controller: {exc}") from exc
 
+    def _learn_order(self, names: list[str]) -> None:
+        """The order of a state's joints (raises TransportError when one of ours is missing)."""
+        self._order = None if not names or list(names) == self.joint_names else self._joint_order(list(names))
+
+    def _sample(self, time_s: float, q: np.ndarray, qd: np.ndarray, tau: np.ndarray) -> JointStateSample:
+        """A state in the controller's joint order (no effort: zeros)."""
+        order = self._order
+        if not len(tau):
+            tau = np.zeros(len(self.joint_names))
+        elif order is not None:
+            tau = tau[order]
+        if order is not None:
+            q, qd = q[order], qd[order]
+        return JointStateSample(time=time_s, q=q, qd=qd, tau=tau)
+
     def _on_state(self, msg: JointState) -> None:
         names = msg.name
         if self._names != names:
-            self._order = None if not names or list(names) == self.joint_names else self._joint_order(list(names))
+            self._learn_order(names)
             self._names = names
-        order = self._order
         q, qd = np.array(msg.position, dtype=float), np.array(msg.velocity, dtype=float)
-        tau = np.array(msg.effort, dtype=float) if len(msg.effort) else np.zeros(len(self.joint_names))
-        if order is not None:
-            q, qd, tau = q[order], qd[order], tau[order]
+        tau = np.array(msg.effort, dtype=float)
         stamp = msg.header.stamp
-        sample = JointStateSample(time=stamp.to_sec(), q=q, qd=qd, tau=tau)
+        sample = self._sample(stamp.to_sec(), q, qd, tau)
         with self._cond:
-            self._state = sample
+            self._store(sample)
             self._stamp = stamp
-            self._seq += 1
             self._cond.notify()
 
+    def _store(self, sample: JointStateSample) -> None:
+        """The newest state (lock held)."""
+        self._state = sample
+        self._seq += 1
+
+    # ------------------------------------------------------------------ fast path (wire format)
+    def _decode_state(self, raw: bytes | bytearray) -> JointStateSample:
+        """A wire-format joint state as a sample; the stamp kept for the next command."""
+        try:
+            wire = ros_wire.decode_joint_state(raw)
+            names = ros_wire.decode_names(wire.names) if self._names != wire.names else None
+        except ros_wire.WireError as exc:
+            raise TransportError(f"malformed joint state on /{self.robot_name}/joint_states: {exc}") from exc
+        if names is not None:
+            self._learn_order(names)
+            self._names = wire.names
+            named_alike = self._order is None and wire.names != ros_wire.NO_NAMES
+            self._command_names = ros_wire.NO_NAMES if named_alike else ros_wire.encode_names(self.joint_names)
+        self._stamp_wire = (wire.secs, wire.nsecs)
+        return self._sample(ros_wire.stamp_to_sec(wire.secs, wire.nsecs), wire.position, wire.velocity, wire.effort)
+
+    def _on_raw_state(self, msg: _RawJointState) -> None:
+        """rospy's thread: the first state (or every one, without direct reads); then it hands over."""
+        if self._state_direct is not None:
+            rospy.logwarn_throttle(10.0, f"a second publisher of /{self.robot_name}/joint_states: ignored")
+            return
+        sample = self._decode_state(msg.raw)
+        with self._cond:
+            self._store(sample)
+            handed = self._take_over("_state_direct", self._sub_state)
+            self._cond.notify()
+        if handed is not None:
+            handed.park()
+
+    def _on_raw_wrench(self, msg: _RawWrenchStamped) -> None:
+        if self._wrench_direct is not None:
+            return
+        with self._cond:
+            self._store_wrench(msg.raw)
+            handed = self._take_over("_wrench_direct", self._sub_wrench)
+            self._cond.notify()
+        if handed is not None:
+            handed.park()
+
+    def _store_wrench(self, raw: bytes | bytearray) -> None:
+        secs, nsecs, values = ros_wire.decode_wrench_stamped(raw)
+        self._wrench = np.array(values)
+        self._wrench_time = ros_wire.stamp_to_sec(secs, nsecs)
+
+    def _take_over(self, slot: str, subscriber: rospy.Subscriber) -> _DirectConnection | None:
+        """The subscription's connection for the loop's thread (lock held); None when it stays with rospy."""
+        if not self._direct_reads or self._stopping or getattr(self, slot) is not None:
+            return None
+        direct = _DirectConnection.of(subscriber)
+        setattr(self, slot, direct)
+        if direct is not None:
+            rospy.loginfo(f"{subscriber.resolved_name}: read by the control loop (fast path)")
+        return direct
+
+    def _release_direct(self) -> None:
+        """Give the connections back to rospy's threads (idempotent)."""
+        with self._cond:
+            handed = [self._state_direct, self._wrench_direct]
+            self._state_direct = self._wrench_direct = None
+        for direct in handed:
+            if direct is not None:
+                direct.release()
+
+    def _read(self, direct: _DirectConnection, timeout: float) -> bytearray | None:
+        """The newest message of a direct connection; back to rospy's thread if the publisher left."""
+        try:
+            return direct.newest(timeout, self.is_shutdown)
+        except (ConnectionError, OSError) as exc:
+            rospy.logwarn(f"{exc}: reading through rospy again")
+            self._release_direct()
+            return None
+
+    def _next_state_direct(self, direct: _DirectConnection, timeout: float) -> JointStateSample | None:
+        """The next state off the socket; None when the connection went back to rospy."""
+        raw = self._read(direct, timeout)
+        if raw is None:
+            if self.is_shutdown() and self._state is not None:
+                return self._state
+            if self._state_direct is None:
+                return None
+            raise TransportError(
+                f"no joint state on /{self.robot_name}/joint_states for {timeout:.1f} s: is the simulator running?"
+            )
+        sample = self._decode_state(raw)
+        with self._cond:
+            self._store(sample)
+            self._returned_seq = self._seq
+        return sample
+
+    def _wrench_direct_until(self, direct: _DirectConnection, time_s: float) -> None:
+        """Read wrenches until the one stamped ``time_s`` (or newer) or WRENCH_WAIT elapsed."""
+        deadline = time.monotonic() + WRENCH_WAIT
+        while self._wrench_time < time_s:
+            raw = self._read(direct, deadline - time.monotonic())
+            if raw is None:
+                return
+            self._store_wrench(raw)
+
+    # ------------------------------------------------------------------ the interface
     def wait_for_state(self, timeout: float) -> JointStateSample:
+        direct = self._state_direct
+        state = self._next_state_direct(direct, timeout) if direct is not None else None
+        if state is None:
+            state = self._wait_for_state_plain(timeout)
+        state.wrench = self._wrench_of(state.time)
+        return state
+
+    def _wait_for_state_plain(self, timeout: float) -> JointStateSample:
         with self._cond:
             if not self._cond.wait_for(lambda: self._seq > self._returned_seq or self.is_shutdown(), timeout):
                 raise TransportError(
@@ -123,15 +397,24 @@ class RosTransport(RobotTransport):
                 )
             if self._state is None:
                 raise TransportError("shut down before the first joint state")
-            state = self._state
-            # The simulator publishes the wrench of a step just before its joint state, on
-            # another connection: wait briefly for the one with the same stamp (not at all when
-            # no wrench was ever received: a robot without the sensor).
-            if 0.0 <= self._wrench_time < state.time:
-                self._cond.wait_for(lambda: self._wrench_time >= state.time or self.is_shutdown(), WRENCH_WAIT)
-            state.wrench = self._wrench
             self._returned_seq = self._seq
-            return state
+            return self._state
+
+    def _wrench_of(self, time_s: float) -> np.ndarray:
+        """The wrench of the step stamped ``time_s``.
+
+        The simulator publishes it just before the joint state, on another
+        connection: wait briefly for it (not at all when no wrench was ever
+        received: a robot without the sensor).
+        """
+        direct = self._wrench_direct
+        if direct is not None:
+            self._wrench_direct_until(direct, time_s)
+            return self._wrench
+        with self._cond:
+            if 0.0 <= self._wrench_time < time_s:
+                self._cond.wait_for(lambda: self._wrench_time >= time_s or self.is_shutdown(), WRENCH_WAIT)
+            return self._wrench
 
     def latest_state(self) -> JointStateSample | None:
         return self._state
@@ -141,10 +424,13 @@ class RosTransport(RobotTransport):
         if self._stopping:
             return
         msg = self._command
-        msg.header.stamp = self._stamp  # the stamp of the latest joint state, as received
-        msg.position = q_des.tolist()
-        msg.velocity = qd_des.tolist()
-        msg.effort = tau_ffwd.tolist()
+        if self.fast_path:
+            msg.wire = (*self._stamp_wire, self._command_names, q_des, qd_des, tau_ffwd)
+        else:
+            msg.header.stamp = self._stamp  # the stamp of the latest joint state, as received
+            msg.position = q_des.tolist()
+            msg.velocity = qd_des.tolist()
+            msg.effort = tau_ffwd.tolist()
         self._pub.publish(msg)
 
     def set_pids(self, kp: np.ndarray, kd: np.ndarray, ki: np.ndarray) -> bool:
@@ -205,4 +491,5 @@ class RosTransport(RobotTransport):
         self._released = True
         self._sub_state.unregister()
         self._sub_wrench.unregister()
+        self._release_direct()
         self._pub.unregister()

@@ -1,0 +1,158 @@
+"""The ROS 1 wire format of the transport's messages, read and written without genpy's message objects.
+
+On the 1 kHz path genpy builds a Python object per field for every message
+(a Header, a Time, a list per array, a str per joint name); the control loop
+needs a handful of floats. The layouts (ROS 1 serialisation: little-endian,
+every string and array preceded by its uint32 length in bytes or elements):
+
+- ``std_msgs/Header``: uint32 seq, uint32 secs, uint32 nsecs, string frame_id.
+- ``sensor_msgs/JointState``: Header, string[] name, float64[] position,
+  float64[] velocity, float64[] effort.
+- ``geometry_msgs/WrenchStamped``: Header, then force x, y, z and torque
+  x, y, z (six float64).
+
+Every function here gives what genpy gives for the same bytes (checked by
+tests on random messages); malformed bytes raise :class:`WireError`. This
+module is free of rospy.
+"""
+from __future__ import annotations
+
+import struct
+from collections.abc import Sequence
+from typing import NamedTuple
+
+import numpy as np
+
+UINT32 = struct.Struct("<I")
+#: Header's seq, stamp.secs, stamp.nsecs.
+_STAMP = struct.Struct("<3I")
+_WRENCH = struct.Struct("<6d")
+#: An empty string[] (no joint names).
+NO_NAMES = UINT32.pack(0)
+#: An empty string (the command's frame_id).
+_EMPTY_STRING = UINT32.pack(0)
+
+
+class WireError(ValueError):
+    """Bytes that are not a message of the expected type."""
+
+
+class JointStateWire(NamedTuple):
+    """A decoded sensor_msgs/JointState.
+
+    Attributes:
+        secs, nsecs: header stamp as sent (not canonicalised, as genpy).
+        names: the serialised ``name`` field (count and strings), compared as
+            bytes: decode it with :func:`decode_names` only when it changed.
+        position, velocity, effort: float64 arrays (writable, owned).
+    """
+
+    secs: int
+    nsecs: int
+    names: bytes
+    position: np.ndarray
+    velocity: np.ndarray
+    effort: np.ndarray
+
+
+def stamp_to_sec(secs: int, nsecs: int) -> float:
+    """Seconds of a ROS time, rounded as ``genpy.Time.to_sec``."""
+    return float(secs) + float(nsecs) / 1e9
+
+
+def _skip_header(buff: bytes, end: int) -> tuple[int, int, int]:
+    """(secs, nsecs, offset after the header) of a message that starts with a Header."""
+    _, secs, nsecs = _STAMP.unpack_from(buff, 0)
+    (length,) = UINT32.unpack_from(buff, 12)
+    offset = 16 + length
+    if offset > end:
+        raise WireError(f"frame_id of {length} bytes overruns a message of {end}")
+    return secs, nsecs, offset
+
+
+def _float_array(buff: bytearray, offset: int, end: int) -> tuple[np.ndarray, int]:
+    (count,) = UINT32.unpack_from(buff, offset)
+    offset += 4
+    stop = offset + 8 * count
+    if stop > end:
+        raise WireError(f"float64[{count}] overruns a message of {end} bytes")
+    return np.frombuffer(buff, dtype="<f8", count=count, offset=offset), stop
+
+
+def decode_joint_state(buff: bytes | bytearray) -> JointStateWire:
+    """A serialised sensor_msgs/JointState (without its TCPROS length prefix)."""
+    # A private writable copy: the arrays are views into it, so they own their data.
+    data = buff if isinstance(buff, bytearray) else bytearray(buff)
+    end = len(data)
+    try:
+        secs, nsecs, offset = _skip_header(data, end)
+        names_start = offset
+        (count,) = UINT32.unpack_from(data, offset)
+        offset += 4
+        for _ in range(count):
+            (length,) = UINT32.unpack_from(data, offset)
+            offset += 4 + length
+        if offset > end:
+            raise WireError(f"{count} joint names overrun a message of {end} bytes")
+        names = bytes(data[names_start:offset])
+        position, offset = _float_array(data, offset, end)
+        velocity, offset = _float_array(data, offset, end)
+        effort, offset = _float_array(data, offset, end)
+    except struct.error as exc:
+        raise WireError(f"truncated sensor_msgs/JointState ({end} bytes): {exc}") from exc
+    if offset != end:
+        raise WireError(f"sensor_msgs/JointState of {offset} bytes followed by {end - offset} more")
+    return JointStateWire(secs, nsecs, names, position, velocity, effort)
+
+
+def decode_names(names: bytes) -> list[str]:
+    """The joint names of a serialised ``string[] name`` field (UTF-8)."""
+    (count,) = UINT32.unpack_from(names, 0)
+    offset, result = 4, []
+    try:
+        for _ in range(count):
+            (length,) = UINT32.unpack_from(names, offset)
+            offset += 4
+            result.append(names[offset:offset + length].decode("utf-8"))
+            offset += length
+    except UnicodeDecodeError as exc:
+        raise WireError(f"a joint name is not UTF-8: {exc}") from exc
+    return result
+
+
+def encode_names(names: Sequence[str]) -> bytes:
+    """A ``string[]`` field as serialised."""
+    parts = [UINT32.pack(len(names))]
+    for name in names:
+        encoded = name.encode("utf-8")
+        parts += [UINT32.pack(len(encoded)), encoded]
+    return b"".join(parts)
+
+
+def decode_wrench_stamped(buff: bytes | bytearray) -> tuple[int, int, tuple[float, ...]]:
+    """(secs, nsecs, (fx, fy, fz, tx, ty, tz)) of a serialised geometry_msgs/WrenchStamped."""
+    end = len(buff)
+    try:
+        secs, nsecs, offset = _skip_header(buff, end)
+        values = _WRENCH.unpack_from(buff, offset)
+    except struct.error as exc:
+        raise WireError(f"truncated geometry_msgs/WrenchStamped ({end} bytes): {exc}") from exc
+    if offset + _WRENCH.size != end:
+        raise WireError(f"geometry_msgs/WrenchStamped of {end} bytes, expected {offset + _WRENCH.size}")
+    return secs, nsecs, values
+
+
+def encode_joint_state(seq: int, secs: int, nsecs: int, names: bytes, position: np.ndarray,
+                       velocity: np.ndarray, effort: np.ndarray) -> bytes:
+    """A sensor_msgs/JointState with an empty frame_id, as genpy serialises it.
+
+    ``names`` is the serialised ``name`` field (:func:`encode_names`, or
+    :data:`NO_NAMES`); the arrays are float64 vectors.
+    """
+    return b"".join((
+        _STAMP.pack(seq, secs, nsecs), _EMPTY_STRING,
+        names,
+        UINT32.pack(len(position)), np.ascontiguousarray(position, dtype="<f8").tobytes(),
+        UINT32.pack(len(velocity)), np.ascontiguousarray(velocity, dtype="<f8").tobytes(),
+        UINT32.pack(len(effort)), np.ascontiguousarray(effort, dtype="<f8").tobytes(),
+    ))

@@ -1,0 +1,114 @@
+"""ros_wire against genpy: the same bytes give the same numbers, the same fields the same bytes (no master)."""
+from __future__ import annotations
+
+import io
+import math
+import random
+import struct
+
+import numpy as np
+import pytest
+
+genpy = pytest.importorskip("genpy")
+sensor_msgs = pytest.importorskip("sensor_msgs.msg")
+geometry_msgs = pytest.importorskip("geometry_msgs.msg")
+
+from base_controllers.transports import ros_wire  # noqa: E402
+
+ALPHABET = "abcdefghijklmnopqrstuvwxyz_0123456789/ éü→"
+
+
+def _random_float(rng: random.Random) -> float:
+    kind = rng.random()
+    if kind < 0.05:
+        return rng.choice([0.0, -0.0, math.inf, -math.inf, 5e-324, 1.7976931348623157e308])
+    return rng.uniform(-1.0, 1.0) * 10.0 ** rng.randint(-300, 300)
+
+
+def _random_joint_state(rng: random.Random) -> object:
+    """Names of any length (none, empty strings, UTF-8), arrays of independent lengths (empty too)."""
+    message = sensor_msgs.JointState()
+    message.header.seq = rng.randrange(2**32)
+    message.header.stamp = genpy.Time(rng.randrange(2**32), rng.randrange(10**9))
+    message.header.frame_id = "".join(rng.choice(ALPHABET) for _ in range(rng.randint(0, 12)))
+    message.name = ["".join(rng.choice(ALPHABET) for _ in range(rng.randint(0, 30))) for _ in range(rng.randint(0, 9))]
+    message.position, message.velocity, message.effort = (
+        [_random_float(rng) for _ in range(rng.randint(0, 9))] for _ in range(3))
+    return message
+
+
+def _serialize(message: object) -> bytes:
+    buff = io.BytesIO()
+    message.serialize(buff)
+    return buff.getvalue()
+
+
+def test_joint_states_decode_as_genpy_reads_them() -> None:
+    rng = random.Random(20)
+    for _ in range(2000):
+        raw = _serialize(_random_joint_state(rng))
+        expected = sensor_msgs.JointState().deserialize(raw)
+        wire = ros_wire.decode_joint_state(raw)
+        assert (wire.secs, wire.nsecs) == (expected.header.stamp.secs, expected.header.stamp.nsecs)
+        assert ros_wire.stamp_to_sec(wire.secs, wire.nsecs) == expected.header.stamp.to_sec()
+        assert ros_wire.decode_names(wire.names) == expected.name
+        assert ros_wire.encode_names(expected.name) == wire.names
+        for ours, theirs in ((wire.position, expected.position), (wire.velocity, expected.velocity),
+                             (wire.effort, expected.effort)):
+            assert ours.tobytes() == struct.pack(f"<{len(theirs)}d", *theirs)  # bit for bit, -0.0 and inf too
+            assert ours.flags.writeable
+
+
+def test_commands_encode_as_genpy_writes_them() -> None:
+    rng = random.Random(21)
+    for _ in range(2000):
+        message = _random_joint_state(rng)
+        message.header.frame_id = ""
+        n = rng.randint(0, 9)
+        message.position, message.velocity, message.effort = ([_random_float(rng) for _ in range(n)] for _ in range(3))
+        stamp = message.header.stamp
+        ours = ros_wire.encode_joint_state(
+            message.header.seq, stamp.secs, stamp.nsecs, ros_wire.encode_names(message.name),
+            np.array(message.position), np.array(message.velocity), np.array(message.effort))
+        assert ours == _serialize(message)
+
+
+def test_a_command_without_names_is_an_empty_name_list() -> None:
+    ours = ros_wire.encode_joint_state(7, 3, 5, ros_wire.NO_NAMES, np.ones(2), np.zeros(2), np.full(2, -1.0))
+    read = sensor_msgs.JointState().deserialize(ours)
+    assert read.name == [] and list(read.position) == [1.0, 1.0] and list(read.effort) == [-1.0, -1.0]
+    assert (read.header.seq, read.header.stamp.secs, read.header.stamp.nsecs, read.header.frame_id) == (7, 3, 5, "")
+
+
+def test_wrenches_decode_as_genpy_reads_them() -> None:
+    rng = random.Random(22)
+    for _ in range(2000):
+        message = geometry_msgs.WrenchStamped()
+        message.header.seq = rng.randrange(2**32)
+        message.header.stamp = genpy.Time(rng.randrange(2**32), rng.randrange(10**9))
+        message.header.frame_id = "".join(rng.choice(ALPHABET) for _ in range(rng.randint(0, 20)))
+        values = [_random_float(rng) for _ in range(6)]
+        force, torque = message.wrench.force, message.wrench.torque
+        force.x, force.y, force.z, torque.x, torque.y, torque.z = values
+        raw = _serialize(message)
+        expected = geometry_msgs.WrenchStamped().deserialize(raw)
+        secs, nsecs, decoded = ros_wire.decode_wrench_stamped(raw)
+        assert (secs, nsecs) == (expected.header.stamp.secs, expected.header.stamp.nsecs)
+        f, t = expected.wrench.force, expected.wrench.torque
+        assert struct.pack("<6d", *decoded) == struct.pack("<6d", f.x, f.y, f.z, t.x, t.y, t.z)
+
+
+def test_malformed_bytes_are_refused_with_a_wire_error() -> None:
+    raw = _serialize(_random_joint_state(random.Random(23)))
+    for cut in range(len(raw)):
+        with pytest.raises(ros_wire.WireError):
+            ros_wire.decode_joint_state(raw[:cut])
+    with pytest.raises(ros_wire.WireError, match="followed by"):
+        ros_wire.decode_joint_state(raw + b"\0")
+    wrench = _serialize(geometry_msgs.WrenchStamped())
+    for cut in range(len(wrench)):
+        with pytest.raises(ros_wire.WireError):
+            ros_wire.decode_wrench_stamped(wrench[:cut])
+    huge_count = raw[:16 + struct.unpack_from("<I", raw, 12)[0]] + struct.pack("<I", 2**32 - 1)
+    with pytest.raises(ros_wire.WireError):
+        ros_wire.decode_joint_state(huge_count)
