@@ -6,7 +6,11 @@ control ticks per wall second over the bare ping-pong rate measured in the
 same run (``transport_bound``), the bound for any lockstep exchange over ROS.
 ``in_process_rtf``: the same exercise through the in-process transport; its
 tick time plus the bare round trip is the ceiling of a lockstep tick over ROS,
-given in ``closed_loop_rtf``'s note.
+given in ``closed_loop_rtf``'s note (``ceiling``, ``ceiling_ratio``). Its
+``controller_cpu_us`` is the controller's own work per tick (the run's CPU
+less the simulator's steps): ``closed_loop_rtf``'s ``lab_cpu_ratio`` is the
+lab node's CPU per tick over it. ``closed_loop_plain`` is the closed loop
+with the transport's fast path off (``fast_path:=false``), in the same run.
 """
 from __future__ import annotations
 
@@ -72,32 +76,43 @@ def closed_loop_rows(context: dict, extra: list[str] | None = None, name: str = 
              f"missed ticks {max(missed)}", f"lab node CPU {_median(cpu):.0f} us per tick"]
     if queued:
         parts.append(f"{rate / queued:.2f} of rospy's queued ping-pong ({queued:,.0f}/s)")
-    tick_us = context.get("in_process_rtf", {}).get("tick_us")
+    in_process = context.get("in_process_rtf", {})
+    tick_us, controller_us = in_process.get("tick_us"), in_process.get("controller_cpu_us")
+    lab_cpu = _median(cpu)
+    row = {"name": name, "ours": _median(rtfs), "baseline": bound, "ratio": rate / bound if bound else None,
+           "p99_us": None, "n": REPEATS, "rate": rate, "missed_ticks": max(missed), "lab_cpu_us": lab_cpu}
+    if controller_us:
+        row["lab_cpu_ratio"] = lab_cpu / controller_us
+        parts.append(f"lab CPU / in-process controller tick ({controller_us:.0f} us CPU): {row['lab_cpu_ratio']:.2f}")
     if bound and tick_us:
         # A lockstep tick over ROS needs at least one bare round trip plus the work of the tick itself,
         # which the in-process run measures without any transport.
         ceiling = 1.0 / (1.0 / bound + tick_us * 1e-6)
+        row["ceiling"], row["ceiling_ratio"] = ceiling, rate / ceiling
         parts.append(f"ceiling of a lockstep tick (round trip + in-process tick of {tick_us:.0f} us): "
-                     f"{ceiling:,.0f}/s, ratio {ceiling / bound:.2f}")
-    note = "; ".join(parts)
-    return [{
-        "name": name,
-        "ours": _median(rtfs),
-        "baseline": bound,
-        "ratio": rate / bound if bound else None,
-        "p99_us": None,
-        "n": REPEATS,
-        "note": note,
-    }]
+                     f"{ceiling:,.0f}/s ({ceiling / bound:.2f} of the ping-pong); closed loop / ceiling "
+                     f"{row['ceiling_ratio']:.2f}")
+    row["note"] = "; ".join(parts)
+    return [row]
 
 
 #: One in-process run of exercise 2.3 in a fresh interpreter (as a student starts it): the bench's own
 #: heap (cvxpy, earlier rows) would slow the interpreter's garbage collection down.
+#: The simulator's steps are timed (thread CPU) to give the controller's share of the tick.
 _IN_PROCESS_RUN = (
-    "import json, sys\n"
+    "import json, sys, time\n"
+    "from ros_impedance_controller.simulator_core import PyBulletSimulator\n"
     "from lab_exercises.L8_admittance import run_lab\n"
+    "step, spent = PyBulletSimulator.step, [0.0]\n"
+    "def timed_step(self, *args):\n"
+    "    start = time.thread_time()\n"
+    "    state = step(self, *args)\n"
+    "    spent[0] += time.thread_time() - start\n"
+    "    return state\n"
+    "PyBulletSimulator.step = timed_step\n"
     "summary = run_lab({'exercise': '2.3', 'duration': float(sys.argv[1]), 'results_dir': sys.argv[2]})\n"
-    "print(json.dumps({key: summary[key] for key in ('sim_time', 'wall_time', 'cpu_time', 'ticks')}))\n"
+    "result = {key: summary[key] for key in ('sim_time', 'wall_time', 'cpu_time', 'ticks')}\n"
+    "print(json.dumps({**result, 'sim_cpu_time': spent[0]}))\n"
 )
 
 
@@ -109,26 +124,51 @@ def _in_process_run(results: Path) -> dict:
     return json.loads(result.stdout.strip().splitlines()[-1])
 
 
-def in_process_rows() -> list[dict]:
-    rtfs, cpu, ticks = [], [], []
+def in_process_rows(context: dict | None = None) -> list[dict]:
+    """Exercise 2.3 in process; ``ratio`` is its wall tick over ``sim_core_rate``'s step (same run)."""
+    rtfs, cpu, ticks, controller = [], [], [], []
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(IN_PROCESS_REPEATS):
             summary = _in_process_run(Path(tmp) / f"run{i}")
             rtfs.append(summary["sim_time"] / summary["wall_time"])
             cpu.append(summary["cpu_time"] / summary["ticks"] * 1e6)
             ticks.append(summary["wall_time"] / summary["ticks"] * 1e6)
-    return [{"name": "in_process_rtf", "ours": _median(rtfs), "baseline_us": None, "ratio": None, "p99_us": None,
-             "n": IN_PROCESS_REPEATS, "tick_us": _median(ticks),
-             "note": f"exercise 2.3, in-process transport, simulated s per wall s; wall {_median(ticks):.0f} us and "
-                     f"CPU {_median(cpu):.0f} us per tick (controller and simulator)"}]
+            controller.append((summary["cpu_time"] - summary["sim_cpu_time"]) / summary["ticks"] * 1e6)
+    tick_us = _median(ticks)
+    step_us = (context or {}).get("sim_core_rate", {}).get("ours_us")
+    note = (f"exercise 2.3, in-process transport, simulated s per wall s; wall {tick_us:.0f} us and "
+            f"CPU {_median(cpu):.0f} us per tick (controller and simulator), of which the controller "
+            f"{_median(controller):.0f} us")
+    if step_us:
+        note += f"; ratio = wall tick / sim_core_rate's step ({step_us:.1f} us)"
+    return [{"name": "in_process_rtf", "ours": _median(rtfs), "baseline_us": step_us,
+             "ratio": tick_us / step_us if step_us else None, "p99_us": None, "n": IN_PROCESS_REPEATS,
+             "tick_us": tick_us, "controller_cpu_us": _median(controller), "note": note}]
 
 
 def run(context: dict | None = None) -> list[dict]:
     """The in-process run first: its tick time bounds the closed loop's (see closed_loop_rows' note)."""
     context = dict(context or {})
-    in_process = in_process_rows()
+    in_process = in_process_rows(context)
     context["in_process_rtf"] = in_process[0]
-    return closed_loop_rows(context) + in_process
+    fast = closed_loop_rows(context)
+    plain = closed_loop_rows(context, ["fast_path:=false"], name="closed_loop_plain")
+    return fast + plain + in_process + ratio_rows(fast[0], plain[0], in_process[0])
+
+
+def ratio_rows(fast: dict, plain: dict, in_process: dict) -> list[dict]:
+    """The closed loop's two ratios as rows of their own: lab CPU over the controller's, rate over the ceiling."""
+    controller = in_process["controller_cpu_us"]
+    rows = [{"name": "lab_cpu_tick", "ours_us": fast["lab_cpu_us"], "baseline_us": controller,
+             "ratio": fast["lab_cpu_us"] / controller, "p99_us": None, "n": fast["n"],
+             "note": f"the lab node's CPU per tick over ROS (every thread) over the in-process controller's; "
+                     f"fast path off: {plain['lab_cpu_us']:.0f} us ({plain['lab_cpu_us'] / controller:.2f})"}]
+    if "ceiling" in fast:
+        rows.append({"name": "closed_loop_ceiling", "ours": fast["rate"], "baseline": fast["ceiling"],
+                     "ratio": fast["ceiling_ratio"], "p99_us": None, "n": fast["n"],
+                     "note": f"closed-loop ticks/s over the lockstep ceiling, {fast['missed_ticks']} missed ticks; "
+                             f"fast path off: {plain['rate']:,.0f}/s ({plain['ceiling_ratio']:.2f})"})
+    return rows
 
 
 if __name__ == "__main__":

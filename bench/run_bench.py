@@ -30,8 +30,10 @@ GOALS = {
     "transport_bound": "(the bound)",
     "sim_lockstep_rate": ">= 0.8 of transport_bound",
     "sim_core_rate": ">= 20,000 steps/s",
-    "closed_loop_rtf": "ratio >= 0.7, 0 missed, >= 1.0 when transport_bound > 1,400/s",
-    "in_process_rtf": ">= 10",
+    "closed_loop_rtf": "0 missed, >= 1.0 real time",
+    "in_process_rtf": ">= 10, tick <= 3x sim_core_rate",
+    "lab_cpu_tick": "ratio <= 2",
+    "closed_loop_ceiling": "ratio >= 0.8, 0 missed",
     "viewer_overhead": "within 10 %",
 }
 

@@ -31,6 +31,7 @@ the plain rospy path, the reference the tests compare it with):
 from __future__ import annotations
 
 import socket
+import struct
 import threading
 import time
 import warnings
@@ -66,6 +67,11 @@ LOCKSTEP_PARAM = "/{robot}/ros_impedance_controller/lockstep"
 #: Longest blocking read of a socket between two looks at the shutdown flag, s.
 _POLL = 0.05
 _RECV_SIZE = 65536
+
+
+def _timeval(seconds: float) -> bytes:
+    """A ``struct timeval`` for SO_RCVTIMEO (0: no timeout)."""
+    return struct.pack("@ll", int(seconds), int(round((seconds % 1.0) * 1e6)))
 
 
 class _RawJointState(JointState):
@@ -117,7 +123,10 @@ class _DirectConnection:
         read_buff = connection.read_buff
         self._buffer = bytearray(read_buff.getvalue()[:read_buff.tell()])
         self._released = threading.Event()
-        self._socket.settimeout(_POLL)
+        # Blocking reads that give up after _POLL s: one system call a read (Python's own
+        # timeouts poll() before every recv()).
+        self._socket.settimeout(None)
+        self._socket.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO, _timeval(_POLL))
 
     @classmethod
     def of(cls, subscriber: rospy.Subscriber) -> _DirectConnection | None:
@@ -142,7 +151,7 @@ class _DirectConnection:
                 return None
             try:
                 chunk = self._socket.recv(_RECV_SIZE)
-            except socket.timeout:
+            except BlockingIOError:  # _POLL elapsed
                 continue
             if not chunk:
                 raise ConnectionError("the publisher closed the connection")
@@ -169,6 +178,10 @@ class _DirectConnection:
         read_buff = self._connection.read_buff
         if read_buff is None:  # rospy closed the connection
             return
+        try:
+            self._socket.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO, _timeval(0.0))
+        except OSError:  # closed meanwhile: rospy's thread reconnects
+            pass
         read_buff.seek(0)
         read_buff.truncate(0)
         read_buff.write(bytes(self._buffer))
