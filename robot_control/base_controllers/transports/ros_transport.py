@@ -69,6 +69,14 @@ _POLL = 0.05
 _RECV_SIZE = 65536
 
 
+def _flag(name: str) -> bool:
+    """A boolean parameter, true when not set (or no master answers: nothing is running yet)."""
+    try:
+        return bool(rospy.get_param(name, True))
+    except OSError:
+        return True
+
+
 def _timeval(seconds: float) -> bytes:
     """A ``struct timeval`` for SO_RCVTIMEO (0: no timeout)."""
     return struct.pack("@ll", int(seconds), int(round((seconds % 1.0) * 1e6)))
@@ -203,8 +211,8 @@ class RosTransport(RobotTransport):
     def __init__(self, joint_names: list[str], robot_name: str = "ur5", fast_path: bool | None = None) -> None:
         self.joint_names = list(joint_names)
         self.robot_name = robot_name
-        self.fast_path = bool(rospy.get_param(FAST_PATH_PARAM, True)) if fast_path is None else fast_path
-        self._direct_reads = self.fast_path and bool(rospy.get_param(LOCKSTEP_PARAM.format(robot=robot_name), True))
+        self.fast_path = _flag(FAST_PATH_PARAM) if fast_path is None else fast_path
+        self._direct_reads = self.fast_path and _flag(LOCKSTEP_PARAM.format(robot=robot_name))
         self._cond = threading.Condition()
         self._state: JointStateSample | None = None
         self._seq = 0
