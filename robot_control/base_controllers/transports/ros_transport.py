@@ -122,7 +122,10 @@ class _DirectConnection:
     Built on rospy's receiving thread, in the subscription's callback, from
     the connection rospy made (its socket and the bytes it had read ahead);
     that thread then waits in ``park()`` until ``release()``, when it gets
-    back the bytes read ahead here and goes on receiving.
+    back the bytes read ahead here and goes on receiving. It relies on two
+    attributes of rospy's TCPROSTransport, ``socket`` and ``read_buff``
+    (rospy 1.15, Debian 12, and Noetic); a subscription without them stays
+    with rospy.
     """
 
     def __init__(self, connection) -> None:
@@ -140,7 +143,8 @@ class _DirectConnection:
     def of(cls, subscriber: rospy.Subscriber) -> _DirectConnection | None:
         """The direct connection of a subscription with exactly one publisher; None otherwise."""
         connections = list(subscriber.impl.connections)
-        if len(connections) != 1 or getattr(connections[0], "socket", None) is None:
+        if len(connections) != 1 or None in (getattr(connections[0], "socket", None),
+                                            getattr(connections[0], "read_buff", None)):
             return None
         return cls(connections[0])
 
