@@ -58,8 +58,10 @@ def _direct_publisher(topic: str, message_class: type) -> rospy.Publisher:
         return rospy.Publisher(topic, message_class, queue_size=None, tcp_nodelay=True)
 
 
-#: Longest wait for the wrench of a step after its joint state, s (wall).
-WRENCH_WAIT = 0.002
+#: Longest wait for the wrench of a step after its joint state, s (wall). The simulator sends it
+#: first, so the wait ends as soon as rospy's wrench thread has read it; 2 ms (the old bound) let
+#: a loaded machine hand the controller the wrench of the step before, now and then.
+WRENCH_WAIT = 0.05
 #: Boolean parameter: false sends every message through genpy and rospy's threads (the reference path).
 FAST_PATH_PARAM = "/ros_transport/fast_path"
 #: The simulator's lockstep parameter, under the robot's namespace.
