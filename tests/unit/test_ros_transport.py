@@ -2,6 +2,9 @@
 from __future__ import annotations
 
 import io
+import socket
+import struct
+import threading
 from types import SimpleNamespace
 
 import numpy as np
@@ -116,3 +119,62 @@ def test_a_malformed_joint_state_is_a_transport_error(transport: RosTransport) -
         pytest.skip("genpy reads the messages of the plain path")
     with pytest.raises(TransportError, match="malformed"):
         transport._on_raw_state(ros_transport._RawJointState().deserialize(b"\x01\x02"))
+
+
+def _wire(message: object) -> bytes:
+    buff = io.BytesIO()
+    message.serialize(buff)
+    return struct.pack("<I", len(buff.getvalue())) + buff.getvalue()
+
+
+def test_direct_reads_return_the_handed_over_state_first_then_read_the_socket(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """rospy's thread delivers the first state and parks; the loop reads the rest off the socket, in order."""
+    monkeypatch.setattr(rospy, "Publisher", _Publisher)
+    monkeypatch.setattr(rospy, "on_shutdown", lambda hook: None)
+    monkeypatch.setattr(rospy, "get_param", lambda name, default=None: default)
+    ours, simulator = socket.socketpair()
+    read_ahead = _wire(_state(NAMES, [0.2, 0.2, 0.2], [], secs=2))[:7]  # rospy had read part of the next one
+    connection = SimpleNamespace(socket=ours, read_buff=io.BytesIO())
+    connection.read_buff.write(read_ahead)
+    subscriptions = []
+
+    def subscriber(*args: object, **kwargs: object) -> _Publisher:
+        sub = _Publisher()
+        sub.impl.connections = [connection] if len(subscriptions) == 1 else []  # the joint states only
+        sub.resolved_name = str(args[0])
+        subscriptions.append(sub)
+        return sub
+
+    monkeypatch.setattr(rospy, "Subscriber", subscriber)
+    transport = RosTransport(NAMES, "ur5", fast_path=True)
+    first = _state(NAMES, [0.1, 0.1, 0.1], [], secs=1)
+    rospy_thread = threading.Thread(target=_feed, args=(transport, first), daemon=True)
+    rospy_thread.start()
+    handed_over = threading.Event()
+    for _ in range(5000):
+        if transport._state_direct is not None:
+            handed_over.set()
+            break
+        handed_over.wait(0.001)
+    assert handed_over.is_set(), "rospy's thread did not hand the connection over"
+    assert transport.wait_for_state(5.0).time == 1.5  # delivered by rospy's thread before it handed over
+    assert rospy_thread.is_alive()
+    simulator.sendall(_wire(_state(NAMES, [0.2, 0.2, 0.2], [], secs=2))[7:])
+    second = transport.wait_for_state(5.0)
+    assert second.time == 2.5 and second.q.tolist() == [0.2, 0.2, 0.2]
+    simulator.sendall(_wire(_state(NAMES, [0.4, 0.4, 0.4], [], secs=3)))
+    simulator.sendall(_wire(_state(["c", "a", "b"], [0.3, 0.1, 0.2], [], secs=4)))
+    newest = transport.wait_for_state(5.0)  # two arrived: the newest, as queue_size=1 gives
+    assert newest.time == 4.5 and newest.q.tolist() == [0.1, 0.2, 0.3]
+    with pytest.raises(TransportError, match="no joint state"):
+        transport.wait_for_state(0.1)
+    simulator.sendall(b"\x05\x00")  # half a length prefix: rospy's thread gets it back
+    with pytest.raises(TransportError):
+        transport.wait_for_state(0.1)
+    transport.shutdown()
+    rospy_thread.join(5.0)
+    assert not rospy_thread.is_alive()
+    assert connection.read_buff.getvalue() == b"\x05\x00"
+    ours.close()
+    simulator.close()

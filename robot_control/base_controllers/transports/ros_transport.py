@@ -410,7 +410,9 @@ class RosTransport(RobotTransport):
     # ------------------------------------------------------------------ the interface
     def wait_for_state(self, timeout: float) -> JointStateSample:
         direct = self._state_direct
-        state = self._next_state_direct(direct, timeout) if direct is not None else None
+        # The state rospy's thread delivered before it handed the connection over comes first.
+        unread = self._seq > self._returned_seq
+        state = self._next_state_direct(direct, timeout) if direct is not None and not unread else None
         if state is None:
             state = self._wait_for_state_plain(timeout)
         state.wrench = self._wrench_of(state.time)
