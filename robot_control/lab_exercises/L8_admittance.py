@@ -33,6 +33,9 @@ import numpy as np
 import base_controllers.params as conf
 from base_controllers.base_controller_fixed import BaseControllerFixed
 from base_controllers.components.inverse_kinematics.inv_kinematics_pinocchio import robotKinematics
+# Loaded with the node, not at the first tick that needs it: filterpy and scipy take seconds to load,
+# a stall of the lockstep loop (the simulator steps on after lockstep_timeout: a missed tick).
+from base_controllers.components.payload_estimator import PayloadEstimator, estimateContactForce
 from base_controllers.transports.robot_transport import TransportError
 from base_controllers.utils.math_tools import computeOrientationError, eul2Rot, rot2eul
 from base_controllers.utils.parameters import ConfigError, apply_overrides, refuse_unknown
@@ -158,8 +161,6 @@ class LabAdmittanceController(BaseControllerFixed):
             self.admit = AdmittanceControl(self.ikin, self.lab["Kx"], self.lab["Dx"], admittance_conf)
             self.admit.setPosturalTask(self.q0)
         if self.exercise == "2.5":
-            from base_controllers.components.payload_estimator import PayloadEstimator
-
             self.payload_filter = PayloadEstimator(
                 dt=self.dt,
                 process_noise=self.lab["payload_process_noise"],
@@ -331,8 +332,6 @@ class LabAdmittanceController(BaseControllerFixed):
         """
         if self.params["control_type"] == "position":
             return self._measured_force_raw() - self.force_bias
-        from base_controllers.components.payload_estimator import estimateContactForce
-
         return estimateContactForce(self.robot, self.q, self.tau, self.ee_frame, qd=self.qd)
 
     def _admittance_reference(self, t: float) -> np.ndarray:
@@ -358,8 +357,6 @@ class LabAdmittanceController(BaseControllerFixed):
             self._warn("the simulator refused the push")
 
     def _update_payload(self, t: float) -> None:
-        from base_controllers.components.payload_estimator import estimateContactForce
-
         self.contact_force = estimateContactForce(self.robot, self.q, self.tau, self.ee_frame, qd=self.qd)
         if t >= self.lab["payload_settle_time"]:
             self.payload_estimate = float(self.payload_filter.update(self.contact_force))
