@@ -35,6 +35,7 @@ GOALS = {
     "lab_cpu_tick": "ratio <= 2",
     "closed_loop_ceiling": "ratio >= 0.8, 0 missed",
     "viewer_overhead": "within 10 %",
+    "console_overhead": "within 10 %",
 }
 
 
