@@ -31,8 +31,9 @@ import pinocchio as pin
 import base_controllers.params as conf
 from base_controllers.transports.robot_transport import JointStateSample, RobotTransport, TransportError
 from base_controllers.utils.log_buffer import LogBuffer
+from base_controllers.utils.progress import ProgressReport
 from base_controllers.utils.robot_model import getRobotModel, urdf_path
-from base_controllers.utils.set_point_limiter import SetPointLimiter
+from base_controllers.utils.set_point_limiter import SetPointLimiter, feasible_acceleration
 
 logger = logging.getLogger(__name__)
 
@@ -44,8 +45,19 @@ FIRST_STATE_TIMEOUT = 30.0
 TICK_TIMEOUT = 5.0
 #: Joint set-points move at most this fraction of the URDF velocity limit (a real UR5 refuses faster ones).
 SET_POINT_SPEED_FRACTION = 0.8
-#: Joint set-point acceleration limit, rad/s^2.
+#: Joint set-point acceleration limit, rad/s^2, where the arm's dynamics allow it (``feasible_acceleration``).
 SET_POINT_ACCELERATION = 15.0
+#: Share of the URDF effort limits a set-point's acceleration may ask for (the rest: model errors, pushes).
+SET_POINT_EFFORT_SHARE = 0.6
+#: Lowest fraction of SET_POINT_ACCELERATION the limiter keeps where gravity takes that share.
+SET_POINT_ACCELERATION_FLOOR = 0.05
+#: The acceleration bound is recomputed every this many commands (the arm's state changes little in 10 ms).
+SET_POINT_BOUND_PERIOD = 10
+#: The simulator's services that pause and resume its physics (std_srvs/Empty), as Gazebo's.
+PAUSE_SERVICE = "/pybullet/pause_physics"
+UNPAUSE_SERVICE = "/pybullet/unpause_physics"
+#: Wait for the pause service at the end of a run, s (wall).
+PAUSE_TIMEOUT = 5.0
 
 
 def _valid_command(command: tuple[np.ndarray, np.ndarray, np.ndarray], n: int) -> bool:
@@ -107,6 +119,10 @@ class BaseControllerFixed:
         self.real_robot: bool = bool(self.params.get("real_robot", False)) and self.transport_kind == "ros"
         self.rate = StateRate(self)
         self._launch = None
+        #: Logs a progress line every few wall seconds (``phase``: what runs, ``phase_start``,
+        #: ``phase_duration``: its start and length in simulated s, 0 = open-ended).
+        self.progress = ProgressReport(self._log_info)
+        self.phase, self.phase_start, self.phase_duration = "start", 0.0, 0.0
         self.initVars()
 
     # ------------------------------------------------------------------ set-up
@@ -187,6 +203,8 @@ class BaseControllerFixed:
             self._connect_ur_driver()
             speed_limits = np.minimum(speed_limits, float(self.params["real_robot_max_joint_speed"]))
         self.limiter = SetPointLimiter(speed_limits, SET_POINT_ACCELERATION, self.dt)
+        self._nominal_acceleration = np.full(self.model.nv, SET_POINT_ACCELERATION)
+        self._effort_limits = np.asarray(self.model.effortLimit, dtype=float)
         if self.transport is None and self.transport_kind == "ros":
             from base_controllers.transports.ros_transport import RosTransport
 
@@ -236,12 +254,42 @@ class BaseControllerFixed:
         self.missed_ticks = 0
         self._last_state_time: float | None = None
         self._last_valid_command: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._motion_feedforward = self.params["control_type"] == "torque"
+        # The motion torques added to the last command sent (N m): part of the measured tau, not a contact.
+        self.motion_tau = np.zeros(n)
+        self._commands_since_bound = SET_POINT_BOUND_PERIOD
         self.log = LogBuffer(int(self.params["buffer_size"]))
+
+    @property
+    def drives_ros_simulator(self) -> bool:
+        """True when the robot is ``ros_impedance_controller`` over ROS (not the real robot, not in process)."""
+        return self.use_ros and not self.params.get("real_robot", False)
+
+    def _call_physics_service(self, name: str, timeout: float) -> None:
+        """Call the simulator's std_srvs/Empty service ``name``; TransportError when it does not answer."""
+        import rospy
+        from std_srvs.srv import Empty
+
+        try:
+            rospy.wait_for_service(name, timeout=timeout)
+            rospy.ServiceProxy(name, Empty)()
+        except (rospy.ROSException, rospy.ServiceException) as exc:
+            raise TransportError(f"{name} did not answer ({exc}): is the simulator running?") from exc
+
+    def pause_simulation(self) -> None:
+        """End of a run on the ROS simulator: pause its physics (Gazebo's pause_physics).
+
+        Nothing waits for this controller's commands any more and the arm
+        stands still; the next controller's ``startupProcedure`` resumes it.
+        """
+        if self.drives_ros_simulator and not self.is_shutdown():
+            self._call_physics_service(PAUSE_SERVICE, PAUSE_TIMEOUT)
 
     def startupProcedure(self) -> None:
         """Wait for the robot, hold where it is; in torque mode set the PD gains through /set_pids.
 
         Real robot: the wrist sensor is zeroed first (``zero_ftsensor``), as Locosim's start-up does.
+        A ROS simulator paused by the controller that ran before is resumed first.
         """
         if self.real_robot:
             if self.params["zero_ftsensor"]:
@@ -249,6 +297,8 @@ class BaseControllerFixed:
             # Start the stream by holding where the arm is; the next state is the first control tick's.
             first = self.transport.wait_for_state(FIRST_STATE_TIMEOUT)
             self.transport.send_command(first.q, np.zeros_like(first.q), np.zeros_like(first.q))
+        elif self.drives_ros_simulator:
+            self._call_physics_service(UNPAUSE_SERVICE, FIRST_STATE_TIMEOUT)
         self._receive_jstate(self.transport.wait_for_state(FIRST_STATE_TIMEOUT))
         self.updateKinematicsDynamics()
         self.start_time = self.time
@@ -263,6 +313,8 @@ class BaseControllerFixed:
         ki = np.zeros(len(self.joint_names)) if ki is None else ki
         if not self.transport.set_pids(np.asarray(kp, float), np.asarray(kd, float), np.asarray(ki, float)):
             raise TransportError("the simulator refused the PD gains (/set_pids ack false)")
+        tracking = bool(np.any(np.asarray(kp, float) > 0.0) or np.any(np.asarray(kd, float) > 0.0))
+        self._motion_feedforward = self.params["control_type"] == "torque" and tracking
 
     # ------------------------------------------------------------------ I/O
     def _receive_jstate(self, sample: JointStateSample) -> None:
@@ -279,9 +331,10 @@ class BaseControllerFixed:
         self.wrench = sample.wrench
 
     def wait_next_state(self) -> None:
-        """End of a tick: block until the joint state of the next tick arrives."""
+        """End of a tick: block until the joint state of the next tick arrives; a progress line now and then."""
         self._receive_jstate(self.transport.wait_for_state(TICK_TIMEOUT))
         self.ticks += 1
+        self.progress.update(self.time, self.phase, self.phase_start, self.phase_duration)
 
     def send_des_jstate(self, q_des: np.ndarray, qd_des: np.ndarray, tau_ffwd: np.ndarray) -> None:
         """Send joint set-points (rad, rad/s) and feed-forward torques (N m).
@@ -289,8 +342,13 @@ class BaseControllerFixed:
         A non-finite or wrongly sized command is not sent: the last valid one
         is repeated instead, so a bug in a controller never moves the arm.
         Position set-points go through ``self.limiter`` (80 % of the URDF joint
-        speed limits, 15 rad/s^2): a step in the reference (the lab's 1.3
-        jump to IK(p_d)) becomes a smooth motion, never a jump.
+        speed limits, an acceleration the drives can give): a step in the
+        reference (the lab's 1.3 jump to IK(p_d)) becomes a smooth motion,
+        never a jump. In torque mode with tracking gains, ``tau_ffwd`` also
+        gets the torques of the set-point's own motion,
+        M(q) qdd_des + C(q, qd_des) qd_des (``motion_torques``): Locosim's PD
+        (damping ratio about 0.3 on the shoulder) then only corrects errors
+        and does not ring when a motion stops.
         """
         n = len(self.joint_names)
         command = (np.asarray(q_des, dtype=float), np.asarray(qd_des, dtype=float), np.asarray(tau_ffwd, dtype=float))
@@ -301,11 +359,51 @@ class BaseControllerFixed:
             else:
                 command = self._last_valid_command
         else:
+            self._refresh_acceleration_bound()
             q_limited, qd_limited = self.limiter(command[0], command[1])
-            command = (q_limited, qd_limited, command[2])
+            self.motion_tau = self.motion_torques(qd_limited) if self._motion_feedforward else np.zeros(n)
+            command = (q_limited, qd_limited, command[2] + self.motion_tau)
         self._last_valid_command = command
         self.q_des, self.qd_des, self.tau_ffwd = command
         self.transport.send_command(*command)
+
+    def motion_torques(self, qd_des: np.ndarray) -> np.ndarray:
+        """Joint torques (N m) of a set-point moving at ``qd_des`` (rad/s) at the measured q, gravity left out.
+
+        RNEA(q, qd_des, qdd_des) - g(q): M(q) qdd_des + C(q, qd_des) qd_des,
+        with qdd_des the change of the velocity set-point since the last tick
+        over dt.
+        """
+        qdd_des = (qd_des - self.qd_des) / self.dt
+        return pin.rnea(self.model, self.data, self.q, qd_des, qdd_des) - self.g
+
+    def _refresh_acceleration_bound(self) -> None:
+        """Give the limiter ``feasible_set_point_acceleration`` every SET_POINT_BOUND_PERIOD commands."""
+        if self._commands_since_bound >= SET_POINT_BOUND_PERIOD:
+            self.limiter.set_acceleration(self.feasible_set_point_acceleration())
+            self._commands_since_bound = 0
+        self._commands_since_bound += 1
+
+    def feasible_set_point_acceleration(self) -> np.ndarray:
+        """Joint acceleration bounds of the set-points at the measured state, rad/s^2.
+
+        SET_POINT_ACCELERATION scaled down until every joint's drive needs at
+        most SET_POINT_EFFORT_SHARE of its effort limit against M(q) (mass
+        matrix, only its absolute values matter), g(q) and the velocity
+        torques C(q, qd) qd (``self.h``).
+        """
+        upper = np.abs(pin.crba(self.model, self.data, self.q))  # Pinocchio fills the upper triangle
+        mass = upper + np.triu(upper, 1).T
+        return feasible_acceleration(mass, self.h, self._effort_limits, self._nominal_acceleration,
+                                     SET_POINT_EFFORT_SHARE, SET_POINT_ACCELERATION_FLOOR)
+
+    def _log_info(self, message: str) -> None:
+        if self.use_ros:
+            import rospy
+
+            rospy.loginfo(message)
+        else:
+            logger.info(message)
 
     def _warn_bad_command(self, command: tuple[np.ndarray, ...]) -> None:
         message = f"refusing a non-finite or malformed command: {[c.tolist() for c in command]}"
@@ -349,6 +447,7 @@ class BaseControllerFixed:
         delta = q_home - q_start
         motion_time = float(np.max(np.abs(delta))) / v_des if v_des > 0 else 0.0
         t0 = self.time
+        self.phase, self.phase_start, self.phase_duration = "homing", t0, motion_time
         while not self.is_shutdown():
             elapsed = self.time - t0
             s = 1.0 if motion_time <= 0.0 else min(elapsed / motion_time, 1.0)

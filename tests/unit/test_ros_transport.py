@@ -40,6 +40,9 @@ class _Publisher:
     def unregister(self) -> None:
         pass
 
+    def get_num_connections(self) -> int:
+        return 1  # the simulator is connected
+
 
 @pytest.fixture(params=[False, True], ids=["plain", "fast"])
 def transport(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch) -> RosTransport:
@@ -104,8 +107,8 @@ def test_a_command_carries_the_stamp_of_the_latest_state(transport: RosTransport
 def test_the_fast_path_names_the_joints_of_a_command_only_when_the_orders_differ(transport: RosTransport) -> None:
     """DESIGN.md: /command names are optional when in the simulator's order; the values are the same either way."""
     q, qd, tau = np.array([0.1, 0.2, 0.3]), np.array([1.0, 2.0, 3.0]), np.array([-1.0, -2.0, -3.0])
-    for names in (NAMES, ["c", "a", "b"], NAMES):
-        _feed(transport, _state(names, [0.0, 0.0, 0.0], []))
+    for secs, names in enumerate((NAMES, ["c", "a", "b"], NAMES)):
+        _feed(transport, _state(names, [0.0, 0.0, 0.0], [], secs=secs))
         transport.wait_for_state(0.1)
         transport.send_command(q, qd, tau)
         sent = transport._pub.sent[-1]
@@ -178,3 +181,14 @@ def test_direct_reads_return_the_handed_over_state_first_then_read_the_socket(
     assert connection.read_buff.getvalue() == b"\x05\x00"
     ours.close()
     simulator.close()
+
+
+def test_a_repeated_state_is_not_a_new_step(transport: RosTransport) -> None:
+    """A simulator repeats its first state until the first command: the repeat is not handed out again."""
+    _feed(transport, _state(NAMES, [0.1, 0.2, 0.3], [], secs=1))
+    assert transport.wait_for_state(0.1).time == 1.5
+    _feed(transport, _state(NAMES, [0.1, 0.2, 0.3], [], secs=1))
+    with pytest.raises(TransportError, match="no joint state"):
+        transport.wait_for_state(0.05)
+    _feed(transport, _state(NAMES, [0.4, 0.5, 0.6], [], secs=2))
+    assert transport.wait_for_state(0.1).q.tolist() == [0.4, 0.5, 0.6]

@@ -58,10 +58,13 @@ def _direct_publisher(topic: str, message_class: type) -> rospy.Publisher:
         return rospy.Publisher(topic, message_class, queue_size=None, tcp_nodelay=True)
 
 
-#: Longest wait for the wrench of a step after its joint state, s (wall). The simulator sends it
-#: first, so the wait ends as soon as rospy's wrench thread has read it; 2 ms (the old bound) let
-#: a loaded machine hand the controller the wrench of the step before, now and then.
-WRENCH_WAIT = 0.05
+#: Longest wait, before the first command, for the simulator to connect to /command, s (wall).
+CONNECT_WAIT = 10.0
+#: Longest wait for the wrench of a step after its joint state, s (wall).
+WRENCH_WAIT = 0.002
+#: The same wait once the wrenches have come with the stamps of the states (the simulator), s (wall):
+#: on a loaded machine the wrench's thread may run late, and a tick must not take the previous one.
+WRENCH_IN_STEP_WAIT = 1.0
 #: Boolean parameter: false sends every message through genpy and rospy's threads (the reference path).
 FAST_PATH_PARAM = "/ros_transport/fast_path"
 #: The simulator's lockstep parameter, under the robot's namespace.
@@ -229,12 +232,14 @@ class RosTransport(RobotTransport):
         self._order: np.ndarray | None = None
         self._wrench = np.zeros(6)
         self._wrench_time = -1.0
+        self._wrench_in_step = False
         self._stamp = rospy.Time(0)
         self._stamp_wire = (0, 0)
         self._state_direct: _DirectConnection | None = None
         self._wrench_direct: _DirectConnection | None = None
         self._stopping = False
         self._released = False
+        self._connected = False
         if self.fast_path:
             self._command: JointState = _WireCommand()
             self._command_names = ros_wire.encode_names(self.joint_names)
@@ -298,6 +303,8 @@ class RosTransport(RobotTransport):
         q, qd = np.array(msg.position, dtype=float), np.array(msg.velocity, dtype=float)
         tau = np.array(msg.effort, dtype=float)
         stamp = msg.header.stamp
+        if self._seq and stamp == self._stamp:
+            return  # the same step again: a simulator repeats its state until the first command
         sample = self._sample(stamp.to_sec(), q, qd, tau)
         with self._cond:
             self._store(sample)
@@ -310,10 +317,12 @@ class RosTransport(RobotTransport):
         self._seq += 1
 
     # ------------------------------------------------------------------ fast path (wire format)
-    def _decode_state(self, raw: bytes | bytearray) -> JointStateSample:
-        """A wire-format joint state as a sample; the stamp kept for the next command."""
+    def _decode_state(self, raw: bytes | bytearray) -> JointStateSample | None:
+        """A wire-format joint state as a sample, the stamp kept for the next command; None: a repeat."""
         try:
             wire = ros_wire.decode_joint_state(raw)
+            if self._seq and (wire.secs, wire.nsecs) == self._stamp_wire:
+                return None  # the same step again: a simulator repeats its state until the first command
             names = ros_wire.decode_names(wire.names) if self._names != wire.names else None
         except ros_wire.WireError as exc:
             raise TransportError(f"malformed joint state on /{self.robot_name}/joint_states: {exc}") from exc
@@ -331,6 +340,8 @@ class RosTransport(RobotTransport):
             rospy.logwarn_throttle(10.0, f"a second publisher of /{self.robot_name}/joint_states: ignored")
             return
         sample = self._decode_state(msg.raw)
+        if sample is None:
+            return
         with self._cond:
             self._store(sample)
             handed = self._take_over("_state_direct", self._sub_state)
@@ -383,24 +394,27 @@ class RosTransport(RobotTransport):
 
     def _next_state_direct(self, direct: _DirectConnection, timeout: float) -> JointStateSample | None:
         """The next state off the socket; None when the connection went back to rospy."""
-        raw = self._read(direct, timeout)
-        if raw is None:
-            if self.is_shutdown() and self._state is not None:
-                return self._state
-            if self._state_direct is None:
-                return None
-            raise TransportError(
-                f"no joint state on /{self.robot_name}/joint_states for {timeout:.1f} s: is the simulator running?"
-            )
-        sample = self._decode_state(raw)
+        deadline = time.monotonic() + timeout
+        sample = None
+        while sample is None:
+            raw = self._read(direct, deadline - time.monotonic())
+            if raw is None:
+                if self.is_shutdown() and self._state is not None:
+                    return self._state
+                if self._state_direct is None:
+                    return None
+                raise TransportError(
+                    f"no joint state on /{self.robot_name}/joint_states for {timeout:.1f} s: is the simulator running?"
+                )
+            sample = self._decode_state(raw)
         with self._cond:
             self._store(sample)
             self._returned_seq = self._seq
         return sample
 
-    def _wrench_direct_until(self, direct: _DirectConnection, time_s: float) -> None:
-        """Read wrenches until the one stamped ``time_s`` (or newer) or WRENCH_WAIT elapsed."""
-        deadline = time.monotonic() + WRENCH_WAIT
+    def _wrench_direct_until(self, direct: _DirectConnection, time_s: float, wait: float) -> None:
+        """Read wrenches until the one stamped ``time_s`` (or newer) or ``wait`` s (wall) elapsed."""
+        deadline = time.monotonic() + wait
         while self._wrench_time < time_s:
             raw = self._read(direct, deadline - time.monotonic())
             if raw is None:
@@ -434,16 +448,19 @@ class RosTransport(RobotTransport):
 
         The simulator publishes it just before the joint state, on another
         connection: wait briefly for it (not at all when no wrench was ever
-        received: a robot without the sensor).
+        received: a robot without the sensor), up to WRENCH_IN_STEP_WAIT once
+        the wrenches have come with the stamps of the states.
         """
-        direct = self._wrench_direct
-        if direct is not None:
-            self._wrench_direct_until(direct, time_s)
-            return self._wrench
-        with self._cond:
-            if 0.0 <= self._wrench_time < time_s:
-                self._cond.wait_for(lambda: self._wrench_time >= time_s or self.is_shutdown(), WRENCH_WAIT)
-            return self._wrench
+        if 0.0 <= self._wrench_time < time_s:
+            wait = WRENCH_IN_STEP_WAIT if self._wrench_in_step else WRENCH_WAIT
+            direct = self._wrench_direct
+            if direct is not None:
+                self._wrench_direct_until(direct, time_s, wait)
+            else:
+                with self._cond:
+                    self._cond.wait_for(lambda: self._wrench_time >= time_s or self.is_shutdown(), wait)
+        self._wrench_in_step = self._wrench_time == time_s
+        return self._wrench
 
     def latest_state(self) -> JointStateSample | None:
         return self._state
@@ -452,6 +469,8 @@ class RosTransport(RobotTransport):
         """Publish one /command; dropped once shutting down (no exception from a closing node)."""
         if self._stopping:
             return
+        if not self._connected:
+            self._wait_for_subscriber()
         msg = self._command
         if self.fast_path:
             msg.wire = (*self._stamp_wire, self._command_names, q_des, qd_des, tau_ffwd)
@@ -461,6 +480,17 @@ class RosTransport(RobotTransport):
             msg.velocity = qd_des.tolist()
             msg.effort = tau_ffwd.tolist()
         self._pub.publish(msg)
+
+    def _wait_for_subscriber(self) -> None:
+        """Before the first command: wait until someone (the simulator) is connected to /command.
+
+        A command published before the connection is up is lost, and in
+        lockstep the simulator would then wait for it.
+        """
+        deadline = time.monotonic() + CONNECT_WAIT
+        while not self._pub.get_num_connections() and time.monotonic() < deadline and not self.is_shutdown():
+            time.sleep(0.001)
+        self._connected = True
 
     def set_pids(self, kp: np.ndarray, kd: np.ndarray, ki: np.ndarray) -> bool:
         from ros_impedance_controller.msg import pid

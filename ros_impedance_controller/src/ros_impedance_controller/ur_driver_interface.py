@@ -28,9 +28,10 @@ under ``/pybullet/``: ``apply_body_wrench``, ``clear_body_wrenches``,
 Protective stop (tool force above ``protective_stop_force`` or
 ``/pybullet/protective_stop``): the arm stops where it is,
 ``robot_program_running`` turns false, commands are ignored from then on.
-Pace: lockstep (default) once a controller streams on the command topic:
-each step waits for the next command while a publisher is connected;
-otherwise (no command yet, no publisher, protective stop, ``lockstep:=false``)
+Pace: lockstep (default) once a controller is connected to the command topic
+with the position group controller running: each step waits for the next
+command while that publisher is connected; otherwise (no publisher, the
+controller not started, protective stop, ``lockstep:=false``)
 the loop runs at real time, one control period per period of wall time,
 catching up after short delays. Free-running, steps are *missed* when more than one
 step the emulation took on schedule passed between two commands of a stream
@@ -75,6 +76,7 @@ from ros_impedance_controller.ur_driver_emulation import (
     motor_currents,
     tool_force_exceeds,
 )
+from ros_impedance_controller.wrench_service import apply_body_wrench
 
 #: Longer than this behind the wall clock (s), the real-time loop starts afresh instead of catching up.
 CATCH_UP_LIMIT = 0.25
@@ -203,10 +205,14 @@ class UrDriverNode:
             self._write_stats()
 
     def _lockstep_active(self) -> bool:
-        """Lockstep applies while a controller streams on the command topic and the program runs; lock held."""
-        if self._streaming and (self._command_sub is None or self._command_sub.get_num_connections() == 0):
+        """Lockstep applies while the program runs and a controller is connected to the command topic with
+        ``joint_group_pos_controller`` running (streaming, or about to stream: the emulation then waits for
+        its first command, so no state is in flight when the stream starts); lock held."""
+        connected = self._command_sub is not None and self._command_sub.get_num_connections() > 0
+        if self._streaming and not connected:
             self._streaming = False
-        return self._options.lockstep and self._streaming and self._program_running
+        ready = self._streaming or (connected and self._manager.running(POSITION_CONTROLLER))
+        return self._options.lockstep and ready and self._program_running
 
     def _target(self) -> tuple[np.ndarray, np.ndarray]:
         """(q_des, qd_des) of this step: the position group controller's command, else hold; lock held."""
@@ -376,21 +382,7 @@ class UrDriverNode:
         return TriggerResponse(success=True, message="protective stop")
 
     def _on_apply_body_wrench(self, request: ApplyBodyWrench._request_class) -> ApplyBodyWrenchResponse:
-        w = request.wrench
-        try:
-            with self._lock:
-                self._sim.apply_body_wrench(
-                    request.body_name,
-                    force=(w.force.x, w.force.y, w.force.z),
-                    torque=(w.torque.x, w.torque.y, w.torque.z),
-                    reference_frame=request.reference_frame,
-                    reference_point=(request.reference_point.x, request.reference_point.y, request.reference_point.z),
-                    start_time=request.start_time.to_sec(),
-                    duration=request.duration.to_sec(),
-                )
-        except ValueError as exc:
-            return ApplyBodyWrenchResponse(success=False, status_message=str(exc))
-        return ApplyBodyWrenchResponse(success=True, status_message=f"wrench on {request.body_name} scheduled")
+        return apply_body_wrench(self._sim, self._lock, request)
 
     def _on_clear_body_wrenches(self, _request: object) -> EmptyResponse:
         with self._lock:
