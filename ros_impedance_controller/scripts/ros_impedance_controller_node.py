@@ -31,6 +31,10 @@ malformed command is refused whole (the arm keeps the last valid one);
 when no valid command came for ``~command_timeout`` s the arm is held where
 it is, gravity-compensated, until commands come back.
 Private parameters: ``ros_impedance_controller.node_config.PARAMETERS``.
+With ``/ros_transport/fast_path`` (global, default true; the lab's
+transport reads it too) /command is read from its wire format
+(``ros_wire``) instead of through genpy's message objects: the same
+numbers, bit for bit, to ``CommandSource`` (tests/unit/test_sim_wire_command.py).
 """
 from __future__ import annotations
 
@@ -38,7 +42,7 @@ import sys
 import threading
 import time
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -50,6 +54,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from std_srvs.srv import Empty, EmptyResponse, Trigger, TriggerResponse
 
+from ros_impedance_controller import ros_wire
 from ros_impedance_controller.joint_command import CommandError, CommandSource, JointCommand
 from ros_impedance_controller.node_config import NodeOptions, ParameterError, parse_parameters
 from ros_impedance_controller.pacing import RealTimePacer
@@ -77,6 +82,8 @@ _PAUSE_POLL = 0.1
 _CONNECTION_POLL = 0.05
 #: A lockstep wait for a connected controller is reported once it lasts this long, s of wall time.
 _WAIT_REPORT = 1.0
+#: Boolean parameter shared with the lab's transport: false reads /command through genpy (the reference path).
+FAST_PATH_PARAM = "/ros_transport/fast_path"
 #: Before the first command, the first state is published again once a publisher has been connected
 #: to /command for this long without sending anything, and this often after that, s of wall time.
 _FIRST_STATE_REPEAT = 5.0
@@ -107,6 +114,17 @@ def _publisher(topic: str, message_class: type, listener: rospy.SubscribeListene
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", SyntaxWarning)
         return rospy.Publisher(topic, message_class, tcp_nodelay=True, queue_size=None, subscriber_listener=listener)
+
+
+class _WireCommand(JointState):
+    """A /command as received: rospy stores its bytes (and its connection header); ``ros_wire`` reads them."""
+
+    def __init__(self) -> None:  # noqa: D107 (no fields: rospy fills ``raw`` only)
+        self.raw = b""
+
+    def deserialize(self, str: bytes) -> _WireCommand:  # noqa: A002 (genpy's signature)
+        self.raw = str
+        return self
 
 
 class _Greeter(rospy.SubscribeListener):
@@ -243,7 +261,13 @@ class SimulatorNode:
         self._reports = KeyedThrottle(_WARN_PERIOD)
         robot = options.robot_name
         self._publisher = StatePublisher(robot, simulator.joint_names, self._lock)
-        self._command_sub = rospy.Subscriber("/command", JointState, self._on_command, queue_size=1, tcp_nodelay=True)
+        #: The serialised names of the last wire-format /command and their decoding.
+        self._wire_names, self._names = ros_wire.NO_NAMES, []
+        if rospy.get_param(FAST_PATH_PARAM, True):
+            command_class, on_command = _WireCommand, self._on_wire_command
+        else:
+            command_class, on_command = JointState, self._on_command
+        self._command_sub = rospy.Subscriber("/command", command_class, on_command, queue_size=1, tcp_nodelay=True)
         rospy.Subscriber(f"/{robot}/set_payload_mass", Float64, self._on_payload_mass, queue_size=10)
         rospy.Service("/set_pids", set_pids, self._on_set_pids)
         rospy.Service("/pybullet/apply_body_wrench", ApplyBodyWrench, self._on_apply_body_wrench)
@@ -373,13 +397,30 @@ class SimulatorNode:
 
     # ------------------------------------------------------------------ inputs
 
+    def _on_wire_command(self, message: _WireCommand) -> None:
+        """A /command read from its wire format (the fast path): the same numbers as genpy's, without its objects."""
+        try:
+            wire_names, position, velocity, effort = ros_wire.decode_joint_values(message.raw)
+        except ros_wire.WireError as exc:  # genpy refuses such bytes before any callback: so does this
+            rospy.logerr_throttle(_WARN_PERIOD, f"/command dropped, not a sensor_msgs/JointState: {exc}")
+            return
+        if wire_names != self._wire_names:
+            self._wire_names, self._names = wire_names, ros_wire.decode_names(wire_names)
+        self._merge_command(message, self._names, position, velocity, effort)
+
     def _on_command(self, message: JointState) -> None:
         """Merge a /command; in lockstep without pacing, step right here (subscriber thread)."""
+        self._merge_command(message, message.name, message.position, message.velocity, message.effort)
+
+    def _merge_command(
+        self, message: JointState, names: list[str], position: Sequence[float], velocity: Sequence[float],
+        effort: Sequence[float],
+    ) -> None:
         with self._lock:
             self._controller = getattr(message, "_connection_header", None)
             self._commands += 1
             try:
-                resumed = self._source.accept(message.name, message.position, message.velocity, message.effort)
+                resumed = self._source.accept(names, position, velocity, effort)
             except CommandError as exc:
                 self._report_refused(exc)
             else:

@@ -13,7 +13,7 @@ genpy = pytest.importorskip("genpy")
 sensor_msgs = pytest.importorskip("sensor_msgs.msg")
 geometry_msgs = pytest.importorskip("geometry_msgs.msg")
 
-from base_controllers.transports import ros_wire  # noqa: E402
+from ros_impedance_controller import ros_wire  # noqa: E402
 
 ALPHABET = "abcdefghijklmnopqrstuvwxyz_0123456789/ éü→"
 
@@ -57,6 +57,17 @@ def test_joint_states_decode_as_genpy_reads_them() -> None:
                              (wire.effort, expected.effort)):
             assert ours.tobytes() == struct.pack(f"<{len(theirs)}d", *theirs)  # bit for bit, -0.0 and inf too
             assert ours.flags.writeable
+        names, *values = ros_wire.decode_joint_values(raw)
+        assert names == wire.names
+        for ours, theirs in zip(values, (expected.position, expected.velocity, expected.effort)):
+            assert type(ours) is tuple and all(type(value) is float for value in ours)
+            assert struct.pack(f"<{len(ours)}d", *ours) == struct.pack(f"<{len(theirs)}d", *theirs)
+
+
+def test_names_that_are_not_utf8_decode_as_genpy_replaces_them() -> None:
+    raw = _serialize(sensor_msgs.JointState(name=["ok"]))
+    raw = raw.replace(b"ok", b"o\xff")
+    assert ros_wire.decode_names(ros_wire.decode_joint_state(raw).names) == sensor_msgs.JointState().deserialize(raw).name
 
 
 def test_commands_encode_as_genpy_writes_them() -> None:
@@ -101,8 +112,9 @@ def test_wrenches_decode_as_genpy_reads_them() -> None:
 def test_malformed_bytes_are_refused_with_a_wire_error() -> None:
     raw = _serialize(_random_joint_state(random.Random(23)))
     for cut in range(len(raw)):
-        with pytest.raises(ros_wire.WireError):
-            ros_wire.decode_joint_state(raw[:cut])
+        for decode in (ros_wire.decode_joint_state, ros_wire.decode_joint_values):
+            with pytest.raises(ros_wire.WireError):
+                decode(raw[:cut])
     with pytest.raises(ros_wire.WireError, match="followed by"):
         ros_wire.decode_joint_state(raw + b"\0")
     wrench = _serialize(geometry_msgs.WrenchStamped())

@@ -42,8 +42,8 @@ import rospy
 from geometry_msgs.msg import Point, Vector3, Wrench, WrenchStamped
 from sensor_msgs.msg import JointState
 
-from base_controllers.transports import ros_wire
 from base_controllers.transports.robot_transport import JointStateSample, RobotTransport, TransportError
+from ros_impedance_controller import ros_wire
 
 
 def _direct_publisher(topic: str, message_class: type) -> rospy.Publisher:

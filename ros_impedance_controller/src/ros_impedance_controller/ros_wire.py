@@ -17,6 +17,7 @@ module is free of rospy.
 """
 from __future__ import annotations
 
+import functools
 import struct
 from collections.abc import Sequence
 from typing import NamedTuple
@@ -70,53 +71,79 @@ def _skip_header(buff: bytes, end: int) -> tuple[int, int, int]:
     return secs, nsecs, offset
 
 
-def _float_array(buff: bytearray, offset: int, end: int) -> tuple[np.ndarray, int]:
-    (count,) = UINT32.unpack_from(buff, offset)
-    offset += 4
-    stop = offset + 8 * count
-    if stop > end:
-        raise WireError(f"float64[{count}] overruns a message of {end} bytes")
-    return np.frombuffer(buff, dtype="<f8", count=count, offset=offset), stop
+class _Layout(NamedTuple):
+    """Where the fields of a serialised sensor_msgs/JointState are: stamp, names, and (count, offset) of each array."""
+
+    secs: int
+    nsecs: int
+    names_start: int
+    names_end: int
+    arrays: tuple[tuple[int, int], tuple[int, int], tuple[int, int]]
 
 
-def decode_joint_state(buff: bytes | bytearray) -> JointStateWire:
-    """A serialised sensor_msgs/JointState (without its TCPROS length prefix)."""
-    # A private writable copy: the arrays are views into it, so they own their data.
-    data = buff if isinstance(buff, bytearray) else bytearray(buff)
-    end = len(data)
+def _joint_state_layout(buff: bytes | bytearray) -> _Layout:
+    end = len(buff)
     try:
-        secs, nsecs, offset = _skip_header(data, end)
+        secs, nsecs, offset = _skip_header(buff, end)
         names_start = offset
-        (count,) = UINT32.unpack_from(data, offset)
+        (count,) = UINT32.unpack_from(buff, offset)
         offset += 4
         for _ in range(count):
-            (length,) = UINT32.unpack_from(data, offset)
+            (length,) = UINT32.unpack_from(buff, offset)
             offset += 4 + length
         if offset > end:
             raise WireError(f"{count} joint names overrun a message of {end} bytes")
-        names = bytes(data[names_start:offset])
-        position, offset = _float_array(data, offset, end)
-        velocity, offset = _float_array(data, offset, end)
-        effort, offset = _float_array(data, offset, end)
+        names_end = offset
+        arrays = []
+        for _ in range(3):
+            (count,) = UINT32.unpack_from(buff, offset)
+            arrays.append((count, offset + 4))
+            offset += 4 + 8 * count
+            if offset > end:
+                raise WireError(f"float64[{count}] overruns a message of {end} bytes")
     except struct.error as exc:
         raise WireError(f"truncated sensor_msgs/JointState ({end} bytes): {exc}") from exc
     if offset != end:
         raise WireError(f"sensor_msgs/JointState of {offset} bytes followed by {end - offset} more")
-    return JointStateWire(secs, nsecs, names, position, velocity, effort)
+    return _Layout(secs, nsecs, names_start, names_end, tuple(arrays))
+
+
+def decode_joint_state(buff: bytes | bytearray) -> JointStateWire:
+    """A serialised sensor_msgs/JointState (without its TCPROS length prefix), arrays as numpy vectors."""
+    # A private writable copy: the arrays are views into it, so they own their data.
+    data = buff if isinstance(buff, bytearray) else bytearray(buff)
+    layout = _joint_state_layout(data)
+    position, velocity, effort = (np.frombuffer(data, dtype="<f8", count=count, offset=offset)
+                                  for count, offset in layout.arrays)
+    return JointStateWire(layout.secs, layout.nsecs, bytes(data[layout.names_start:layout.names_end]),
+                          position, velocity, effort)
+
+
+@functools.lru_cache(maxsize=16)
+def _doubles(count: int) -> struct.Struct:
+    return struct.Struct(f"<{count}d")
+
+
+def decode_joint_values(buff: bytes | bytearray) -> tuple[bytes, tuple[float, ...], tuple[float, ...], tuple[float, ...]]:
+    """The serialised ``name`` field and the three arrays of a sensor_msgs/JointState, as tuples of floats.
+
+    What a consumer of plain Python numbers (the simulator's command check)
+    takes: genpy gives the same values, as lists.
+    """
+    layout = _joint_state_layout(buff)
+    position, velocity, effort = (_doubles(count).unpack_from(buff, offset) for count, offset in layout.arrays)
+    return bytes(buff[layout.names_start:layout.names_end]), position, velocity, effort
 
 
 def decode_names(names: bytes) -> list[str]:
-    """The joint names of a serialised ``string[] name`` field (UTF-8)."""
+    """The joint names of a serialised ``string[] name`` field (UTF-8; bytes that are not: U+FFFD, as genpy)."""
     (count,) = UINT32.unpack_from(names, 0)
     offset, result = 4, []
-    try:
-        for _ in range(count):
-            (length,) = UINT32.unpack_from(names, offset)
-            offset += 4
-            result.append(names[offset:offset + length].decode("utf-8"))
-            offset += length
-    except UnicodeDecodeError as exc:
-        raise WireError(f"a joint name is not UTF-8: {exc}") from exc
+    for _ in range(count):
+        (length,) = UINT32.unpack_from(names, offset)
+        offset += 4
+        result.append(names[offset:offset + length].decode("utf-8", "replace"))
+        offset += length
     return result
 
 

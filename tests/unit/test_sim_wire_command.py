@@ -1,0 +1,122 @@
+"""The simulator node's wire-format /command (its fast path) against genpy's: the same command, bit for bit.
+
+Random commands (every joint in order, reordered, some, none named, unknown
+or repeated names, missing and wrongly sized vectors, non-finite values)
+go as bytes through both of the node's handlers, then through a
+``CommandSource`` each: every merged command is the same to the bit, every
+refusal the same refusal (no master needed).
+"""
+from __future__ import annotations
+
+import importlib.util
+import io
+import math
+import random
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+genpy = pytest.importorskip("genpy")
+sensor_msgs = pytest.importorskip("sensor_msgs.msg")
+
+from ros_impedance_controller.joint_command import CommandError, CommandSource, JointCommand  # noqa: E402
+
+NODE = Path(__file__).resolve().parents[2] / "ros_impedance_controller" / "scripts" / "ros_impedance_controller_node.py"
+JOINTS = ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint", "wrist_2_joint", "wrist_3_joint"]
+
+
+@pytest.fixture(scope="module")
+def node_module() -> object:
+    spec = importlib.util.spec_from_file_location("ros_impedance_controller_node", NODE)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _value(rng: random.Random) -> float:
+    if rng.random() < 0.02:
+        return rng.choice([math.nan, math.inf, -math.inf, -0.0, 1e308])
+    return rng.uniform(-3.0, 3.0)
+
+
+def _names(rng: random.Random) -> list[str]:
+    kind = rng.random()
+    if kind < 0.4:
+        return list(JOINTS)
+    if kind < 0.6:
+        return []
+    if kind < 0.75:
+        return rng.sample(JOINTS, len(JOINTS))
+    if kind < 0.9:
+        return rng.sample(JOINTS, rng.randint(1, 5))
+    return rng.choice([["elbow_joint", "elbow_joint"], ["gripper"], [*JOINTS[:5], "wrist_3"]])
+
+
+def _command(rng: random.Random) -> bytes:
+    names = _names(rng)
+    count = len(names) or len(JOINTS)
+
+    def vector(optional: bool) -> list[float]:
+        size = rng.choice([count] * 8 + ([0] if optional else []) + [count + 1, max(count - 1, 0)])
+        return [_value(rng) for _ in range(size)]
+
+    message = sensor_msgs.JointState(name=names, position=vector(False), velocity=vector(True), effort=vector(True))
+    message.header.stamp = genpy.Time(rng.randrange(100), rng.randrange(10**9))
+    buff = io.BytesIO()
+    message.serialize(buff)
+    return buff.getvalue()
+
+
+def _handled(node_module: object, handler: str, raw: bytes, node: object) -> tuple:
+    """The fields a handler of the node merges (what it gives ``CommandSource.accept``)."""
+    calls: list[tuple] = []
+    node._merge_command = lambda message, *fields: calls.append(fields)
+    if handler == "wire":
+        node._on_wire_command(node_module._WireCommand().deserialize(raw))
+    else:
+        node._on_command(sensor_msgs.JointState().deserialize(raw))
+    (fields,) = calls
+    return fields
+
+
+def _outcome(source: CommandSource, fields: tuple) -> tuple:
+    try:
+        resumed = source.accept(*fields)
+    except CommandError as exc:
+        return ("refused", exc.reason, exc.field, str(exc))
+    command = source.command
+    return ("merged", resumed, command.q_des.tobytes(), command.qd_des.tobytes(), command.tau_ffwd.tobytes())
+
+
+def test_the_wire_path_merges_the_commands_of_genpys_path_bit_for_bit(node_module: object) -> None:
+    rng = random.Random(2020)
+    nodes = {handler: object.__new__(node_module.SimulatorNode) for handler in ("wire", "genpy")}
+    nodes["wire"]._wire_names, nodes["wire"]._names = node_module.ros_wire.NO_NAMES, []
+    initial = JointCommand.hold(np.linspace(-1.0, 1.0, len(JOINTS)))
+    sources = {handler: CommandSource(JOINTS, initial, 1.0, clock=lambda: 0.0) for handler in nodes}
+    kinds = set()
+    for k in range(3000):
+        raw = _command(rng)
+        outcomes = {handler: _outcome(sources[handler], _handled(node_module, handler, raw, node))
+                    for handler, node in nodes.items()}
+        assert outcomes["wire"] == outcomes["genpy"], f"command {k}"
+        kinds.add(outcomes["wire"][0] if outcomes["wire"][0] == "merged" else outcomes["wire"][1])
+    assert kinds == {"merged", *CommandError.REASONS}
+
+
+def test_bytes_that_are_not_a_joint_state_are_dropped_as_genpy_drops_them(
+        node_module: object, monkeypatch: pytest.MonkeyPatch) -> None:
+    logged: list[str] = []
+    monkeypatch.setattr(node_module.rospy, "logerr_throttle", lambda period, text: logged.append(text))
+    node = object.__new__(node_module.SimulatorNode)
+    node._wire_names, node._names = node_module.ros_wire.NO_NAMES, []
+    calls: list[tuple] = []
+    node._merge_command = lambda message, *fields: calls.append(fields)
+    raw = _command(random.Random(1))
+    for cut in (0, 3, 17, len(raw) - 1):
+        with pytest.raises(genpy.DeserializationError):
+            sensor_msgs.JointState().deserialize(raw[:cut])
+        node._on_wire_command(node_module._WireCommand().deserialize(raw[:cut]))
+    assert calls == []
+    assert len(logged) == 4 and all("/command dropped, not a sensor_msgs/JointState" in text for text in logged)
