@@ -10,7 +10,9 @@ the joint state of each step (genpy messages, as the simulator node does).
 Same controller code, same commands: two runs can be compared bit for bit.
 
 Usage: ``lockstep_start_sim.py RECORD.json`` (its own master from the
-environment). Serves ``/pybullet/apply_body_wrench``. At shutdown it writes
+environment). Serves ``/pybullet/apply_body_wrench`` and, as no-ops (it
+steps only on commands anyway), ``/pybullet/pause_physics`` and
+``/pybullet/unpause_physics``, which the lab calls at its start and end. At shutdown it writes
 every command received: ``[secs, nsecs, names, position, velocity, effort]``
 (floats as JSON reprs: exact), and the pushes applied.
 """
@@ -25,6 +27,7 @@ import numpy as np
 import rospy
 from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
+from std_srvs.srv import Empty, EmptyResponse
 
 from base_controllers.base_controller_fixed import BaseControllerFixed
 from lab_exercises.L8_admittance import SIMULATOR_START
@@ -59,6 +62,8 @@ class LockstepStartSim:
         self._command_sub = rospy.Subscriber("/command", JointState, self._on_command, queue_size=None,
                                              tcp_nodelay=True)
         rospy.Service("/pybullet/apply_body_wrench", ApplyBodyWrench, self._on_apply_body_wrench)
+        for name in ("/pybullet/pause_physics", "/pybullet/unpause_physics"):
+            rospy.Service(name, Empty, lambda _request: EmptyResponse())
 
     def controller_connected(self) -> bool:
         return (self._state_pub.get_num_connections() > 0 and self._wrench_pub.get_num_connections() > 0

@@ -192,3 +192,32 @@ def test_a_repeated_state_is_not_a_new_step(transport: RosTransport) -> None:
         transport.wait_for_state(0.05)
     _feed(transport, _state(NAMES, [0.4, 0.5, 0.6], [], secs=2))
     assert transport.wait_for_state(0.1).q.tolist() == [0.4, 0.5, 0.6]
+
+
+@pytest.mark.parametrize("missing", ["socket", "read_buff"])
+def test_a_connection_without_rospys_internals_stays_with_rospys_thread(
+        monkeypatch: pytest.MonkeyPatch, missing: str) -> None:
+    """Direct reads rely on TCPROSTransport's ``socket`` and ``read_buff``: without either, rospy's thread reads on."""
+    monkeypatch.setattr(rospy, "Publisher", _Publisher)
+    monkeypatch.setattr(rospy, "on_shutdown", lambda hook: None)
+    monkeypatch.setattr(rospy, "get_param", lambda name, default=None: default)
+    ours, simulator = socket.socketpair()
+    fields = {"socket": ours, "read_buff": io.BytesIO()}
+    del fields[missing]
+    connection = SimpleNamespace(**fields)
+
+    def subscriber(*args: object, **kwargs: object) -> _Publisher:
+        sub = _Publisher()
+        sub.impl.connections = [connection]
+        sub.resolved_name = str(args[0])
+        return sub
+
+    monkeypatch.setattr(rospy, "Subscriber", subscriber)
+    transport = RosTransport(NAMES, "ur5", fast_path=True)
+    for secs in (1, 2, 3):
+        _feed(transport, _state(NAMES, [0.1 * secs] * 3, [], secs=secs))  # returns: no thread parks
+        assert transport._state_direct is None
+        assert transport.wait_for_state(0.1).time == secs + 0.5
+    transport.shutdown()
+    ours.close()
+    simulator.close()
