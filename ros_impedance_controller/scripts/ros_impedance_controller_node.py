@@ -32,9 +32,10 @@ when no valid command came for ``~command_timeout`` s the arm is held where
 it is, gravity-compensated, until commands come back.
 Private parameters: ``ros_impedance_controller.node_config.PARAMETERS``.
 With ``/ros_transport/fast_path`` (global, default true; the lab's
-transport reads it too) /command is read from its wire format
-(``ros_wire``) instead of through genpy's message objects: the same
-numbers, bit for bit, to ``CommandSource`` (tests/unit/test_sim_wire_command.py).
+transport reads it too) /command is read, and the wrench and joint state
+written, in their wire format (``ros_wire``) instead of through genpy's
+message objects: the same numbers to ``CommandSource``, the same bytes on
+the wire, bit for bit (tests/unit/test_sim_wire.py).
 """
 from __future__ import annotations
 
@@ -127,6 +128,32 @@ class _WireCommand(JointState):
         return self
 
 
+class _WireJointState(JointState):
+    """/joint_states written by ``ros_wire`` from ``wire`` = (secs, nsecs, q, qd, tau); rospy sets the seq."""
+
+    def __init__(self, joint_names: list[str]) -> None:
+        super().__init__()
+        self._names = ros_wire.encode_names(joint_names)
+        self.wire: tuple = (0, 0, np.zeros(0), np.zeros(0), np.zeros(0))
+
+    def serialize(self, buff) -> None:
+        secs, nsecs, q, qd, tau = self.wire
+        buff.write(ros_wire.encode_joint_state(self.header.seq, secs, nsecs, self._names, q, qd, tau))
+
+
+class _WireWrenchStamped(WrenchStamped):
+    """/wrench (frame_id ``world``) written by ``ros_wire`` from ``wire`` = (secs, nsecs, wrench (6,))."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.header.frame_id = "world"
+        self.wire: tuple = (0, 0, np.zeros(6))
+
+    def serialize(self, buff) -> None:
+        secs, nsecs, wrench = self.wire
+        buff.write(ros_wire.encode_wrench_stamped(self.header.seq, secs, nsecs, self.header.frame_id, wrench))
+
+
 class _Greeter(rospy.SubscribeListener):
     """rospy's SubscribeListener: ``greet(topic, peer_publish)`` for each subscriber that connects.
 
@@ -168,19 +195,23 @@ class StatePublisher:
     state wants the wrench of the same step); ``/clock`` goes last: every
     node with ``use_sim_time`` reads it, the controller too, and read after
     the state that work overlaps the next physics step instead of delaying
-    the controller's answer.
+    the controller's answer. ``fast_path``: the wrench and the joint state
+    written in their wire format (``ros_wire``), the same bytes as genpy's.
     """
 
-    def __init__(self, robot: str, joint_names: tuple[str, ...], lock: threading.Condition) -> None:
+    def __init__(
+        self, robot: str, joint_names: tuple[str, ...], lock: threading.Condition, fast_path: bool = False
+    ) -> None:
         self._joint_names = list(joint_names)
         self._lock = lock
+        self._fast_path = fast_path
         self._topics = ("/clock", f"/{robot}/wrench", f"/{robot}/joint_states")
         self._stamp = rospy.Time()
         self._clock = Clock(clock=self._stamp)
-        self._wrench = WrenchStamped()
+        self._wrench = _WireWrenchStamped() if fast_path else WrenchStamped()
         self._wrench.header.stamp = self._stamp
         self._wrench.header.frame_id = "world"
-        self._joints = JointState()
+        self._joints = _WireJointState(self._joint_names) if fast_path else JointState()
         self._joints.header.stamp = self._stamp
         self._joints.name = list(joint_names)
         self._greetings: dict[str, object] = {}
@@ -218,7 +249,14 @@ class StatePublisher:
 
     def publish(self, state: SimState) -> None:
         """Publish the three messages of ``state``, stamped with its simulated time (rounded to the ns)."""
-        self._stamp.secs, self._stamp.nsecs = divmod(round(state.time * 1e9), 1_000_000_000)
+        secs, nsecs = self._stamp.secs, self._stamp.nsecs = divmod(round(state.time * 1e9), 1_000_000_000)
+        if self._fast_path:
+            self._wrench.wire = (secs, nsecs, state.wrench)
+            self._wrench_pub.publish(self._wrench)
+            self._joints.wire = (secs, nsecs, state.q, state.qd, state.tau)
+            self._state_pub.publish(self._joints)
+            self._clock_pub.publish(self._clock)
+            return
         force, torque = self._wrench.wrench.force, self._wrench.wrench.torque
         force.x, force.y, force.z, torque.x, torque.y, torque.z = state.wrench.tolist()
         self._wrench_pub.publish(self._wrench)
@@ -260,10 +298,11 @@ class SimulatorNode:
         self._commands = 0
         self._reports = KeyedThrottle(_WARN_PERIOD)
         robot = options.robot_name
-        self._publisher = StatePublisher(robot, simulator.joint_names, self._lock)
+        fast_path = bool(rospy.get_param(FAST_PATH_PARAM, True))
+        self._publisher = StatePublisher(robot, simulator.joint_names, self._lock, fast_path)
         #: The serialised names of the last wire-format /command and their decoding.
         self._wire_names, self._names = ros_wire.NO_NAMES, []
-        if rospy.get_param(FAST_PATH_PARAM, True):
+        if fast_path:
             command_class, on_command = _WireCommand, self._on_wire_command
         else:
             command_class, on_command = JointState, self._on_command

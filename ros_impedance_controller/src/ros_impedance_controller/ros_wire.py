@@ -11,6 +11,9 @@ every string and array preceded by its uint32 length in bytes or elements):
 - ``geometry_msgs/WrenchStamped``: Header, then force x, y, z and torque
   x, y, z (six float64).
 
+Both ends of the lab's loop use it: the lab's ``RosTransport`` and the
+simulator node, each behind its ``/ros_transport/fast_path`` switch.
+
 Every function here gives what genpy gives for the same bytes (checked by
 tests on random messages); malformed bytes raise :class:`WireError`. This
 module is free of rospy.
@@ -183,3 +186,9 @@ def encode_joint_state(seq: int, secs: int, nsecs: int, names: bytes, position: 
         UINT32.pack(len(velocity)), np.ascontiguousarray(velocity, dtype="<f8").tobytes(),
         UINT32.pack(len(effort)), np.ascontiguousarray(effort, dtype="<f8").tobytes(),
     ))
+
+
+def encode_wrench_stamped(seq: int, secs: int, nsecs: int, frame_id: str, values: Sequence[float]) -> bytes:
+    """A geometry_msgs/WrenchStamped as genpy serialises it; ``values``: force x, y, z then torque x, y, z."""
+    frame = frame_id.encode("utf-8")
+    return b"".join((_STAMP.pack(seq, secs, nsecs), UINT32.pack(len(frame)), frame, _WRENCH.pack(*values)))

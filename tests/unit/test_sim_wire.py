@@ -1,6 +1,7 @@
-"""The simulator node's wire-format /command (its fast path) against genpy's: the same command, bit for bit.
+"""The simulator node's fast path (wire-format messages) against genpy's path: bit for bit.
 
-Random commands (every joint in order, reordered, some, none named, unknown
+Published states: random states published by a ``StatePublisher`` on each
+path give the same bytes on every topic. Received commands: random commands (every joint in order, reordered, some, none named, unknown
 or repeated names, missing and wrongly sized vectors, non-finite values)
 go as bytes through both of the node's handlers, then through a
 ``CommandSource`` each: every merged command is the same to the bit, every
@@ -17,10 +18,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+rospy = pytest.importorskip("rospy")
+
 genpy = pytest.importorskip("genpy")
 sensor_msgs = pytest.importorskip("sensor_msgs.msg")
 
 from ros_impedance_controller.joint_command import CommandError, CommandSource, JointCommand  # noqa: E402
+from ros_impedance_controller.sim_state import SimState  # noqa: E402
 
 NODE = Path(__file__).resolve().parents[2] / "ros_impedance_controller" / "scripts" / "ros_impedance_controller_node.py"
 JOINTS = ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint", "wrist_2_joint", "wrist_3_joint"]
@@ -120,3 +124,39 @@ def test_bytes_that_are_not_a_joint_state_are_dropped_as_genpy_drops_them(
         node._on_wire_command(node_module._WireCommand().deserialize(raw[:cut]))
     assert calls == []
     assert len(logged) == 4 and all("/command dropped, not a sensor_msgs/JointState" in text for text in logged)
+
+
+class _Wire:
+    """Stands in for the node's publishers: what rospy would write, per topic."""
+
+    def __init__(self) -> None:
+        self.sent: dict[str, list[bytes]] = {}
+
+    def publisher(self, topic: str, message_class: type, listener: object = None) -> object:
+        sent = self.sent.setdefault(topic, [])
+
+        class _Publisher:
+            def publish(self, message: object) -> None:
+                buff = io.BytesIO()
+                rospy.msg.serialize_message(buff, len(sent) + 1, message)
+                sent.append(buff.getvalue())
+
+        return _Publisher()
+
+
+def test_published_states_are_genpys_bytes(node_module: object, monkeypatch: pytest.MonkeyPatch) -> None:
+    rng = random.Random(2021)
+    wires = {fast: _Wire() for fast in (True, False)}
+    publishers = {}
+    for fast, wire in wires.items():
+        monkeypatch.setattr(node_module, "_publisher", wire.publisher)
+        publishers[fast] = node_module.StatePublisher("ur5", tuple(JOINTS), None, fast_path=fast)
+    for _ in range(500):
+        state = SimState(time=rng.uniform(0.0, 4e3), q=np.array([_value(rng) for _ in JOINTS]),
+                         qd=np.array([_value(rng) for _ in JOINTS]), tau=np.array([_value(rng) for _ in JOINTS]),
+                         wrench=np.array([_value(rng) for _ in range(6)]))
+        for publisher in publishers.values():
+            publisher.publish(state)
+    assert set(wires[True].sent) == {"/clock", "/ur5/wrench", "/ur5/joint_states"}
+    for topic, sent in wires[False].sent.items():
+        assert len(sent) == 500 and wires[True].sent[topic] == sent, topic
