@@ -221,3 +221,35 @@ def test_a_connection_without_rospys_internals_stays_with_rospys_thread(
     transport.shutdown()
     ours.close()
     simulator.close()
+
+
+def _feed_wrench(transport: RosTransport, secs: int, force: float) -> None:
+    """Deliver a wrench as rospy's wrench thread would, on the transport's path."""
+    message = pytest.importorskip("geometry_msgs.msg").WrenchStamped()
+    message.header.stamp = rospy.Time(secs, 500_000_000)
+    message.wrench.force.x = force
+    if not transport.fast_path:
+        transport._on_wrench(message)
+        return
+    buff = io.BytesIO()
+    message.serialize(buff)
+    transport._on_raw_wrench(ros_transport._RawWrenchStamped().deserialize(buff.getvalue()))
+
+
+def test_a_late_wrench_of_the_same_step_is_waited_for(transport: RosTransport, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Once wrenches have come with the states' stamps, a tick never takes the previous step's wrench.
+
+    Under load rospy's wrench thread may deliver the wrench of step k after
+    the joint state of step k: the whole-run comparison of the two paths
+    parted when the transport waited only a few ms for it.
+    """
+    monkeypatch.setattr(ros_transport, "WRENCH_IN_STEP_WAIT", 60.0)  # no wall-clock bound in the test
+    _feed_wrench(transport, 1, 1.0)
+    _feed(transport, _state(NAMES, [0.1, 0.2, 0.3], [], secs=1))
+    assert transport.wait_for_state(0.1).wrench[0] == 1.0
+    _feed(transport, _state(NAMES, [0.1, 0.2, 0.3], [], secs=2))
+    late = threading.Timer(0.05, _feed_wrench, args=(transport, 2, 2.0))
+    late.start()
+    state = transport.wait_for_state(0.1)
+    late.join()
+    assert state.time == 2.5 and state.wrench[0] == 2.0
