@@ -282,9 +282,10 @@ def role_sim_client(robot: str) -> None:
     exchange = _Exchange(answer)
     sub = rospy.Subscriber(f"/{robot}/joint_states", JointState, exchange.on_message, queue_size=1, tcp_nodelay=True)
     _wait_connections(pub, sub)
-    # Lockstep: the simulator answers the next command; between measurements it waits
-    # for commands that do not come and steps on its timeout.
-    _serve(exchange, lambda: None)
+    command.effort = pin.computeGeneralizedGravity(model.model, model.data, np.asarray(Q0)).tolist()
+    # Lockstep: between measurements the simulator waits for this connected client's next command
+    # (however long); each measurement starts with one, a hold of q0 with g(q0).
+    _serve(exchange, lambda: pub.publish(command))
 
 
 # ---------------------------------------------------------------- orchestration
