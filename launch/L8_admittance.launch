@@ -30,6 +30,7 @@
   <arg name="video_size" default="480x360" doc="GIF size, pixels"/>
   <arg name="robot_name" default="ur5"/>
   <arg name="required" default="true" doc="the launch ends when the lab node ends (at a normal end, quietly)"/>
+  <arg name="fast_path" default="true" doc="false: the lab's messages through genpy and rospy's threads (the reference path)"/>
   <arg name="duration" default=""/>
   <arg name="homing_velocity" default=""/>
   <arg name="amplitude" default=""/>
@@ -84,6 +85,7 @@
   <arg name="_real" value="$(eval arg('real_robot') in (True, 1, 'true', 'True'))"/>
   <arg name="_emulated_driver" value="$(eval arg('_real') and arg('sim_driver') == 'ur')"/>
   <param name="/use_sim_time" value="$(eval not arg('_real') or arg('_emulated_driver'))"/>
+  <param name="/ros_transport/fast_path" value="$(arg fast_path)"/>
 
   <include if="$(eval arg('sim') and not arg('_real'))" file="$(dirname)/ros_impedance_controller_ur5.launch">
     <arg name="control_type" value="$(arg _control_type)"/>

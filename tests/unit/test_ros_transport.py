@@ -2,6 +2,11 @@
 
 from __future__ import annotations
 
+import io
+import socket
+import struct
+import threading
+from types import SimpleNamespace
 from typing import ClassVar
 
 import numpy as np
@@ -10,6 +15,7 @@ import pytest
 rospy = pytest.importorskip("rospy")
 sensor_msgs = pytest.importorskip("sensor_msgs.msg")
 
+from base_controllers.transports import ros_transport  # noqa: E402
 from base_controllers.transports.robot_transport import TransportError  # noqa: E402
 from base_controllers.transports.ros_transport import RosTransport  # noqa: E402
 
@@ -17,14 +23,21 @@ NAMES = ["a", "b", "c"]
 
 
 class _Publisher:
-    """Stands in for rospy.Publisher: the transport is built without a master."""
+    """Stands in for rospy.Publisher and Subscriber: the transport is built without a master.
+
+    ``publish`` serialises the message as rospy would and keeps what genpy reads back.
+    """
 
     def __init__(self, *args: object, **kwargs: object) -> None:
         del args, kwargs
-        self.stamps: list = []
+        self.sent: list = []
+        self.impl = SimpleNamespace(connections=[])  # no publisher: nothing to read directly
 
     def publish(self, message: object) -> None:
-        self.stamps.append(message.header.stamp)
+        message.header.seq = len(self.sent)
+        buff = io.BytesIO()
+        message.serialize(buff)
+        self.sent.append(sensor_msgs.JointState().deserialize(buff.getvalue()))
 
     def unregister(self) -> None:
         pass
@@ -33,12 +46,26 @@ class _Publisher:
         return 1  # the simulator is connected
 
 
-@pytest.fixture()
-def transport(monkeypatch: pytest.MonkeyPatch) -> RosTransport:
+@pytest.fixture(params=[False, True], ids=["plain", "fast"])
+def transport(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch) -> RosTransport:
     monkeypatch.setattr(rospy, "Publisher", _Publisher)
     monkeypatch.setattr(rospy, "Subscriber", _Publisher)
     monkeypatch.setattr(rospy, "on_shutdown", lambda hook: None)
-    return RosTransport(NAMES, "ur5")
+    monkeypatch.setattr(rospy, "get_param", lambda name, default=None: default)
+    return RosTransport(NAMES, "ur5", fast_path=request.param)
+
+
+def _feed(transport: RosTransport, message: object) -> None:
+    """Deliver a joint state as rospy's thread would, on the transport's path."""
+    if not transport.fast_path:
+        transport._on_state(message)
+        return
+    buff = io.BytesIO()
+    message.serialize(buff)
+    raw = ros_transport._RawJointState().deserialize(buff.getvalue())
+    if hasattr(message, "_connection_header"):  # rospy sets it on each message it delivers
+        raw._connection_header = message._connection_header
+    transport._on_raw_state(raw)
 
 
 def _state(names: list[str], position: list[float], effort: list[float], secs: int = 1) -> object:
@@ -56,7 +83,7 @@ def test_states_in_any_joint_order_come_out_in_the_controllers(transport: RosTra
         ([], [1.0, 2.0, 3.0], [4.0, 5.0, 6.0], [4.0, 5.0, 6.0]),
     ]
     for k, (names, position, effort, tau) in enumerate(cases):
-        transport._on_state(_state(names, position, effort, secs=k))
+        _feed(transport, _state(names, position, effort, secs=k))
         sample = transport.wait_for_state(0.1)
         np.testing.assert_array_equal(sample.q, [1.0, 2.0, 3.0], err_msg=str(names))
         np.testing.assert_array_equal(sample.qd, [10.0, 20.0, 30.0], err_msg=str(names))
@@ -67,8 +94,8 @@ def test_states_in_any_joint_order_come_out_in_the_controllers(transport: RosTra
 def test_a_state_without_a_controller_joint_is_refused_every_time(transport: RosTransport) -> None:
     for _ in range(2):
         with pytest.raises(TransportError, match="lacks a joint"):
-            transport._on_state(_state(["a", "b", "x"], [1.0, 2.0, 3.0], []))
-    transport._on_state(_state(NAMES, [1.0, 2.0, 3.0], []))
+            _feed(transport, _state(["a", "b", "x"], [1.0, 2.0, 3.0], []))
+    _feed(transport, _state(NAMES, [1.0, 2.0, 3.0], []))
     np.testing.assert_array_equal(transport.wait_for_state(0.1).q, [1.0, 2.0, 3.0])
 
 
@@ -76,9 +103,9 @@ def test_a_command_carries_the_stamp_of_the_latest_state(transport: RosTransport
     """Lockstep pairs the command of step k with its state: the command's stamp is that state's."""
     transport.send_command(np.zeros(3), np.zeros(3), np.zeros(3))  # before any state: time 0
     for secs in (3, 4):
-        transport._on_state(_state(NAMES, [0.1, 0.2, 0.3], [1.0, 2.0, 3.0], secs=secs))
+        _feed(transport, _state(NAMES, [0.1, 0.2, 0.3], [1.0, 2.0, 3.0], secs=secs))
         transport.send_command(np.zeros(3), np.zeros(3), np.zeros(3))
-    assert [stamp.to_sec() for stamp in transport._pub.stamps] == [0.0, 3.5, 4.5]
+    assert [message.header.stamp.to_sec() for message in transport._pub.sent] == [0.0, 3.5, 4.5]
 
 
 SIMULATOR = "/ur5/ros_impedance_controller"
@@ -127,8 +154,9 @@ class _ConnectingPublisher(_Publisher):
     ],
     ids=["simulator alone", "recorder first", "three others first"],
 )
+@pytest.mark.parametrize("fast_path", [False, True], ids=["plain", "fast"])
 def test_the_first_command_waits_for_the_simulator_not_for_any_subscriber(
-    monkeypatch: pytest.MonkeyPatch, arrivals: list[str]
+    monkeypatch: pytest.MonkeyPatch, arrivals: list[str], fast_path: bool
 ) -> None:
     """Whatever connects to /command first, the first command goes out once the simulator is connected.
 
@@ -140,10 +168,11 @@ def test_the_first_command_waits_for_the_simulator_not_for_any_subscriber(
     monkeypatch.setattr(rospy, "Publisher", _ConnectingPublisher)
     monkeypatch.setattr(rospy, "Subscriber", _Publisher)
     monkeypatch.setattr(rospy, "on_shutdown", lambda hook: None)
-    transport = RosTransport(NAMES, "ur5")
+    monkeypatch.setattr(rospy, "get_param", lambda name, default=None: default)
+    transport = RosTransport(NAMES, "ur5", fast_path=fast_path)
     state = _state(NAMES, [0.1, 0.2, 0.3], [1.0, 2.0, 3.0])
     state._connection_header = {"callerid": SIMULATOR, "topic": "/ur5/joint_states"}
-    transport._on_state(state)
+    _feed(transport, state)
     transport.wait_for_state(0.1)
     for _ in range(3):
         transport.send_command(np.zeros(3), np.zeros(3), np.zeros(3))
@@ -151,19 +180,172 @@ def test_the_first_command_waits_for_the_simulator_not_for_any_subscriber(
     assert len(transport._pub.reached) == 3
 
 
-def test_a_simulator_that_never_connects_is_named(monkeypatch: pytest.MonkeyPatch) -> None:
+@pytest.mark.parametrize("fast_path", [False, True], ids=["plain", "fast"])
+def test_a_simulator_that_never_connects_is_named(monkeypatch: pytest.MonkeyPatch, fast_path: bool) -> None:
     """Only a recorder on /command: the first command is not sent into the void; the error names the simulator."""
-    import base_controllers.transports.ros_transport as ros_transport
-
     monkeypatch.setattr(ros_transport, "CONNECT_WAIT", 0.0)
     monkeypatch.setattr(_ConnectingPublisher, "arrivals", ["/record"])
     monkeypatch.setattr(rospy, "Publisher", _ConnectingPublisher)
     monkeypatch.setattr(rospy, "Subscriber", _Publisher)
     monkeypatch.setattr(rospy, "on_shutdown", lambda hook: None)
-    transport = RosTransport(NAMES, "ur5")
+    monkeypatch.setattr(rospy, "get_param", lambda name, default=None: default)
+    transport = RosTransport(NAMES, "ur5", fast_path=fast_path)
     state = _state(NAMES, [0.1, 0.2, 0.3], [1.0, 2.0, 3.0])
     state._connection_header = {"callerid": SIMULATOR}
-    transport._on_state(state)
+    _feed(transport, state)
     with pytest.raises(TransportError, match=f"{SIMULATOR} did not connect to /command"):
         transport.send_command(np.zeros(3), np.zeros(3), np.zeros(3))
     assert transport._pub.reached == []
+
+
+def test_the_fast_path_names_the_joints_of_a_command_only_when_the_orders_differ(transport: RosTransport) -> None:
+    """DESIGN.md: /command names are optional when in the simulator's order; the values are the same either way."""
+    q, qd, tau = np.array([0.1, 0.2, 0.3]), np.array([1.0, 2.0, 3.0]), np.array([-1.0, -2.0, -3.0])
+    for secs, names in enumerate((NAMES, ["c", "a", "b"], NAMES)):
+        _feed(transport, _state(names, [0.0, 0.0, 0.0], [], secs=secs))
+        transport.wait_for_state(0.1)
+        transport.send_command(q, qd, tau)
+        sent = transport._pub.sent[-1]
+        expected_names = [] if transport.fast_path and names == NAMES else NAMES
+        assert sent.name == expected_names
+        assert (list(sent.position), list(sent.velocity), list(sent.effort)) == (q.tolist(), qd.tolist(), tau.tolist())
+
+
+def test_a_malformed_joint_state_is_a_transport_error(transport: RosTransport) -> None:
+    if not transport.fast_path:
+        pytest.skip("genpy reads the messages of the plain path")
+    with pytest.raises(TransportError, match="malformed"):
+        transport._on_raw_state(ros_transport._RawJointState().deserialize(b"\x01\x02"))
+
+
+def _wire(message: object) -> bytes:
+    buff = io.BytesIO()
+    message.serialize(buff)
+    return struct.pack("<I", len(buff.getvalue())) + buff.getvalue()
+
+
+def test_direct_reads_return_the_handed_over_state_first_then_read_the_socket(monkeypatch: pytest.MonkeyPatch) -> None:
+    """rospy's thread delivers the first state and parks; the loop reads the rest off the socket, in order."""
+    monkeypatch.setattr(rospy, "Publisher", _Publisher)
+    monkeypatch.setattr(rospy, "on_shutdown", lambda hook: None)
+    monkeypatch.setattr(rospy, "get_param", lambda name, default=None: default)
+    ours, simulator = socket.socketpair()
+    read_ahead = _wire(_state(NAMES, [0.2, 0.2, 0.2], [], secs=2))[:7]  # rospy had read part of the next one
+    connection = SimpleNamespace(socket=ours, read_buff=io.BytesIO())
+    connection.read_buff.write(read_ahead)
+    subscriptions = []
+
+    def subscriber(*args: object, **kwargs: object) -> _Publisher:
+        sub = _Publisher()
+        sub.impl.connections = [connection] if len(subscriptions) == 1 else []  # the joint states only
+        sub.resolved_name = str(args[0])
+        subscriptions.append(sub)
+        return sub
+
+    monkeypatch.setattr(rospy, "Subscriber", subscriber)
+    transport = RosTransport(NAMES, "ur5", fast_path=True)
+    first = _state(NAMES, [0.1, 0.1, 0.1], [], secs=1)
+    first._connection_header = {"callerid": SIMULATOR}
+    rospy_thread = threading.Thread(target=_feed, args=(transport, first), daemon=True)
+    rospy_thread.start()
+    handed_over = threading.Event()
+    for _ in range(5000):
+        if transport._state_direct is not None:
+            handed_over.set()
+            break
+        handed_over.wait(0.001)
+    assert handed_over.is_set(), "rospy's thread did not hand the connection over"
+    assert transport.wait_for_state(5.0).time == 1.5  # delivered by rospy's thread before it handed over
+    assert rospy_thread.is_alive()
+    assert transport._robot_node == SIMULATOR  # from rospy's message: the direct reads have no connection header
+    simulator.sendall(_wire(_state(NAMES, [0.2, 0.2, 0.2], [], secs=2))[7:])
+    second = transport.wait_for_state(5.0)
+    assert second.time == 2.5 and second.q.tolist() == [0.2, 0.2, 0.2]
+    simulator.sendall(_wire(_state(NAMES, [0.4, 0.4, 0.4], [], secs=3)))
+    simulator.sendall(_wire(_state(["c", "a", "b"], [0.3, 0.1, 0.2], [], secs=4)))
+    newest = transport.wait_for_state(5.0)  # two arrived: the newest, as queue_size=1 gives
+    assert newest.time == 4.5 and newest.q.tolist() == [0.1, 0.2, 0.3]
+    with pytest.raises(TransportError, match="no joint state"):
+        transport.wait_for_state(0.1)
+    simulator.sendall(b"\x05\x00")  # half a length prefix: rospy's thread gets it back
+    with pytest.raises(TransportError):
+        transport.wait_for_state(0.1)
+    transport.shutdown()
+    rospy_thread.join(5.0)
+    assert not rospy_thread.is_alive()
+    assert connection.read_buff.getvalue() == b"\x05\x00"
+    ours.close()
+    simulator.close()
+
+
+def test_a_repeated_state_is_not_a_new_step(transport: RosTransport) -> None:
+    """A simulator repeats its first state until the first command: the repeat is not handed out again."""
+    _feed(transport, _state(NAMES, [0.1, 0.2, 0.3], [], secs=1))
+    assert transport.wait_for_state(0.1).time == 1.5
+    _feed(transport, _state(NAMES, [0.1, 0.2, 0.3], [], secs=1))
+    with pytest.raises(TransportError, match="no joint state"):
+        transport.wait_for_state(0.05)
+    _feed(transport, _state(NAMES, [0.4, 0.5, 0.6], [], secs=2))
+    assert transport.wait_for_state(0.1).q.tolist() == [0.4, 0.5, 0.6]
+
+
+@pytest.mark.parametrize("missing", ["socket", "read_buff"])
+def test_a_connection_without_rospys_internals_stays_with_rospys_thread(
+    monkeypatch: pytest.MonkeyPatch, missing: str
+) -> None:
+    """Direct reads rely on TCPROSTransport's ``socket`` and ``read_buff``: without either, rospy's thread reads on."""
+    monkeypatch.setattr(rospy, "Publisher", _Publisher)
+    monkeypatch.setattr(rospy, "on_shutdown", lambda hook: None)
+    monkeypatch.setattr(rospy, "get_param", lambda name, default=None: default)
+    ours, simulator = socket.socketpair()
+    fields = {"socket": ours, "read_buff": io.BytesIO()}
+    del fields[missing]
+    connection = SimpleNamespace(**fields)
+
+    def subscriber(*args: object, **kwargs: object) -> _Publisher:
+        sub = _Publisher()
+        sub.impl.connections = [connection]
+        sub.resolved_name = str(args[0])
+        return sub
+
+    monkeypatch.setattr(rospy, "Subscriber", subscriber)
+    transport = RosTransport(NAMES, "ur5", fast_path=True)
+    for secs in (1, 2, 3):
+        _feed(transport, _state(NAMES, [0.1 * secs] * 3, [], secs=secs))  # returns: no thread parks
+        assert transport._state_direct is None
+        assert transport.wait_for_state(0.1).time == secs + 0.5
+    transport.shutdown()
+    ours.close()
+    simulator.close()
+
+
+def _feed_wrench(transport: RosTransport, secs: int, force: float) -> None:
+    """Deliver a wrench as rospy's wrench thread would, on the transport's path."""
+    message = pytest.importorskip("geometry_msgs.msg").WrenchStamped()
+    message.header.stamp = rospy.Time(secs, 500_000_000)
+    message.wrench.force.x = force
+    if not transport.fast_path:
+        transport._on_wrench(message)
+        return
+    buff = io.BytesIO()
+    message.serialize(buff)
+    transport._on_raw_wrench(ros_transport._RawWrenchStamped().deserialize(buff.getvalue()))
+
+
+def test_a_late_wrench_of_the_same_step_is_waited_for(transport: RosTransport, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Once wrenches have come with the states' stamps, a tick never takes the previous step's wrench.
+
+    Under load rospy's wrench thread may deliver the wrench of step k after
+    the joint state of step k: the whole-run comparison of the two paths
+    parted when the transport waited only a few ms for it.
+    """
+    monkeypatch.setattr(ros_transport, "WRENCH_IN_STEP_WAIT", 60.0)  # no wall-clock bound in the test
+    _feed_wrench(transport, 1, 1.0)
+    _feed(transport, _state(NAMES, [0.1, 0.2, 0.3], [], secs=1))
+    assert transport.wait_for_state(0.1).wrench[0] == 1.0
+    _feed(transport, _state(NAMES, [0.1, 0.2, 0.3], [], secs=2))
+    late = threading.Timer(0.05, _feed_wrench, args=(transport, 2, 2.0))
+    late.start()
+    state = transport.wait_for_state(0.1)
+    late.join()
+    assert state.time == 2.5 and state.wrench[0] == 2.0

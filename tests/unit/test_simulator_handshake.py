@@ -9,6 +9,7 @@ events that a loaded machine can produce and checks the steps the node makes.
 from __future__ import annotations
 
 import importlib.util
+import io
 from pathlib import Path
 
 import numpy as np
@@ -53,23 +54,35 @@ class _Topic:
     """Stands in for rospy's Publisher, Subscriber and Service; a publisher records the joint states it sends."""
 
     def __init__(self, name: str, *args: object, **kwargs: object) -> None:
-        del args, kwargs
+        del kwargs
         self.name = name
+        #: A subscriber's message class and callback (rospy: ``data_class().deserialize(bytes)``, then the callback).
+        self.data_class, self.callback = args[:2] if len(args) >= 2 else (None, None)
         self.sent: list = []
         self.impl = self
         self.connections: list[_Connection] = []
 
     def publish(self, message: object) -> None:
-        if self.name.endswith("joint_states"):
-            self.sent.append((message.header.stamp.to_nsec(), list(message.position)))
+        if self.name.endswith("joint_states"):  # what a subscriber reads: the bytes, on either path
+            buff = io.BytesIO()
+            message.serialize(buff)
+            received = sensor_msgs.JointState().deserialize(buff.getvalue())
+            self.sent.append((received.header.stamp.to_nsec(), list(received.position)))
 
     def get_num_connections(self) -> int:
         return len(self.connections)
 
 
-@pytest.fixture()
-def node(monkeypatch: pytest.MonkeyPatch):
-    """A lockstep simulator node (no pacing: it steps in the command's callback) after its start-up hold step."""
+@pytest.fixture(params=[False, True], ids=["plain", "fast"])
+def node(request: pytest.FixtureRequest, monkeypatch: pytest.MonkeyPatch):
+    """A lockstep simulator node (no pacing: it steps in the command's callback) after its start-up hold step.
+
+    On the plain path (genpy's messages) and the fast path (``/ros_transport/fast_path``: wire format).
+    """
+    fast_path = request.param
+    monkeypatch.setattr(
+        rospy, "get_param", lambda name, default=None: fast_path if name.endswith("fast_path") else default
+    )
     for name in ("Publisher", "Subscriber", "Service"):
         monkeypatch.setattr(rospy, name, _Topic)
     for name in ("on_shutdown", "loginfo", "logwarn", "loginfo_throttle", "logwarn_throttle"):
@@ -81,6 +94,7 @@ def node(monkeypatch: pytest.MonkeyPatch):
     config.spawn = tuple(conf.base_offset())
     simulator = PyBulletSimulator(config)
     sim_node = module.SimulatorNode(simulator, options)
+    assert (sim_node._command_sub.data_class is module._WireCommand) == fast_path
     with sim_node._lock:  # what spin() does before its loop
         hold = sim_node._source.command
         state = simulator.step(hold.q_des, hold.qd_des, hold.tau_ffwd)
@@ -99,8 +113,11 @@ def _answer(node, connection: _Connection, state: tuple[int, list], offset: floa
     stamp, q = state
     message = sensor_msgs.JointState(position=[q[0] + offset, *q[1:]], velocity=[0.0] * 6, effort=[0.0] * 6)
     message.header.stamp = rospy.Time(*divmod(stamp, 1_000_000_000))
-    message._connection_header = connection.header
-    node._on_command(message)
+    buff = io.BytesIO()
+    message.serialize(buff)
+    received = node._command_sub.data_class().deserialize(buff.getvalue())  # as rospy delivers it, on either path
+    received._connection_header = connection.header
+    node._command_sub.callback(received)
 
 
 def test_each_answer_makes_one_step(node) -> None:
