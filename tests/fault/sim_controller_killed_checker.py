@@ -122,7 +122,7 @@ class TestControllerKilled(SimulatorTestCase):
         lockstep = rospy.get_param("/ur5/ros_impedance_controller/lockstep")
         # The arm when the controller last acted: the state its last command answers. (The last state this
         # node had received at the kill is older by however far it lags behind, more on a busy machine.)
-        last = self.commands.last_from("/sim_moving_controller_first")
+        last = _from(self.commands, "/sim_moving_controller_first")[-1]
         reference = self.state_stamped(last)
         t_ref = reference.header.stamp.to_sec()
         if lockstep:  # one step per lockstep timeout of wall time
