@@ -296,15 +296,10 @@ def role_sim_client(robot: str) -> None:
     exchange = _Exchange(answer)
     sub = rospy.Subscriber(f"/{robot}/joint_states", JointState, exchange.on_message, queue_size=1, tcp_nodelay=True)
     _wait_connections(pub, sub)
-    deadline = time.monotonic() + STARTUP_TIMEOUT
-    while exchange.last_message is None:
-        if time.monotonic() > deadline:
-            raise RuntimeError("the simulator sent no first joint state")
-        time.sleep(0.02)
-    # Lockstep: while this client is connected, the simulator waits for the command of
-    # its next step however long it takes; a measurement starts by answering the state
-    # the simulator is waiting on.
-    _serve(exchange, lambda: answer(exchange.last_message))
+    command.effort = pin.computeGeneralizedGravity(model.model, model.data, np.asarray(Q0)).tolist()
+    # Lockstep: between measurements the simulator waits for this connected client's next command
+    # (however long); each measurement starts with one, a hold of q0 with g(q0).
+    _serve(exchange, lambda: pub.publish(command))
 
 
 # ---------------------------------------------------------------- orchestration

@@ -31,6 +31,11 @@ malformed command is refused whole (the arm keeps the last valid one);
 when no valid command came for ``~command_timeout`` s the arm is held where
 it is, gravity-compensated, until commands come back.
 Private parameters: ``ros_impedance_controller.node_config.PARAMETERS``.
+With ``/ros_transport/fast_path`` (global, default true; the lab's
+transport reads it too) /command is read, and the wrench and joint state
+written, in their wire format (``ros_wire``) instead of through genpy's
+message objects: the same numbers to ``CommandSource``, the same bytes on
+the wire, bit for bit (tests/unit/test_sim_wire.py).
 """
 
 from __future__ import annotations
@@ -39,7 +44,7 @@ import sys
 import threading
 import time
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -52,6 +57,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 from std_srvs.srv import Empty, EmptyResponse, Trigger, TriggerResponse
 
+from ros_impedance_controller import ros_wire
 from ros_impedance_controller.joint_command import CommandError, CommandSource, JointCommand
 from ros_impedance_controller.lockstep import answers_an_earlier_step, stamp_ns
 from ros_impedance_controller.node_config import NodeOptions, ParameterError, parse_parameters
@@ -78,6 +84,8 @@ _PAUSE_POLL = 0.1
 _CONNECTION_POLL = 0.05
 #: A lockstep wait for a connected controller is reported once it lasts this long, s of wall time.
 _WAIT_REPORT = 1.0
+#: Boolean parameter shared with the lab's transport: false reads /command through genpy (the reference path).
+FAST_PATH_PARAM = "/ros_transport/fast_path"
 #: Before the first command, the first state is published again once a publisher has been connected
 #: to /command for this long without sending anything, and this often after that, s of wall time.
 _FIRST_STATE_REPEAT = 5.0
@@ -108,6 +116,43 @@ def _publisher(topic: str, message_class: type, listener: rospy.SubscribeListene
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", SyntaxWarning)
         return rospy.Publisher(topic, message_class, tcp_nodelay=True, queue_size=None, subscriber_listener=listener)
+
+
+class _WireCommand(JointState):
+    """A /command as received: rospy stores its bytes (and its connection header); ``ros_wire`` reads them."""
+
+    def __init__(self) -> None:
+        self.raw = b""
+
+    def deserialize(self, str: bytes) -> _WireCommand:
+        self.raw = str
+        return self
+
+
+class _WireJointState(JointState):
+    """/joint_states written by ``ros_wire`` from ``wire`` = (secs, nsecs, q, qd, tau); rospy sets the seq."""
+
+    def __init__(self, joint_names: list[str]) -> None:
+        super().__init__()
+        self._names = ros_wire.encode_names(joint_names)
+        self.wire: tuple = (0, 0, np.zeros(0), np.zeros(0), np.zeros(0))
+
+    def serialize(self, buff: Any) -> None:
+        secs, nsecs, q, qd, tau = self.wire
+        buff.write(ros_wire.encode_joint_state(self.header.seq, secs, nsecs, self._names, q, qd, tau))
+
+
+class _WireWrenchStamped(WrenchStamped):
+    """/wrench (frame_id ``world``) written by ``ros_wire`` from ``wire`` = (secs, nsecs, wrench (6,))."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.header.frame_id = "world"
+        self.wire: tuple = (0, 0, np.zeros(6))
+
+    def serialize(self, buff: Any) -> None:
+        secs, nsecs, wrench = self.wire
+        buff.write(ros_wire.encode_wrench_stamped(self.header.seq, secs, nsecs, self.header.frame_id, wrench))
 
 
 class _Greeter(rospy.SubscribeListener):
@@ -151,21 +196,25 @@ class StatePublisher:
     state wants the wrench of the same step); ``/clock`` goes last: every
     node with ``use_sim_time`` reads it, the controller too, and read after
     the state that work overlaps the next physics step instead of delaying
-    the controller's answer.
+    the controller's answer. ``fast_path``: the wrench and the joint state
+    written in their wire format (``ros_wire``), the same bytes as genpy's.
     """
 
-    def __init__(self, robot: str, joint_names: tuple[str, ...], lock: threading.Condition) -> None:
+    def __init__(
+        self, robot: str, joint_names: tuple[str, ...], lock: threading.Condition, fast_path: bool = False
+    ) -> None:
         self._joint_names = list(joint_names)
         self._lock = lock
+        self._fast_path = fast_path
         self._topics = ("/clock", f"/{robot}/wrench", f"/{robot}/joint_states")
         self._stamp = rospy.Time()
         #: The stamp of the last state published, ns.
         self.stamp_ns = 0
         self._clock = Clock(clock=self._stamp)
-        self._wrench = WrenchStamped()
+        self._wrench = _WireWrenchStamped() if fast_path else WrenchStamped()
         self._wrench.header.stamp = self._stamp
         self._wrench.header.frame_id = "world"
-        self._joints = JointState()
+        self._joints = _WireJointState(self._joint_names) if fast_path else JointState()
         self._joints.header.stamp = self._stamp
         self._joints.name = list(joint_names)
         self._greetings: dict[str, object] = {}
@@ -208,7 +257,14 @@ class StatePublisher:
     def publish(self, state: SimState) -> None:
         """Publish the three messages of ``state``, stamped with its simulated time (rounded to the ns)."""
         self.stamp_ns = round(state.time * 1e9)
-        self._stamp.secs, self._stamp.nsecs = divmod(self.stamp_ns, 1_000_000_000)
+        secs, nsecs = self._stamp.secs, self._stamp.nsecs = divmod(self.stamp_ns, 1_000_000_000)
+        if self._fast_path:
+            self._wrench.wire = (secs, nsecs, state.wrench)
+            self._wrench_pub.publish(self._wrench)
+            self._joints.wire = (secs, nsecs, state.q, state.qd, state.tau)
+            self._state_pub.publish(self._joints)
+            self._clock_pub.publish(self._clock)
+            return
         force, torque = self._wrench.wrench.force, self._wrench.wrench.torque
         force.x, force.y, force.z, torque.x, torque.y, torque.z = state.wrench.tolist()
         self._wrench_pub.publish(self._wrench)
@@ -252,8 +308,15 @@ class SimulatorNode:
         self._late_answers = 0
         self._reports = KeyedThrottle(_WARN_PERIOD)
         robot = options.robot_name
-        self._publisher = StatePublisher(robot, simulator.joint_names, self._lock)
-        self._command_sub = rospy.Subscriber("/command", JointState, self._on_command, queue_size=1, tcp_nodelay=True)
+        fast_path = bool(rospy.get_param(FAST_PATH_PARAM, True))
+        self._publisher = StatePublisher(robot, simulator.joint_names, self._lock, fast_path)
+        #: The serialised names of the last wire-format /command and their decoding.
+        self._wire_names, self._names = ros_wire.NO_NAMES, list[str]()
+        if fast_path:
+            command_class, on_command = _WireCommand, self._on_wire_command
+        else:
+            command_class, on_command = JointState, self._on_command
+        self._command_sub = rospy.Subscriber("/command", command_class, on_command, queue_size=1, tcp_nodelay=True)
         rospy.Subscriber(f"/{robot}/set_payload_mass", Float64, self._on_payload_mass, queue_size=10)
         rospy.Service("/set_pids", set_pids, self._on_set_pids)
         advertise_wrench_services(self._sim, self._lock)
@@ -382,15 +445,42 @@ class SimulatorNode:
 
     # ------------------------------------------------------------------ inputs
 
+    def _on_wire_command(self, message: _WireCommand) -> None:
+        """A /command read from its wire format (the fast path): the same numbers as genpy's, without its objects."""
+        try:
+            wire_names, position, velocity, effort = ros_wire.decode_joint_values(message.raw)
+        except ros_wire.WireError as exc:  # genpy refuses such bytes before any callback: so does this
+            rospy.logerr_throttle(_WARN_PERIOD, f"/command dropped, not a sensor_msgs/JointState: {exc}")
+            return
+        if wire_names != self._wire_names:
+            self._wire_names, self._names = wire_names, ros_wire.decode_names(wire_names)
+        self._merge_command(
+            message, stamp_ns(*ros_wire.header_stamp(message.raw)), self._names, position, velocity, effort
+        )
+
     def _on_command(self, message: JointState) -> None:
         """Merge a /command; in lockstep without pacing, step right here (subscriber thread)."""
+        stamp = message.header.stamp
+        self._merge_command(
+            message, stamp_ns(stamp.secs, stamp.nsecs), message.name, message.position, message.velocity, message.effort
+        )
+
+    def _merge_command(
+        self,
+        message: JointState,
+        command_ns: int,
+        names: list[str],
+        position: Sequence[float],
+        velocity: Sequence[float],
+        effort: Sequence[float],
+    ) -> None:
         with self._lock:
             self._controller = getattr(message, "_connection_header", None)
-            if self._options.lockstep and self._answers_an_earlier_step(message):
+            if self._options.lockstep and self._answers_an_earlier_step(command_ns):
                 return
             self._commands += 1
             try:
-                resumed = self._source.accept(message.name, message.position, message.velocity, message.effort)
+                resumed = self._source.accept(names, position, velocity, effort)
             except CommandError as exc:
                 self._report_refused(exc)
             else:
@@ -404,21 +494,20 @@ class SimulatorNode:
             else:
                 self._lock.notify_all()
 
-    def _answers_an_earlier_step(self, message: JointState) -> bool:
-        """True (and logged, throttled) when ``message`` answers a step before the current one (lockstep).
+    def _answers_an_earlier_step(self, command_ns: int) -> bool:
+        """True (and logged, throttled) when a command stamped ``command_ns`` (ns) answers a step before the current one.
 
         That happens to a controller that connects while the simulator steps
         without one (a restart after a crash): its answer to step k arrives
         after the lockstep timeout made step k + 1. Its answer to k + 1 drives
         the next step instead; from then on its connection is the controller's.
         """
-        stamp = message.header.stamp
-        if not answers_an_earlier_step(stamp_ns(stamp.secs, stamp.nsecs), self._publisher.stamp_ns):
+        if not answers_an_earlier_step(command_ns, self._publisher.stamp_ns):
             return False
         self._late_answers += 1
         rospy.loginfo_throttle(
             _WARN_PERIOD,
-            f"lockstep: a command answering t = {stamp.to_sec():.3f} s came after step t = "
+            f"lockstep: a command answering t = {command_ns * 1e-9:.3f} s came after step t = "
             f"{self._publisher.stamp_ns * 1e-9:.3f} s: waiting for the answer to that step "
             f"({self._late_answers} such command(s) so far)",
         )
