@@ -16,30 +16,24 @@ with the transport's fast path off (``fast_path:=false``), in the same run.
 from __future__ import annotations
 
 import json
-import os
-import socket
 import subprocess
 import sys
 import tempfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+# A master port and ROS_HOME of its own: the tests' tool.
+sys.path.append(str(ROOT / "tests" / "tools"))
+from ros_env import free_port, ros_env  # noqa: E402
+
 DURATION = 10.0
 REPEATS = 3
 #: In-process runs take about 2 s each: more of them steady the median on a noisy host.
 IN_PROCESS_REPEATS = 7
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def _ros_run(results: Path, extra: list[str]) -> dict:
-    env = dict(os.environ)
-    env["ROS_MASTER_URI"] = f"http://127.0.0.1:{_free_port()}"
-    env["ROS_HOME"] = str(results / "ros_home")
+    env = ros_env(free_port(), results / "ros_home")
     command = [
         "roslaunch",
         "--screen",

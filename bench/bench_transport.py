@@ -34,7 +34,6 @@ import json
 import math
 import os
 import signal
-import socket
 import statistics
 import subprocess
 import sys
@@ -48,6 +47,10 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+# A master port and ROS_HOME of its own: the tests' tool.
+sys.path.append(str(ROOT / "tests" / "tools"))
+from ros_env import free_port, ros_env  # noqa: E402
+
 Q0 = [0.5, -1.0, 1.0, -1.7, -1.7, 0.0]
 JOINT_NAMES = [
     "shoulder_pan_joint",
@@ -68,12 +71,6 @@ MEASURE_TIMEOUT = 300.0
 
 
 # ---------------------------------------------------------------- helpers
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def _median(values: list[float]) -> float:
@@ -103,11 +100,9 @@ def _stop(process: subprocess.Popen) -> None:
 @contextmanager
 def _ros_master() -> Iterator[dict[str, str]]:
     """A roscore on a free port, logs in a temporary ROS_HOME; yields the environment that points at it."""
-    port = _free_port()
+    port = free_port()
     with tempfile.TemporaryDirectory(prefix="bench_transport_") as home:
-        env = dict(os.environ)
-        env["ROS_MASTER_URI"] = f"http://127.0.0.1:{port}"
-        env["ROS_HOME"] = home
+        env = ros_env(port, Path(home))
         master = subprocess.Popen(
             ["roscore", "-p", str(port)],
             env=env,
