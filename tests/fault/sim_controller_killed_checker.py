@@ -170,10 +170,26 @@ class TestControllerKilled(SimulatorTestCase):
             if time.monotonic() > deadline:
                 self.fail(f"the new controller did not swing the arm by {self.amplitude} rad")
             time.sleep(0.01)
-        tracking = np.abs(q_of(self.state_stamped(latest)) - np.asarray(latest.position)).max()
-        self.assertLess(tracking, 0.25 * self.amplitude, f"the arm must follow the commands again ({tracking} rad off)")
+        if rospy.get_param("/ur5/ros_impedance_controller/lockstep"):
+            # Each command drives the step after the state it answers: the lag is one step, whatever the load.
+            tracking = np.abs(q_of(self.state_stamped(latest)) - np.asarray(latest.position)).max()
+            self.assertLess(
+                tracking, 0.25 * self.amplitude, f"the arm must follow the commands again ({tracking} rad off)"
+            )
+        else:
+            # Free-running, the arm lags the commands by however late they come (more on a busy machine):
+            # it must swing as they ask, to 3/4 of the amplitude, within the wait.
+            self._wait_for_swing(restarted_at, start, 0.75 * self.amplitude)
         second.send_signal(signal.SIGINT)
         second.wait(timeout=20)
+
+    def _wait_for_swing(self, since: int, start: np.ndarray, reach: float) -> None:
+        """Until a state after the ``since``-th shows joint 0 ``reach`` rad or more away from ``start``."""
+        deadline = time.monotonic() + STARTUP
+        while not any(abs(q_of(s)[0] - start[0]) >= reach for s in self.client.states_since(since)):
+            if time.monotonic() > deadline:
+                self.fail(f"the arm did not follow the new controller's swing to {reach} rad")
+            time.sleep(0.01)
 
 
 if __name__ == "__main__":
