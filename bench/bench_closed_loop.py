@@ -24,7 +24,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 # A master port and ROS_HOME of its own: the tests' tool.
 sys.path.append(str(ROOT / "tests" / "tools"))
-from ros_env import free_port, ros_env  # noqa: E402
+from ros_env import free_port, lab_launch, ros_env  # noqa: E402
 
 DURATION = 10.0
 REPEATS = 3
@@ -34,16 +34,7 @@ IN_PROCESS_REPEATS = 7
 
 def _ros_run(results: Path, extra: list[str]) -> dict:
     env = ros_env(free_port(), results / "ros_home")
-    command = [
-        "roslaunch",
-        "--screen",
-        str(ROOT / "launch" / "L8_admittance.launch"),
-        "exercise:=2.3",
-        f"duration:={DURATION}",
-        "max_rtf:=0",
-        f"results_dir:={results}",
-        *extra,
-    ]
+    command = lab_launch("2.3", results, f"duration:={DURATION}", "max_rtf:=0", *extra)
     # roslaunch starts its own master on the free port and stops it at the end.
     result = subprocess.run(command, env=env, capture_output=True, text=True, timeout=300, check=False)
     summary = results / "summary.json"

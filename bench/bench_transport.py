@@ -46,20 +46,14 @@ from pathlib import Path
 
 import numpy as np
 
+from ros_impedance_controller.sim_config import UR5_JOINT_NAMES
+
 ROOT = Path(__file__).resolve().parents[1]
 # A master port and ROS_HOME of its own: the tests' tool.
 sys.path.append(str(ROOT / "tests" / "tools"))
 from ros_env import free_port, ros_env  # noqa: E402
 
 Q0 = [0.5, -1.0, 1.0, -1.7, -1.7, 0.0]
-JOINT_NAMES = [
-    "shoulder_pan_joint",
-    "shoulder_lift_joint",
-    "elbow_joint",
-    "wrist_1_joint",
-    "wrist_2_joint",
-    "wrist_3_joint",
-]
 #: Repetitions and exchanges (or steps) per repetition.
 REPEATS = 5
 EXCHANGES = 2000
@@ -137,7 +131,7 @@ def _joint_state():
     from sensor_msgs.msg import JointState
 
     msg = JointState()
-    msg.name = list(JOINT_NAMES)
+    msg.name = list(UR5_JOINT_NAMES)
     msg.position = list(Q0)
     msg.velocity = [0.0] * 6
     msg.effort = [0.0] * 6

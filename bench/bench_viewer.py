@@ -36,7 +36,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 # The headless browser and the ROS environment are the tests' tools.
 sys.path.append(str(ROOT / "tests" / "tools"))
-from ros_env import free_port, ros_env  # noqa: E402
+from ros_env import free_port, lab_launch, ros_env  # noqa: E402
 
 DURATION = 10.0
 #: Back-to-back pairs (baseline, viewer); the browser and video rows use REPEATS_OTHERS pairs.
@@ -62,16 +62,7 @@ def _median(values: list[float]) -> float:
 
 def _launch(results: Path, extra: list[str]) -> subprocess.Popen:
     env = ros_env(free_port(), results / "ros_home")
-    command = [
-        "roslaunch",
-        "--screen",
-        str(ROOT / "launch" / "L8_admittance.launch"),
-        "exercise:=2.3",
-        f"duration:={DURATION:g}",
-        "max_rtf:=0",
-        f"results_dir:={results}",
-        *extra,
-    ]
+    command = lab_launch("2.3", results, f"duration:={DURATION:g}", "max_rtf:=0", *extra)
     return subprocess.Popen(command, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 

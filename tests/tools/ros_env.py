@@ -12,6 +12,9 @@ import random
 import socket
 from pathlib import Path
 
+#: The lab's launch file.
+LAB_LAUNCH = Path(__file__).resolve().parents[2] / "launch" / "L8_admittance.launch"
+
 #: Where ``free_port`` looks: below the kernel's ephemeral range, if it can be read (Linux's default starts at 32768).
 _EPHEMERAL_RANGE = Path("/proc/sys/net/ipv4/ip_local_port_range")
 
@@ -50,3 +53,9 @@ def ros_env(port: int, home: Path) -> dict[str, str]:
     env["ROS_HOME"] = str(home)
     env["MPLBACKEND"] = "Agg"
     return env
+
+
+def lab_launch(exercise: str, results: Path, *arguments: str) -> list[str]:
+    """The command that runs the lab's launch for ``exercise`` with its results in ``results`` (roslaunch
+    --screen: the output on stdout; roslaunch starts its own master on the environment's port)."""
+    return ["roslaunch", "--screen", str(LAB_LAUNCH), f"exercise:={exercise}", f"results_dir:={results}", *arguments]

@@ -14,9 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 from PIL import Image, ImageChops
-from ros_env import free_port, ros_env  # tests/tools, on sys.path by tests/conftest.py
+from ros_env import free_port, lab_launch, ros_env  # tests/tools, on sys.path by tests/conftest.py
 
-ROOT = Path(__file__).resolve().parents[2]
 FPS = 10.0
 #: A run that does not end in this time is stuck, s of wall time.
 TIMEOUT = 600
@@ -26,17 +25,7 @@ TIMEOUT = 600
 def run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
     results = tmp_path_factory.mktemp("video_run")
     env = ros_env(free_port(), results / "ros_home")
-    command = [
-        "roslaunch",
-        "--screen",
-        str(ROOT / "launch" / "L8_admittance.launch"),
-        "exercise:=2.3",
-        "duration:=1.5",
-        f"results_dir:={results}",
-        "video:=true",
-        f"video_fps:={FPS:g}",
-        "video_size:=240x180",
-    ]
+    command = lab_launch("2.3", results, "duration:=1.5", "video:=true", f"video_fps:={FPS:g}", "video_size:=240x180")
     done = subprocess.run(command, env=env, capture_output=True, text=True, timeout=TIMEOUT, check=False)
     return results, done.stdout + done.stderr
 
