@@ -113,7 +113,7 @@ run: setup
 JOBS ?= $(shell nproc)
 
 test: setup lint
-	@source setup.bash && python -m pytest -n $(JOBS) --dist loadscope tests $(PYTEST_ARGS)
+	@source setup.bash && python -m pytest -n $(JOBS) --dist loadscope --durations=15 tests $(PYTEST_ARGS)
 
 # Static checks, settings in pyproject.toml: ruff's lint and format check on every Python file,
 # mypy on the product code (robot_control, ros_impedance_controller). A few seconds (mypy's first
