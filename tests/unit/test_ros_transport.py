@@ -145,6 +145,20 @@ class _ConnectingPublisher(_Publisher):
         return len(self.impl.connected)
 
 
+def _transport_seeing_the_simulator(monkeypatch: pytest.MonkeyPatch, fast_path: bool) -> RosTransport:
+    """A transport whose /command subscribers connect as ``_ConnectingPublisher.arrivals`` say, fed one
+    joint state from the simulator node (its connection header names it, as rospy's does)."""
+    monkeypatch.setattr(rospy, "Publisher", _ConnectingPublisher)
+    monkeypatch.setattr(rospy, "Subscriber", _Publisher)
+    monkeypatch.setattr(rospy, "on_shutdown", lambda hook: None)
+    monkeypatch.setattr(rospy, "get_param", lambda name, default=None: default)
+    transport = RosTransport(NAMES, "ur5", fast_path=fast_path)
+    state = _state(NAMES, [0.1, 0.2, 0.3], [1.0, 2.0, 3.0])
+    state._connection_header = {"callerid": SIMULATOR, "topic": "/ur5/joint_states"}
+    _feed(transport, state)
+    return transport
+
+
 @pytest.mark.parametrize(
     "arrivals",
     [
@@ -165,14 +179,7 @@ def test_the_first_command_waits_for_the_simulator_not_for_any_subscriber(
     got it and, in lockstep, held the arm until the first /command forever.
     """
     monkeypatch.setattr(_ConnectingPublisher, "arrivals", arrivals)
-    monkeypatch.setattr(rospy, "Publisher", _ConnectingPublisher)
-    monkeypatch.setattr(rospy, "Subscriber", _Publisher)
-    monkeypatch.setattr(rospy, "on_shutdown", lambda hook: None)
-    monkeypatch.setattr(rospy, "get_param", lambda name, default=None: default)
-    transport = RosTransport(NAMES, "ur5", fast_path=fast_path)
-    state = _state(NAMES, [0.1, 0.2, 0.3], [1.0, 2.0, 3.0])
-    state._connection_header = {"callerid": SIMULATOR, "topic": "/ur5/joint_states"}
-    _feed(transport, state)
+    transport = _transport_seeing_the_simulator(monkeypatch, fast_path)
     transport.wait_for_state(0.1)
     for _ in range(3):
         transport.send_command(np.zeros(3), np.zeros(3), np.zeros(3))
@@ -185,14 +192,7 @@ def test_a_simulator_that_never_connects_is_named(monkeypatch: pytest.MonkeyPatc
     """Only a recorder on /command: the first command is not sent into the void; the error names the simulator."""
     monkeypatch.setattr(ros_transport, "CONNECT_WAIT", 0.0)
     monkeypatch.setattr(_ConnectingPublisher, "arrivals", ["/record"])
-    monkeypatch.setattr(rospy, "Publisher", _ConnectingPublisher)
-    monkeypatch.setattr(rospy, "Subscriber", _Publisher)
-    monkeypatch.setattr(rospy, "on_shutdown", lambda hook: None)
-    monkeypatch.setattr(rospy, "get_param", lambda name, default=None: default)
-    transport = RosTransport(NAMES, "ur5", fast_path=fast_path)
-    state = _state(NAMES, [0.1, 0.2, 0.3], [1.0, 2.0, 3.0])
-    state._connection_header = {"callerid": SIMULATOR}
-    _feed(transport, state)
+    transport = _transport_seeing_the_simulator(monkeypatch, fast_path)
     with pytest.raises(TransportError, match=f"{SIMULATOR} did not connect to /command"):
         transport.send_command(np.zeros(3), np.zeros(3), np.zeros(3))
     assert transport._pub.reached == []
