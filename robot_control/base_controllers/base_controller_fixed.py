@@ -199,6 +199,7 @@ class BaseControllerFixed:
         self.limiter = SetPointLimiter(speed_limits, SET_POINT_ACCELERATION, self.dt)
         self._nominal_acceleration = np.full(self.model.nv, SET_POINT_ACCELERATION)
         self._effort_limits = np.asarray(self.model.effortLimit, dtype=float)
+        self._strict_upper = np.triu(np.ones((self.model.nv, self.model.nv)), 1)
         if self.transport is None and self.transport_kind == "ros":
             from base_controllers.transports.ros_transport import RosTransport
 
@@ -398,7 +399,7 @@ class BaseControllerFixed:
         torques C(q, qd) qd (``self.h``).
         """
         upper = np.abs(pin.crba(self.model, self.data, self.q))  # Pinocchio fills the upper triangle
-        mass = upper + np.triu(upper, 1).T
+        mass = upper + (upper * self._strict_upper).T  # np.triu(upper, 1).T, without building its mask each time
         return feasible_acceleration(
             mass,
             self.h,

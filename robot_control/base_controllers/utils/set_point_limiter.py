@@ -33,7 +33,7 @@ def feasible_acceleration(
     """
     demand = np.abs(mass) @ a_nominal
     spare = share * effort - np.abs(bias)
-    scale = float(np.min(spare / demand))
+    scale = float((spare / demand).min())
     return a_nominal * min(max(scale, floor), 1.0)
 
 
@@ -103,11 +103,15 @@ class SetPointLimiter:
                 f"a_max must be one acceleration limit for all joints or one per joint "
                 f"({self._v_max.size}), got {values}"
             )
-        _positive("a_max", values)
-        self._a_max = _read_only(np.broadcast_to(values, self._v_max.shape).copy())
+        # On Python floats: numpy's broadcast and checks of six numbers cost more than the rest of this call.
+        accelerations: list[float] = values.reshape(-1).tolist()
+        if len(accelerations) == 1:  # one for all joints
+            accelerations *= self._v_max.size
+        if not all(0.0 < a < math.inf for a in accelerations):
+            raise ValueError(f"a_max must be finite and > 0, got {values}")
+        self._a_max = _read_only(np.array(accelerations))
         # Per-joint constants of a tick, as Python floats: a dt, (a dt)^2 and 8 a.
         dt = self._dt
-        accelerations = self._a_max.tolist()
         self._dv_list: list[float] = [a * dt for a in accelerations]
         self._dv2_list: list[float] = [dv * dv for dv in self._dv_list]
         self._eight_a_list: list[float] = [8.0 * a for a in accelerations]

@@ -1,0 +1,51 @@
+"""BaseControllerFixed's per-tick model quantities against their plain computations, bit for bit.
+
+The controller computes some quantities in a cheaper form than the obvious
+one (a cached triangle mask); each must give exactly the obvious one's numbers.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from base_controllers.base_controller_fixed import (
+    SET_POINT_ACCELERATION,
+    SET_POINT_ACCELERATION_FLOOR,
+    SET_POINT_EFFORT_SHARE,
+    BaseControllerFixed,
+)
+from base_controllers.utils.set_point_limiter import feasible_acceleration
+
+
+@pytest.fixture(scope="module")
+def controller():
+    controller = BaseControllerFixed("ur5", transport="in_process")
+    controller.startSimulator("empty")
+    controller.loadModelAndPublishers()
+    yield controller
+    controller.deregister_node()
+
+
+def _states(n: int = 20):
+    rng = np.random.default_rng(7)
+    for _ in range(n):
+        yield rng.uniform(-np.pi, np.pi, 6), rng.uniform(-2.0, 2.0, 6)
+
+
+def test_feasible_acceleration_is_the_plain_formula(controller) -> None:
+    """|M| mirrored from its upper triangle with np.triu, the bias h = nle(q, qd): the same bounds."""
+    for q, qd in _states():
+        controller.q, controller.qd = q, qd
+        controller.updateKinematicsDynamics()
+        upper = np.abs(pin.crba(controller.model, controller.model.createData(), q))
+        plain = feasible_acceleration(
+            upper + np.triu(upper, 1).T,
+            pin.nonLinearEffects(controller.model, controller.model.createData(), q, qd),
+            np.asarray(controller.model.effortLimit, dtype=float),
+            np.full(6, SET_POINT_ACCELERATION),
+            SET_POINT_EFFORT_SHARE,
+            SET_POINT_ACCELERATION_FLOOR,
+        )
+        np.testing.assert_array_equal(controller.feasible_set_point_acceleration(), plain)
