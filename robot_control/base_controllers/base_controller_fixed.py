@@ -242,10 +242,12 @@ class BaseControllerFixed:
         self.wrench = np.zeros(6)
         self.x_ee = np.zeros(3)
         self.w_R_e = np.eye(3)
-        self.J6 = np.zeros((6, n))
-        self.J = np.zeros((3, n))
         self.g = np.zeros(n)
-        self.h = np.zeros(n)
+        # J6, J and h: computed on first use after each updateKinematicsDynamics, at its (q, qd).
+        self._model_state = (self.q, self.qd)
+        self._J6: np.ndarray | None = np.zeros((6, n))
+        self._J: np.ndarray | None = np.zeros((3, n))
+        self._h: np.ndarray | None = np.zeros(n)
         self.time = 0.0
         self.start_time = 0.0
         self.ticks = 0
@@ -440,16 +442,58 @@ class BaseControllerFixed:
 
     # ------------------------------------------------------------------ model
     def updateKinematicsDynamics(self) -> None:
-        """x_ee, w_R_e (base frame), J6 / J (LOCAL_WORLD_ALIGNED), g(q), h = g + C qd at the current state."""
+        """x_ee, w_R_e (base frame), g(q), J6 / J (LOCAL_WORLD_ALIGNED), h = g + C qd at the current state.
+
+        x_ee, w_R_e and g, which every tick uses, are computed here; J6, J and
+        h when first read (the same numbers: the same Pinocchio calls at this
+        call's q and qd): most ticks never read them.
+        """
         model, data = self.model, self.data
-        pin.computeJointJacobians(model, data, self.q)  # also the joint placements (forward kinematics)
+        pin.forwardKinematics(model, data, self.q)
         placement = pin.updateFramePlacement(model, data, self.ee_frame_id)
         self.x_ee = placement.translation.copy()
         self.w_R_e = placement.rotation.copy()
-        self.J6 = pin.getFrameJacobian(model, data, self.ee_frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-        self.J = self.J6[:3]
         self.g = pin.computeGeneralizedGravity(model, data, self.q).copy()
-        self.h = pin.nonLinearEffects(model, data, self.q, self.qd).copy()
+        self._model_state = (self.q, self.qd)
+        self._J6 = self._J = self._h = None
+
+    @property
+    def J6(self) -> np.ndarray:
+        """Frame Jacobian of ``ee_frame`` (6 x n, LOCAL_WORLD_ALIGNED, linear rows first) at the model's state."""
+        if self._J6 is None:
+            q, _ = self._model_state
+            pin.computeJointJacobians(self.model, self.data, q)
+            self._J6 = pin.getFrameJacobian(
+                self.model, self.data, self.ee_frame_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+            )
+        return self._J6
+
+    @J6.setter
+    def J6(self, value: np.ndarray) -> None:
+        self._J6 = value
+
+    @property
+    def J(self) -> np.ndarray:
+        """The linear rows of ``J6`` (3 x n, m/rad)."""
+        if self._J is None:
+            self._J = self.J6[:3]
+        return self._J
+
+    @J.setter
+    def J(self, value: np.ndarray) -> None:
+        self._J = value
+
+    @property
+    def h(self) -> np.ndarray:
+        """Gravity and velocity torques g(q) + C(q, qd) qd at the model's state, N m."""
+        if self._h is None:
+            q, qd = self._model_state
+            self._h = pin.nonLinearEffects(self.model, self.data, q, qd).copy()
+        return self._h
+
+    @h.setter
+    def h(self, value: np.ndarray) -> None:
+        self._h = value
 
     # ------------------------------------------------------------------ procedures
     def homing_procedure(

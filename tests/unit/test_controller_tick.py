@@ -49,3 +49,26 @@ def test_feasible_acceleration_is_the_plain_formula(controller) -> None:
             SET_POINT_ACCELERATION_FLOOR,
         )
         np.testing.assert_array_equal(controller.feasible_set_point_acceleration(), plain)
+
+
+def test_kinematics_read_late_are_those_of_the_update(controller) -> None:
+    """x_ee, w_R_e, g now, J6 / J / h on first read: Pinocchio's eager numbers at the updated (q, qd), even when
+    the model's data computed something else in between (the lab's fk) and the state moved on."""
+    model, data = controller.model, controller.model.createData()
+    lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+    for q, qd in _states():
+        controller.q, controller.qd = q, qd
+        controller.updateKinematicsDynamics()
+        pin.computeJointJacobians(model, data, q)
+        placement = pin.updateFramePlacement(model, data, controller.ee_frame_id)
+        J6 = pin.getFrameJacobian(model, data, controller.ee_frame_id, lwa)
+        g = pin.computeGeneralizedGravity(model, data, q).copy()
+        h = pin.nonLinearEffects(model, data, q, qd).copy()
+        controller.robot.framePlacement(-q, controller.ee_frame_id, update_kinematics=True)
+        controller.q, controller.qd = q + 0.1, qd + 0.1
+        np.testing.assert_array_equal(controller.x_ee, placement.translation)
+        np.testing.assert_array_equal(controller.w_R_e, placement.rotation)
+        np.testing.assert_array_equal(controller.g, g)
+        np.testing.assert_array_equal(controller.h, h)
+        np.testing.assert_array_equal(controller.J, J6[:3])
+        np.testing.assert_array_equal(controller.J6, J6)
