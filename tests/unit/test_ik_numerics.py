@@ -13,10 +13,13 @@ from base_controllers.components.inverse_kinematics.ik_numerics import (
     cap_step,
     damping,
     postural_lagrangian_hessian,
+    solve_eigen,
     solve_floored,
+    symmetric_eigen,
     wrap_to_limits,
 )
 from base_controllers.components.inverse_kinematics.ik_settings import IKSettings
+from base_controllers.components.inverse_kinematics.postural_sqp import KKTFactorisation
 from base_controllers.utils.robot_model import getRobotModel
 
 SETTINGS = IKSettings()
@@ -34,6 +37,19 @@ def test_solve_floored_is_the_eigen_decomposition_with_raised_eigenvalues() -> N
         np.testing.assert_allclose(solve_floored(matrix, rhs, 0.1), expected, rtol=1e-10, atol=1e-12)
     spd = np.array([[4.0, 1.0], [1.0, 3.0]])
     np.testing.assert_allclose(solve_floored(spd, np.array([1.0, 2.0]), 1e-3), np.linalg.solve(spd, [1.0, 2.0]))
+
+
+def test_a_kept_eigen_decomposition_solves_as_solve_floored() -> None:
+    """The chord steps' solve with H's decomposition kept (KKTFactorisation.solve_reduced): the same numbers."""
+    rng = np.random.default_rng(6)
+    for _ in range(20):
+        root = rng.normal(size=(3, 3))
+        H = root @ root.T - 0.5 * np.eye(3)
+        kkt = KKTFactorisation(*(np.zeros(1),) * 6, H, np.zeros(3))
+        for _ in range(3):
+            rhs = rng.normal(size=3)
+            np.testing.assert_array_equal(kkt.solve_reduced(rhs, 0.1), solve_floored(H, rhs, 0.1))
+            np.testing.assert_array_equal(solve_eigen(symmetric_eigen(H), rhs, 0.1), solve_floored(H, rhs, 0.1))
 
 
 def _nearest_within(q: float, guess: float, lower: float, upper: float) -> float | None:

@@ -17,7 +17,16 @@ from scipy.linalg import lapack
 
 from base_controllers.components.inverse_kinematics.ik_settings import IKSettings
 
-__all__ = ["backtrack", "cap_step", "damping", "postural_lagrangian_hessian", "solve_floored", "wrap_to_limits"]
+__all__ = [
+    "backtrack",
+    "cap_step",
+    "damping",
+    "postural_lagrangian_hessian",
+    "solve_eigen",
+    "solve_floored",
+    "symmetric_eigen",
+    "wrap_to_limits",
+]
 
 _TWO_PI = 2.0 * math.pi
 
@@ -101,9 +110,20 @@ def solve_floored(M: np.ndarray, rhs: np.ndarray, floor: float) -> np.ndarray:
     3x3 matrix, LAPACK itself 3 us); ``np.linalg.eigh`` if LAPACK reports no
     convergence.
     """
+    return solve_eigen(symmetric_eigen(M), rhs, floor)
+
+
+def symmetric_eigen(M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(w, V)`` with ``M = V diag(w) V^T`` for a symmetric ``M`` (LAPACK's ``dsyevd``, see :func:`solve_floored`)."""
     eigval, eigvec, info = lapack.dsyevd(M)
     if info != 0:
         eigval, eigvec = np.linalg.eigh(M)
+    return eigval, eigvec
+
+
+def solve_eigen(eigen: tuple[np.ndarray, np.ndarray], rhs: np.ndarray, floor: float) -> np.ndarray:
+    """:func:`solve_floored` from the matrix's :func:`symmetric_eigen` ``(w, V)``: ``V diag(1 / max(w, floor)) V^T rhs``."""
+    eigval, eigvec = eigen
     return eigvec.dot(eigvec.T.dot(rhs) / np.maximum(eigval, floor))
 
 

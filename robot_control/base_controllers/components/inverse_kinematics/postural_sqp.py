@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
@@ -45,7 +45,8 @@ from base_controllers.components.inverse_kinematics.ik_numerics import (
     cap_step,
     damping,
     postural_lagrangian_hessian,
-    solve_floored,
+    solve_eigen,
+    symmetric_eigen,
 )
 from base_controllers.components.inverse_kinematics.ik_settings import IKSettings
 from base_controllers.utils.math_tools import svd
@@ -74,6 +75,14 @@ class KKTFactorisation:
     W: np.ndarray
     H: np.ndarray
     nu: np.ndarray
+    #: ``symmetric_eigen(H)``: the iteration's own, else computed by the first :meth:`solve_reduced`.
+    eigen: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False, compare=False)
+
+    def solve_reduced(self, rhs: np.ndarray, floor: float) -> np.ndarray:
+        """``solve_floored(H, rhs, floor)``; H's eigen-decomposition is computed once (the chord steps reuse H)."""
+        if self.eigen is None:
+            self.eigen = symmetric_eigen(self.H)
+        return solve_eigen(self.eigen, rhs, floor)
 
 
 @dataclass
@@ -154,12 +163,13 @@ def solve_postural(
             W = postural_lagrangian_hessian(J6, U.dot(gain * Vz[:3]))
             ZW = Zt.dot(W)
             H = ZW.dot(Zt.T)
-            y = solve_floored(H, reduced_gradient - ZW.dot(dq_range), st.min_reduced_curvature)
+            eigen = symmetric_eigen(H)
+            y = solve_eigen(eigen, reduced_gradient - ZW.dot(dq_range), st.min_reduced_curvature)
             dq = dq_range + y.dot(Zt)
             nu_qp = U.dot(gain * Vr.dot(z - W.dot(dq)))
             mu = max(mu, math.sqrt(nu_qp.dot(nu_qp)) + st.penalty_margin)
             if lam == 0.0 and clamp == 1.0:
-                factorisation = KKTFactorisation(q, U, gain, Vr, Zt, W, H, nu_qp)
+                factorisation = KKTFactorisation(q, U, gain, Vr, Zt, W, H, nu_qp, eigen)
             merit = half_zz + mu * en
             scale = cap_step(dq, st.max_step)
             # Directional derivative of the merit along dq; e . J dq = scale clamp descent >= 0.

@@ -39,7 +39,6 @@ import numpy as np
 import pinocchio as pin
 
 from base_controllers.components.inverse_kinematics.gauss_newton import LWA, GaussNewtonResult
-from base_controllers.components.inverse_kinematics.ik_numerics import solve_floored
 from base_controllers.components.inverse_kinematics.ik_settings import IKSettings
 from base_controllers.components.inverse_kinematics.postural_sqp import (
     KKTFactorisation,
@@ -149,7 +148,7 @@ def _chord_steps(
         z = q_postural - q
         g = z - kkt.nu.dot(J)
         dq_range = (gain * U.T.dot(e)).dot(Vr)
-        y = solve_floored(kkt.H, Zt.dot(g - W.dot(dq_range)), st.min_reduced_curvature)
+        y = kkt.solve_reduced(Zt.dot(g - W.dot(dq_range)), st.min_reduced_curvature)
         dq = dq_range + y.dot(Zt)
         if dq.dot(dq) >= st.step_tolerance**2:
             return result
