@@ -55,22 +55,32 @@ class LabPublishers:
         self.markers = rospy.Publisher("/vis", MarkerArray, queue_size=1, latch=True)
 
     def publish(self, tick: int) -> None:
+        """Every ``decimation`` ticks: each topic's message, built only when the topic has a subscriber
+        (rospy drops an unlatched message nobody receives); the latched markers at their own period."""
         if tick % self.decimation:
             return
         lab = self.lab
-        self.ee_pose.publish(_pose(lab.world(lab.x_ee), lab.w_R_e))
-        self.ee_pose_des.publish(_pose(lab.world(lab.family.reference_position()), getattr(lab, "R_target", lab.w_R_e)))
-        # A new message each time: a queued publisher serialises it later, from its own thread.
-        msg = WrenchStamped()
-        msg.header.frame_id = "world"
-        msg.header.stamp = rospy.Time.from_sec(lab.time)
-        force = lab.contact_force
-        msg.wrench.force.x, msg.wrench.force.y, msg.wrench.force.z = map(float, force)
-        self.contact_force.publish(msg)
-        if not math.isnan(lab.payload_estimate):
+        if self.ee_pose.get_num_connections():
+            self.ee_pose.publish(_pose(lab.world(lab.x_ee), lab.w_R_e))
+        if self.ee_pose_des.get_num_connections():
+            reference = lab.family.reference_position()
+            self.ee_pose_des.publish(_pose(lab.world(reference), getattr(lab, "R_target", lab.w_R_e)))
+        if self.contact_force.get_num_connections():
+            self.contact_force.publish(self._wrench(lab.time, lab.contact_force))
+        if not math.isnan(lab.payload_estimate) and self.payload.get_num_connections():
             self.payload.publish(Float64(lab.payload_estimate))
         if tick % MARKER_PERIOD_TICKS == 0:
             self.markers.publish(rm.marker_array(self._markers()))
+
+    @staticmethod
+    def _wrench(time_s: float, force: np.ndarray) -> WrenchStamped:
+        """A new message each time (a queued publisher serialises it later, from its own thread): ``force``
+        (N, world) at ``time_s`` (s)."""
+        msg = WrenchStamped()
+        msg.header.frame_id = "world"
+        msg.header.stamp = rospy.Time.from_sec(time_s)
+        msg.wrench.force.x, msg.wrench.force.y, msg.wrench.force.z = map(float, force)
+        return msg
 
     def _markers(self) -> list:
         lab = self.lab
