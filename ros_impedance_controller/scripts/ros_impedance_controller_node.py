@@ -34,8 +34,9 @@ Private parameters: ``ros_impedance_controller.node_config.PARAMETERS``.
 With ``/ros_transport/fast_path`` (global, default true; the lab's
 transport reads it too) /command is read, and the wrench and joint state
 written, in their wire format (``ros_wire``) instead of through genpy's
-message objects: the same numbers to ``CommandSource``, the same bytes on
-the wire, bit for bit (tests/unit/test_sim_wire.py).
+message objects, and the three states go straight to the subscribers'
+connections: the same numbers to ``CommandSource``, the same bytes on the
+wire, bit for bit (tests/unit/test_sim_wire.py).
 """
 
 from __future__ import annotations
@@ -155,6 +156,46 @@ class _WireWrenchStamped(WrenchStamped):
         buff.write(ros_wire.encode_wrench_stamped(self.header.seq, secs, nsecs, self.header.frame_id, wrench))
 
 
+class _DirectTopic:
+    """A publisher's subscriber connections, written from the calling thread without rospy's ``publish`` (fast path).
+
+    rospy keeps the rest: the registration, the connections (a subscriber
+    that connects is greeted through rospy's own publish) and the numbering.
+    It relies on two attributes of rospy's publisher implementation (rospy
+    1.15, Debian 12, and Noetic): ``seq``, the number of the last message
+    published (rospy writes it into the header), and ``connections``, the
+    TCPROS transports of the subscribers (``write_data`` writes a frame on
+    one); a publisher without them is published through rospy (``of`` gives
+    None). Every call is made under the node's lock, as the greetings are:
+    that lock orders them as rospy's publish lock would.
+    """
+
+    def __init__(self, impl: Any) -> None:
+        self._impl = impl
+
+    @classmethod
+    def of(cls, publisher: rospy.Publisher) -> _DirectTopic | None:
+        """The connections of ``publisher``; None when its rospy lacks the two attributes."""
+        impl = getattr(publisher, "impl", None)
+        if type(getattr(impl, "seq", None)) is not int or type(getattr(impl, "connections", None)) is not list:
+            return None
+        return cls(impl)
+
+    def next_seq(self) -> int:
+        """Count one more message on the topic (rospy's numbering); its header seq."""
+        self._impl.seq += 1
+        return int(self._impl.seq)
+
+    def write(self, frame: bytes) -> None:
+        """``frame`` (length prefix and message) to every subscriber; one that fails is closed, as rospy does."""
+        for connection in self._impl.connections:
+            try:
+                connection.write_data(frame)
+            except (rospy.exceptions.TransportException, OSError) as exc:
+                rospy.logdebug(f"closing the connection to {getattr(connection, 'endpoint_id', '?')}: {exc}")
+                connection.close()
+
+
 class _Greeter(rospy.SubscribeListener):
     """rospy's SubscribeListener: ``greet(topic, peer_publish)`` for each subscriber that connects.
 
@@ -196,8 +237,11 @@ class StatePublisher:
     state wants the wrench of the same step); ``/clock`` goes last: every
     node with ``use_sim_time`` reads it, the controller too, and read after
     the state that work overlaps the next physics step instead of delaying
-    the controller's answer. ``fast_path``: the wrench and the joint state
-    written in their wire format (``ros_wire``), the same bytes as genpy's.
+    the controller's answer. ``fast_path``: the three messages written in
+    their wire format (``ros_wire``), the same bytes as genpy's, straight to
+    each subscriber's connection (``_DirectTopic``: rospy's publish costs
+    about 3 us a message); where rospy lacks what that needs, through
+    rospy's publish.
     """
 
     def __init__(
@@ -222,6 +266,16 @@ class StatePublisher:
         self._clock_pub = _publisher(self._topics[0], Clock, greeter)
         self._wrench_pub = _publisher(self._topics[1], WrenchStamped, greeter)
         self._state_pub = _publisher(self._topics[2], JointState, greeter)
+        self._direct = self._direct_topics() if fast_path else None
+        self._wrench_frames = ros_wire.WrenchStampedFrames("world")
+        self._state_frames = ros_wire.JointStateFrames(self._joint_names)
+
+    def _direct_topics(self) -> tuple[_DirectTopic, _DirectTopic, _DirectTopic] | None:
+        """The wrench's, the joint state's and the clock's connections; None if one of them cannot be written directly."""
+        wrench, joints, clock = (_DirectTopic.of(pub) for pub in (self._wrench_pub, self._state_pub, self._clock_pub))
+        if wrench is None or joints is None or clock is None:
+            return None
+        return wrench, joints, clock
 
     def _greet(self, topic: str, peer_publish: Callable[[object], None]) -> None:
         # Under the node's lock: a greeting never follows the publication of the first step.
@@ -258,6 +312,10 @@ class StatePublisher:
         """Publish the three messages of ``state``, stamped with its simulated time (rounded to the ns)."""
         self.stamp_ns = round(state.time * 1e9)
         secs, nsecs = self._stamp.secs, self._stamp.nsecs = divmod(self.stamp_ns, 1_000_000_000)
+        direct = self._direct
+        if direct is not None:
+            self._publish_direct(direct, secs, nsecs, state)
+            return
         if self._fast_path:
             self._wrench.wire = (secs, nsecs, state.wrench)
             self._wrench_pub.publish(self._wrench)
@@ -274,6 +332,18 @@ class StatePublisher:
         joints.effort = state.tau.tolist()
         self._state_pub.publish(joints)
         self._clock_pub.publish(self._clock)
+
+    def _publish_direct(
+        self, topics: tuple[_DirectTopic, _DirectTopic, _DirectTopic], secs: int, nsecs: int, state: SimState
+    ) -> None:
+        """The three frames written to the subscribers' connections, in ``publish``'s order (none once shutting down, as rospy)."""
+        if rospy.is_shutdown():
+            return
+        wrench, joints, clock = topics
+        wrench.write(self._wrench_frames.frame(wrench.next_seq(), secs, nsecs, state.wrench))
+        joints.write(self._state_frames.frame(joints.next_seq(), secs, nsecs, state.q, state.qd, state.tau))
+        clock.next_seq()
+        clock.write(ros_wire.clock_frame(secs, nsecs))
 
 
 class SimulatorNode:

@@ -13,6 +13,7 @@ import pytest
 genpy = pytest.importorskip("genpy")
 sensor_msgs = pytest.importorskip("sensor_msgs.msg")
 geometry_msgs = pytest.importorskip("geometry_msgs.msg")
+rospy_msg = pytest.importorskip("rospy.msg")
 
 from ros_impedance_controller import ros_wire  # noqa: E402
 
@@ -120,6 +121,43 @@ def test_wrenches_decode_as_genpy_reads_them() -> None:
         assert (secs, nsecs) == (expected.header.stamp.secs, expected.header.stamp.nsecs)
         f, t = expected.wrench.force, expected.wrench.torque
         assert struct.pack("<6d", *decoded) == struct.pack("<6d", f.x, f.y, f.z, t.x, t.y, t.z)
+
+
+def _rospy_frame(seq: int, message: object) -> bytes:
+    """What rospy writes on a connection: ``rospy.msg.serialize_message`` (length prefix, the header's seq)."""
+    buff = io.BytesIO()
+    rospy_msg.serialize_message(buff, seq, message)
+    return buff.getvalue()
+
+
+def test_frames_are_what_rospy_writes_on_a_connection() -> None:
+    rng = random.Random(23)
+    clock_msgs = pytest.importorskip("rosgraph_msgs.msg")
+    for _ in range(1000):
+        names = ["".join(rng.choice(ALPHABET) for _ in range(rng.randint(0, 30))) for _ in range(rng.randint(0, 9))]
+        n = len(names)
+        seq, secs, nsecs = rng.randrange(2**32), rng.randrange(2**32), rng.randrange(10**9)
+        values = [np.array([_random_float(rng) for _ in range(n)]) for _ in range(3)]
+        state = sensor_msgs.JointState(name=names, position=values[0].tolist(), velocity=values[1].tolist())
+        state.effort = values[2].tolist()
+        state.header.stamp = genpy.Time(secs, nsecs)
+        assert ros_wire.JointStateFrames(names).frame(seq, secs, nsecs, *values) == _rospy_frame(seq, state)
+        frame_id = "".join(rng.choice(ALPHABET) for _ in range(rng.randint(0, 20)))
+        wrench = np.array([_random_float(rng) for _ in range(6)])
+        message = geometry_msgs.WrenchStamped()
+        message.header.stamp, message.header.frame_id = genpy.Time(secs, nsecs), frame_id
+        force, torque = message.wrench.force, message.wrench.torque
+        force.x, force.y, force.z, torque.x, torque.y, torque.z = wrench.tolist()
+        assert ros_wire.WrenchStampedFrames(frame_id).frame(seq, secs, nsecs, wrench) == _rospy_frame(seq, message)
+        clock = clock_msgs.Clock(clock=genpy.Time(secs, nsecs))
+        assert ros_wire.clock_frame(secs, nsecs) == _rospy_frame(seq, clock)
+
+
+def test_a_frame_of_the_wrong_size_is_refused() -> None:
+    with pytest.raises(ValueError, match="3 joints, got 3, 2 and 3 values"):
+        ros_wire.JointStateFrames(["a", "b", "c"]).frame(1, 0, 0, np.zeros(3), np.zeros(2), np.zeros(3))
+    with pytest.raises(ValueError, match="6 values, got 5"):
+        ros_wire.WrenchStampedFrames("world").frame(1, 0, 0, np.zeros(5))
 
 
 def test_malformed_bytes_are_refused_with_a_wire_error() -> None:

@@ -177,3 +177,106 @@ def test_published_states_are_genpys_bytes(node_module: object, monkeypatch: pyt
     assert set(wires[True].sent) == {"/clock", "/ur5/wrench", "/ur5/joint_states"}
     for topic, sent in wires[False].sent.items():
         assert len(sent) == 500 and wires[True].sent[topic] == sent, topic
+
+
+class _Connection:
+    """A subscriber's TCPROS connection as the publishers write it: the frames it received."""
+
+    def __init__(self, fails: bool = False) -> None:
+        self.frames: list[bytes] = []
+        self.fails = fails
+        self.closed = False
+
+    def write_data(self, data: bytes) -> None:
+        if self.fails:
+            raise rospy.exceptions.TransportTerminated("connection closed")
+        self.frames.append(data)
+
+    def close(self) -> None:
+        self.closed = True
+
+
+class _RospyTopic:
+    """rospy's Publisher and its implementation as far as the node uses them: the numbering, the connections."""
+
+    def __init__(self, topic: str, message_class: type, listener: object = None) -> None:
+        self.impl = self
+        self.seq = 0
+        self.connections = [_Connection()]
+
+    def publish(self, message: object) -> None:
+        self.seq += 1
+        buff = io.BytesIO()
+        rospy.msg.serialize_message(buff, self.seq, message)
+        for connection in self.connections:
+            connection.write_data(buff.getvalue())
+
+
+def _random_state(rng: random.Random) -> SimState:
+    return SimState(
+        time=rng.uniform(0.0, 4e3),
+        q=np.array([_value(rng) for _ in JOINTS]),
+        qd=np.array([_value(rng) for _ in JOINTS]),
+        tau=np.array([_value(rng) for _ in JOINTS]),
+        wrench=np.array([_value(rng) for _ in range(6)]),
+    )
+
+
+def test_states_written_to_the_connections_are_rospys_frames(
+    node_module: object, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The fast path writes each subscriber's connection itself: the frames rospy writes, numbered as rospy does."""
+    monkeypatch.setattr(node_module, "_publisher", _RospyTopic)
+    monkeypatch.setattr(rospy, "is_shutdown", lambda: False)
+    rng = random.Random(2022)
+    publishers = {
+        fast: node_module.StatePublisher("ur5", tuple(JOINTS), None, fast_path=fast) for fast in (True, False)
+    }
+    assert publishers[True]._direct is not None and publishers[False]._direct is None
+    for step in range(300):
+        state = _random_state(rng)
+        for publisher in publishers.values():
+            if step == 10:  # a greeting, through rospy's publish, counts in the same numbering
+                publisher._state_pub.publish(sensor_msgs.JointState(name=list(JOINTS)))
+            publisher.publish(state)
+    for name in ("_wrench_pub", "_state_pub", "_clock_pub"):
+        fast, plain = (getattr(publishers[path], name) for path in (True, False))
+        assert fast.seq == plain.seq == (301 if name == "_state_pub" else 300)
+        assert fast.connections[0].frames == plain.connections[0].frames, name
+
+
+def test_a_connection_that_fails_is_closed_and_the_others_still_get_the_state(
+    node_module: object, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr(node_module, "_publisher", _RospyTopic)
+    monkeypatch.setattr(rospy, "is_shutdown", lambda: False)
+    publisher = node_module.StatePublisher("ur5", tuple(JOINTS), None, fast_path=True)
+    broken, good = _Connection(fails=True), _Connection()
+    publisher._state_pub.connections = [broken, good]
+    publisher.publish(_random_state(random.Random(3)))
+    assert broken.closed and len(good.frames) == 1 and not good.closed
+
+
+def test_without_rospys_numbering_the_fast_path_publishes_through_rospy(
+    node_module: object, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A rospy whose publisher lacks ``seq`` (or ``connections``): rospy's publish, the same frames."""
+
+    class _OtherRospy(_RospyTopic):
+        def __init__(self, *args: object) -> None:
+            super().__init__(*args)
+            self.impl = None
+
+    monkeypatch.setattr(rospy, "is_shutdown", lambda: False)
+    frames = {}
+    for kind in (_RospyTopic, _OtherRospy):
+        monkeypatch.setattr(node_module, "_publisher", kind)
+        publisher = node_module.StatePublisher("ur5", tuple(JOINTS), None, fast_path=True)
+        assert (publisher._direct is None) == (kind is _OtherRospy)
+        rng = random.Random(5)
+        for _ in range(20):
+            publisher.publish(_random_state(rng))
+        frames[kind] = [
+            getattr(publisher, name).connections[0].frames for name in ("_wrench_pub", "_state_pub", "_clock_pub")
+        ]
+    assert frames[_RospyTopic] == frames[_OtherRospy]

@@ -10,6 +10,11 @@ every string and array preceded by its uint32 length in bytes or elements):
   float64[] velocity, float64[] effort.
 - ``geometry_msgs/WrenchStamped``: Header, then force x, y, z and torque
   x, y, z (six float64).
+- ``rosgraph_msgs/Clock``: uint32 secs, uint32 nsecs.
+
+On a TCPROS connection each message goes after its uint32 length in bytes:
+the ``*Frames`` classes write that frame whole, for a publisher that writes
+its connections itself (the simulator node).
 
 Both ends of the lab's loop use it: the lab's ``RosTransport`` and the
 simulator node, each behind its ``/ros_transport/fast_path`` switch.
@@ -36,6 +41,10 @@ _WRENCH = struct.Struct("<6d")
 NO_NAMES = UINT32.pack(0)
 #: An empty string (the command's frame_id).
 _EMPTY_STRING = UINT32.pack(0)
+#: float64 in ROS's byte order.
+_FLOAT64_LE = np.dtype("<f8")
+#: A TCPROS frame of rosgraph_msgs/Clock: length 8, secs, nsecs.
+_CLOCK_FRAME = struct.Struct("<3I")
 
 
 class WireError(ValueError):
@@ -211,3 +220,66 @@ def encode_wrench_stamped(seq: int, secs: int, nsecs: int, frame_id: str, values
     """A geometry_msgs/WrenchStamped as genpy serialises it; ``values``: force x, y, z then torque x, y, z."""
     frame = frame_id.encode("utf-8")
     return b"".join((_STAMP.pack(seq, secs, nsecs), UINT32.pack(len(frame)), frame, _WRENCH.pack(*values)))
+
+
+def _float64_bytes(values: np.ndarray) -> bytes:
+    return np.ascontiguousarray(values, dtype=_FLOAT64_LE).tobytes()
+
+
+class JointStateFrames:
+    """TCPROS frames of sensor_msgs/JointState with fixed joint names: empty frame_id, one value per joint.
+
+    ``frame(...)`` gives the uint32 length and then the bytes genpy
+    serialises (as rospy writes them on a connection).
+    """
+
+    def __init__(self, names: Sequence[str]) -> None:
+        encoded = encode_names(names)
+        self._count = len(names)
+        # Length, seq, secs, nsecs, the empty frame_id (its length 0), the names, the count of positions.
+        self._head = struct.Struct(f"<5I{len(encoded)}sI")
+        self._length = self._head.size - 4 + 3 * 8 * self._count + 2 * 4
+        self._names = encoded
+        self._count_field = UINT32.pack(self._count)
+
+    def frame(
+        self, seq: int, secs: int, nsecs: int, position: np.ndarray, velocity: np.ndarray, effort: np.ndarray
+    ) -> bytes:
+        """The frame of one message; the three float64 vectors have one value per joint (else ValueError)."""
+        count = self._count
+        if not len(position) == len(velocity) == len(effort) == count:
+            raise ValueError(
+                f"a joint state of {count} joints, got {len(position)}, {len(velocity)} and {len(effort)} values"
+            )
+        return b"".join(
+            (
+                self._head.pack(self._length, seq, secs, nsecs, 0, self._names, count),
+                _float64_bytes(position),
+                self._count_field,
+                _float64_bytes(velocity),
+                self._count_field,
+                _float64_bytes(effort),
+            )
+        )
+
+
+class WrenchStampedFrames:
+    """TCPROS frames of geometry_msgs/WrenchStamped with a fixed frame_id (length, then genpy's bytes)."""
+
+    def __init__(self, frame_id: str) -> None:
+        encoded = frame_id.encode("utf-8")
+        self._head = struct.Struct(f"<5I{len(encoded)}s")
+        self._length = self._head.size - 4 + _WRENCH.size
+        self._frame_id = encoded
+
+    def frame(self, seq: int, secs: int, nsecs: int, values: np.ndarray) -> bytes:
+        """The frame of one message; ``values``: six float64, force x, y, z then torque x, y, z (else ValueError)."""
+        if len(values) != 6:
+            raise ValueError(f"a wrench has 6 values, got {len(values)}")
+        head = self._head.pack(self._length, seq, secs, nsecs, len(self._frame_id), self._frame_id)
+        return head + _float64_bytes(values)
+
+
+def clock_frame(secs: int, nsecs: int) -> bytes:
+    """The TCPROS frame of a rosgraph_msgs/Clock (length, then genpy's bytes)."""
+    return _CLOCK_FRAME.pack(8, secs, nsecs)
