@@ -32,8 +32,8 @@ when no valid command came for ``~command_timeout`` s the arm is held where
 it is, gravity-compensated, until commands come back.
 Private parameters: ``ros_impedance_controller.node_config.PARAMETERS``.
 With ``/ros_transport/fast_path`` (global, default true; the lab's
-transport reads it too) /command is read, and the wrench and joint state
-written, in their wire format (``ros_wire``) instead of through genpy's
+transport reads it too) /command is read, and the wrench, joint state and
+/clock written, in their wire format (``ros_wire``) instead of through genpy's
 message objects, and the three states go straight to the subscribers'
 connections: the same numbers to ``CommandSource``, the same bytes on the
 wire, bit for bit (tests/unit/test_sim_wire.py).
@@ -181,16 +181,21 @@ class _DirectTopic:
             return None
         return cls(impl)
 
-    def next_seq(self) -> int:
-        """Count one more message on the topic (rospy's numbering); its header seq."""
-        self._impl.seq += 1
-        return int(self._impl.seq)
+    def publish(self, frame: Callable[[int], bytes]) -> None:
+        """``frame(seq)`` (length prefix and message) to every subscriber, numbered as rospy numbers them.
 
-    def write(self, frame: bytes) -> None:
-        """``frame`` (length prefix and message) to every subscriber; one that fails is closed, as rospy does."""
-        for connection in self._impl.connections:
+        As rospy: with no subscriber nothing is counted (nor built); a
+        connection that fails is closed.
+        """
+        impl = self._impl
+        connections = impl.connections
+        if not connections:
+            return
+        impl.seq += 1
+        data = frame(impl.seq)
+        for connection in connections:
             try:
-                connection.write_data(frame)
+                connection.write_data(data)
             except (rospy.exceptions.TransportException, OSError) as exc:
                 rospy.logdebug(f"closing the connection to {getattr(connection, 'endpoint_id', '?')}: {exc}")
                 connection.close()
@@ -340,10 +345,9 @@ class StatePublisher:
         if rospy.is_shutdown():
             return
         wrench, joints, clock = topics
-        wrench.write(self._wrench_frames.frame(wrench.next_seq(), secs, nsecs, state.wrench))
-        joints.write(self._state_frames.frame(joints.next_seq(), secs, nsecs, state.q, state.qd, state.tau))
-        clock.next_seq()
-        clock.write(ros_wire.clock_frame(secs, nsecs))
+        wrench.publish(lambda seq: self._wrench_frames.frame(seq, secs, nsecs, state.wrench))
+        joints.publish(lambda seq: self._state_frames.frame(seq, secs, nsecs, state.q, state.qd, state.tau))
+        clock.publish(lambda seq: ros_wire.clock_frame(secs, nsecs))
 
 
 class SimulatorNode:

@@ -205,6 +205,8 @@ class _RospyTopic:
         self.connections = [_Connection()]
 
     def publish(self, message: object) -> None:
+        if not self.connections:  # rospy neither counts nor writes a message nobody subscribes to
+            return
         self.seq += 1
         buff = io.BytesIO()
         rospy.msg.serialize_message(buff, self.seq, message)
@@ -233,15 +235,18 @@ def test_states_written_to_the_connections_are_rospys_frames(
         fast: node_module.StatePublisher("ur5", tuple(JOINTS), None, fast_path=fast) for fast in (True, False)
     }
     assert publishers[True]._direct is not None and publishers[False]._direct is None
+    subscribers = {path: publisher._clock_pub.connections.pop() for path, publisher in publishers.items()}
     for step in range(300):
         state = _random_state(rng)
-        for publisher in publishers.values():
+        for path, publisher in publishers.items():
             if step == 10:  # a greeting, through rospy's publish, counts in the same numbering
                 publisher._state_pub.publish(sensor_msgs.JointState(name=list(JOINTS)))
+            if step == 20:  # /clock's first subscriber: the steps before were not counted
+                publisher._clock_pub.connections.append(subscribers[path])
             publisher.publish(state)
     for name in ("_wrench_pub", "_state_pub", "_clock_pub"):
         fast, plain = (getattr(publishers[path], name) for path in (True, False))
-        assert fast.seq == plain.seq == (301 if name == "_state_pub" else 300)
+        assert fast.seq == plain.seq == {"_state_pub": 301, "_clock_pub": 280}.get(name, 300)
         assert fast.connections[0].frames == plain.connections[0].frames, name
 
 
