@@ -31,6 +31,7 @@
   <arg name="robot_name" default="ur5"/>
   <arg name="required" default="true" doc="the launch ends when the lab node ends (at a normal end, quietly)"/>
   <arg name="fast_path" default="true" doc="false: the lab's messages through genpy and rospy's threads (the reference path)"/>
+  <arg name="cpu" default="" doc="CPU number: the simulator and the lab node both run on it (Linux; empty: the kernel places them)"/>
   <arg name="duration" default=""/>
   <arg name="homing_velocity" default=""/>
   <arg name="amplitude" default=""/>
@@ -73,13 +74,14 @@
 
   <arg name="_control_type" value="$(eval arg('control_type') or ('torque' if str(arg('exercise')) == '3' else 'position'))"/>
   <arg name="_world" value="$(eval arg('world') or ('tavolo_obstacles' if str(arg('exercise')) == '3' else 'tavolo'))"/>
+  <arg name="_cpu_prefix" value="$(eval 'taskset -c ' + str(arg('cpu')) if str(arg('cpu')) != '' else '')"/>
   <arg name="_payload_mass" value="$(eval arg('payload_mass') or ('1.5' if str(arg('exercise')) == '2.5' else '0.0'))"/>
   <arg name="_default_results" value="$(eval dirname().rsplit('/', 1)[0] + '/results/L8_' + str(arg('exercise')))"/>
   <!-- Nodes run in ROS_HOME: a relative results_dir is taken from where roslaunch was started. -->
   <arg name="_results_dir" value="$(eval (arg('results_dir') if arg('results_dir').startswith('/') else env('PWD') + '/' + arg('results_dir')) if arg('results_dir') else arg('_default_results'))"/>
 
   <!-- Checked before any node starts: a bad value makes roslaunch exit non-zero with the reason. -->
-  <param name="L8_admittance/checked_config" command="python3 -m lab_exercises.L8_check_config 'exercise=$(arg exercise)' 'control_type=$(arg _control_type)' 'payload_mass=$(arg _payload_mass)' 'duration=$(arg duration)' 'homing_velocity=$(arg homing_velocity)' 'amplitude=$(arg amplitude)' 'frequency=$(arg frequency)' 'ee_reference=$(arg ee_reference)' 'ee_orient_reference=$(arg ee_orient_reference)' 'poly_type=$(arg poly_type)' 'poly_duration=$(arg poly_duration)' 'poly_orientation=$(arg poly_orientation)' 'Kx=$(arg Kx)' 'Dx=$(arg Dx)' 'max_displacement=$(arg max_displacement)' 'push_force=$(arg push_force)' 'push_time=$(arg push_time)' 'push_duration=$(arg push_duration)' 'payload_process_noise=$(arg payload_process_noise)' 'payload_measurement_noise=$(arg payload_measurement_noise)' 'payload_settle_time=$(arg payload_settle_time)' 'des_ee_goal=$(arg des_ee_goal)' 'k_a=$(arg k_a)' 'd_attr=$(arg d_attr)' 'k_r=$(arg k_r)' 'd_0=$(arg d_0)' 'planner_damping=$(arg planner_damping)' 'publish_decimation=$(arg publish_decimation)' 'dt=$(arg dt)' 'kp=$(arg kp)' 'kd=$(arg kd)' 'ki=$(arg ki)' 'q_0=$(arg q_0)' 'real_robot=$(arg real_robot)' 'buffer_size=$(arg buffer_size)' 'driver_timeout=$(arg driver_timeout)' 'zero_ftsensor=$(arg zero_ftsensor)' 'real_robot_max_joint_speed=$(arg real_robot_max_joint_speed)' 'real_robot_homing_velocity=$(arg real_robot_homing_velocity)'"/>
+  <param name="L8_admittance/checked_config" command="python3 -m lab_exercises.L8_check_config 'exercise=$(arg exercise)' 'control_type=$(arg _control_type)' 'payload_mass=$(arg _payload_mass)' 'duration=$(arg duration)' 'homing_velocity=$(arg homing_velocity)' 'amplitude=$(arg amplitude)' 'frequency=$(arg frequency)' 'ee_reference=$(arg ee_reference)' 'ee_orient_reference=$(arg ee_orient_reference)' 'poly_type=$(arg poly_type)' 'poly_duration=$(arg poly_duration)' 'poly_orientation=$(arg poly_orientation)' 'Kx=$(arg Kx)' 'Dx=$(arg Dx)' 'max_displacement=$(arg max_displacement)' 'push_force=$(arg push_force)' 'push_time=$(arg push_time)' 'push_duration=$(arg push_duration)' 'payload_process_noise=$(arg payload_process_noise)' 'payload_measurement_noise=$(arg payload_measurement_noise)' 'payload_settle_time=$(arg payload_settle_time)' 'des_ee_goal=$(arg des_ee_goal)' 'k_a=$(arg k_a)' 'd_attr=$(arg d_attr)' 'k_r=$(arg k_r)' 'd_0=$(arg d_0)' 'planner_damping=$(arg planner_damping)' 'publish_decimation=$(arg publish_decimation)' 'dt=$(arg dt)' 'kp=$(arg kp)' 'kd=$(arg kd)' 'ki=$(arg ki)' 'q_0=$(arg q_0)' 'real_robot=$(arg real_robot)' 'buffer_size=$(arg buffer_size)' 'driver_timeout=$(arg driver_timeout)' 'zero_ftsensor=$(arg zero_ftsensor)' 'real_robot_max_joint_speed=$(arg real_robot_max_joint_speed)' 'real_robot_homing_velocity=$(arg real_robot_homing_velocity)' 'cpu=$(arg cpu)'"/>
 
   <!-- real_robot: a real arm's driver stamps with the wall clock; the emulated one (sim_driver:=ur) publishes /clock -->
   <arg name="_real" value="$(eval arg('real_robot') in (True, 1, 'true', 'True'))"/>
@@ -104,6 +106,7 @@
     <arg name="video_fps" value="$(arg video_fps)"/>
     <arg name="video_size" value="$(arg video_size)"/>
     <arg name="results_dir" value="$(arg _results_dir)"/>
+    <arg name="cpu" value="$(arg cpu)"/>
   </include>
   <include if="$(arg _emulated_driver)" file="$(dirname)/ros_impedance_controller_ur5.launch">
     <arg name="driver" value="ur"/>
@@ -115,6 +118,7 @@
     <arg name="robot_name" value="$(arg robot_name)"/>
     <arg name="protective_stop_force" value="$(arg protective_stop_force)"/>
     <arg name="ft_bias" value="$(arg ft_bias)"/>
+    <arg name="cpu" value="$(arg cpu)"/>
   </include>
   <include if="$(eval arg('viewer') != '' and not arg('sim'))" file="$(dirname)/L8_viewer.launch">
     <arg name="viewer" value="$(arg viewer)"/>
@@ -126,7 +130,7 @@
   </include>
 
   <node name="L8_admittance" pkg="robot_control" type="L8_admittance.py" output="screen" required="$(arg required)"
-        clear_params="true">
+        clear_params="true" launch-prefix="$(arg _cpu_prefix)">
     <param name="start_simulator" value="false"/>
     <param name="end_launch" value="$(arg required)"/>
     <param name="exercise" type="str" value="$(arg exercise)"/>

@@ -46,12 +46,18 @@
   <arg name="ft_noise" default="[0.2, 0.005]" doc="ur: sensor noise standard deviation, N and N m"/>
   <arg name="ft_seed" default="0"/>
   <arg name="protective_stop_force" default="150" doc="ur: tool force of a protective stop, N"/>
+  <!-- a CPU number: the node runs on that CPU only (taskset; L8_admittance.launch puts the lab node on the same one) -->
+  <arg name="cpu" default=""/>
+  <arg name="_cpu_prefix" value="$(eval 'taskset -c ' + str(arg('cpu')) if str(arg('cpu')) != '' else '')"/>
 
   <param name="/use_sim_time" value="true"/>
+  <!-- Checked before any node starts (the value a bad cpu would otherwise give taskset). -->
+  <param if="$(eval arg('cpu') != '')" name="ros_impedance_controller/checked_cpu"
+         command="python3 -m base_controllers.transports.cpu_placement '$(arg cpu)'"/>
 
   <group ns="$(arg robot_name)">
     <node name="$(eval 'ur_hardware_interface' if arg('driver') == 'ur' else 'ros_impedance_controller')" pkg="ros_impedance_controller" type="ros_impedance_controller_node.py"
-          output="screen" required="true">
+          output="screen" required="true" launch-prefix="$(arg _cpu_prefix)">
       <rosparam command="load" file="$(arg gains_file)"/>
       <param name="robot_name" value="$(arg robot_name)"/>
       <param name="urdf_path" value="$(arg urdf_path)"/>

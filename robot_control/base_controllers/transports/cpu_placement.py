@@ -1,0 +1,90 @@
+"""Placing the lockstep pair (simulator node and lab node) on one CPU: the launch argument ``cpu``.
+
+In lockstep the two nodes never run at the same time: the simulator steps
+while the lab waits for the state, the lab computes while the simulator
+waits for the command. Left to the kernel they sit on different CPUs, and
+every hand-over (two a tick) wakes a process on the other CPU, which in a
+virtual machine is an inter-processor interrupt and a halted vCPU coming
+back with cold caches. On one CPU a hand-over is a plain context switch.
+
+``cpu:=N`` starts both nodes under ``taskset -c N`` (launch-prefix: every
+thread, rospy's and PyBullet's, inherits the placement). Empty (the default)
+leaves the placement to the kernel. It is opt-in because a fixed CPU cannot
+move away from other work: another busy process on CPU N, or a second
+launch placed on the same N, halves the pair's share of that CPU while the
+other CPUs may idle (docs/INTERNALS.md, "CPU placement", gives the numbers).
+
+Linux only (``os.sched_getaffinity``); this module is free of rospy. Run as
+``python3 -m base_controllers.transports.cpu_placement VALUE`` it checks a
+value (the simulator's launch does, before any node starts): exit code 2 and
+the reason on standard error when it is refused.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+
+from base_controllers.utils.parameters import ConfigError
+
+#: The launch argument's name, as the messages give it.
+CPU_ARG = "cpu"
+
+
+def usable_cpus() -> set[int]:
+    """The CPUs this process may run on (its affinity: a container's or a cgroup's limit included).
+
+    Raises:
+        ConfigError: not on Linux (no ``os.sched_getaffinity``).
+    """
+    getaffinity = getattr(os, "sched_getaffinity", None)
+    if getaffinity is None:
+        raise ConfigError(f"launch argument '{CPU_ARG}': CPU placement needs Linux (os.sched_getaffinity)")
+    return set(getaffinity(0))
+
+
+def parse_cpu(value: str, usable: set[int] | None = None) -> int | None:
+    """The CPU of launch argument ``cpu`` (``"1"`` -> 1); None for an empty value (the kernel places).
+
+    Args:
+        value: the argument as given (surrounding spaces ignored).
+        usable: the CPUs that may be chosen; None: :func:`usable_cpus`.
+
+    Raises:
+        ConfigError: not a whole number, or a CPU this machine (or this process) cannot use.
+    """
+    text = value.strip()
+    if not text:
+        return None
+    try:
+        cpu = int(text)
+    except ValueError:
+        raise ConfigError(
+            f"launch argument '{CPU_ARG}': {value!r} is not a CPU number (give one of {_listed(usable)}, "
+            "or leave it empty)"
+        ) from None
+    usable = usable_cpus() if usable is None else usable
+    if cpu not in usable:
+        raise ConfigError(f"launch argument '{CPU_ARG}': CPU {cpu} is not available here (usable: {_listed(usable)})")
+    return cpu
+
+
+def _listed(usable: set[int] | None) -> str:
+    cpus = sorted(usable_cpus() if usable is None else usable)
+    return ", ".join(str(cpu) for cpu in cpus)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Check one value of ``cpu``; prints the CPU (nothing when empty), exit code 2 when refused."""
+    args = sys.argv[1:] if argv is None else argv
+    try:
+        cpu = parse_cpu(" ".join(args))
+    except ConfigError as exc:
+        sys.stderr.write(f"\nrefusing to start: {exc}\n\n")
+        return 2
+    sys.stdout.write("" if cpu is None else str(cpu))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

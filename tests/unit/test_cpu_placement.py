@@ -1,0 +1,108 @@
+"""The launch argument ``cpu`` (the CPU of the lockstep pair): its check, and the launch files' use of it."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from base_controllers.transports.cpu_placement import CPU_ARG, main, parse_cpu, usable_cpus
+from base_controllers.utils.parameters import ConfigError
+from lab_exercises import L8_check_config
+
+LAUNCH = Path(__file__).resolve().parents[2] / "launch"
+
+
+def test_empty_leaves_the_placement_to_the_kernel() -> None:
+    assert parse_cpu("", {0, 1}) is None
+    assert parse_cpu("  ", {0, 1}) is None
+
+
+def test_a_usable_cpu_is_taken() -> None:
+    assert parse_cpu("1", {0, 1}) == 1
+    assert parse_cpu(" 0 ", {0, 1}) == 0
+
+
+@pytest.mark.parametrize("value", ["abc", "1.5", "0,1", "0-1", "one", "1e0"])
+def test_a_value_that_is_not_a_cpu_number_is_refused_by_name(value: str) -> None:
+    with pytest.raises(ConfigError, match=rf"launch argument 'cpu': '{value}' is not a CPU number \(give one of 0, 1"):
+        parse_cpu(value, {0, 1})
+
+
+@pytest.mark.parametrize("value", ["2", "-1", "64"])
+def test_a_cpu_this_machine_cannot_use_is_refused_with_the_usable_ones(value: str) -> None:
+    with pytest.raises(
+        ConfigError, match=rf"launch argument 'cpu': CPU {value} is not available here \(usable: 0, 1\)"
+    ):
+        parse_cpu(value, {0, 1})
+
+
+def test_the_usable_cpus_are_this_process_affinity() -> None:
+    assert usable_cpus() == os.sched_getaffinity(0)
+    first = min(usable_cpus())
+    assert parse_cpu(str(first)) == first
+    with pytest.raises(ConfigError, match="not available here"):
+        parse_cpu(str(max(usable_cpus()) + 1))
+
+
+def test_without_linux_affinity_the_argument_is_refused(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delattr(os, "sched_getaffinity")
+    with pytest.raises(ConfigError, match="launch argument 'cpu': CPU placement needs Linux"):
+        parse_cpu("0")
+    assert parse_cpu("") is None  # the default needs nothing
+
+
+def test_the_module_check_prints_the_cpu_or_refuses(capsys: pytest.CaptureFixture[str]) -> None:
+    first = min(usable_cpus())
+    assert main([str(first)]) == 0
+    assert capsys.readouterr().out == str(first)
+    assert main(["x"]) == 2
+    assert "launch argument 'cpu': 'x' is not a CPU number" in capsys.readouterr().err
+
+
+def test_the_lab_launch_check_refuses_a_bad_cpu_and_passes_a_good_one(capsys: pytest.CaptureFixture[str]) -> None:
+    assert L8_check_config.main(["exercise=2.3", "cpu=nope"]) == 2
+    assert "refusing to start: launch argument 'cpu': 'nope' is not a CPU number" in capsys.readouterr().err
+    assert L8_check_config.main(["exercise=2.3", f"cpu={max(usable_cpus()) + 1}"]) == 2
+    assert "not available here" in capsys.readouterr().err
+    # cpu is the launch's own argument: not passed to the lab's parameters (which refuse unknown names)
+    assert L8_check_config.main(["exercise=2.3", f"cpu={min(usable_cpus())}"]) == 0
+    assert L8_check_config.main(["exercise=2.3", "cpu="]) == 0
+
+
+def test_the_simulator_launch_check_runs_as_a_command() -> None:
+    result = subprocess.run(
+        [sys.executable, "-m", "base_controllers.transports.cpu_placement", "9999"],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert result.returncode == 2
+    assert "launch argument 'cpu': CPU 9999 is not available here" in result.stderr
+
+
+def _prefixes(launch: str, *argv: str) -> dict[str, str | None]:
+    """Each node's launch-prefix as roslaunch resolves the file (the argument checks run, no node starts)."""
+    import roslaunch.config
+    import roslaunch.xmlloader
+
+    config = roslaunch.config.ROSLaunchConfig()
+    roslaunch.xmlloader.XmlLoader().load(str(LAUNCH / launch), config, argv=list(argv), verbose=False)
+    return {node.type: node.launch_prefix for node in config.nodes}
+
+
+def test_both_nodes_of_the_pair_start_on_the_cpu_given() -> None:
+    cpu = min(usable_cpus())
+    pair = {"ros_impedance_controller_node.py": f"taskset -c {cpu}", "L8_admittance.py": f"taskset -c {cpu}"}
+    assert _prefixes("L8_admittance.launch", f"{CPU_ARG}:={cpu}") == pair
+    assert _prefixes("L8_admittance.launch") == dict.fromkeys(pair)  # default: no prefix, the kernel places
+
+
+def test_a_bad_cpu_stops_the_simulator_launch_before_any_node() -> None:
+    from roslaunch.xmlloader import XmlParseException
+
+    with pytest.raises(XmlParseException, match="checked_cpu"):
+        _prefixes("ros_impedance_controller_ur5.launch", f"{CPU_ARG}:=x")
