@@ -125,6 +125,71 @@ class _WireCommand(JointState):
         buff.write(ros_wire.encode_joint_state(self.header.seq, secs, nsecs, names, q, qd, tau))
 
 
+#: float64, little-endian, as a dtype object (numpy parses a dtype given as text on every call).
+_FLOAT64 = np.dtype("<f8")
+
+
+class _StateDecoder:
+    """Decodes the joint states of a publisher, reusing the layout of the previous one.
+
+    The simulator sends every state with the same frame_id, joint names and
+    array sizes: the fields sit at the same offsets each time. A message of
+    the learnt length, with the learnt bytes from the frame_id's length to the
+    end of the names and the learnt three array counts, has exactly the learnt
+    layout (nothing else decides it): its stamp and arrays are read at the
+    learnt offsets. Any other goes through ``ros_wire.decode_joint_state``,
+    which checks it (WireError when it is malformed), and its layout is learnt.
+    Both give the same values (tests compare them on random messages).
+    """
+
+    def __init__(self) -> None:
+        self._size = -1
+        self._fixed = b""
+        self._counts_at = 0
+        self._counts = struct.Struct("<")
+        self._expected: tuple[int, ...] = ()
+        self._arrays: tuple[tuple[int, int], ...] = ()
+        self._names = ros_wire.NO_NAMES
+
+    def decode(self, raw: bytes | bytearray) -> ros_wire.JointStateWire:
+        """A serialised sensor_msgs/JointState; its arrays are views into ``raw`` when it is a bytearray (owned)."""
+        data = raw if isinstance(raw, bytearray) else bytearray(raw)
+        if not self._same_layout(data):
+            return self._learn(data)
+        secs, nsecs = ros_wire.header_stamp(data)
+        (n_q, at_q), (n_qd, at_qd), (n_tau, at_tau) = self._arrays
+        return ros_wire.JointStateWire(
+            secs,
+            nsecs,
+            self._names,
+            np.frombuffer(data, _FLOAT64, n_q, at_q),
+            np.frombuffer(data, _FLOAT64, n_qd, at_qd),
+            np.frombuffer(data, _FLOAT64, n_tau, at_tau),
+        )
+
+    def _same_layout(self, data: bytearray) -> bool:
+        return (
+            len(data) == self._size
+            and data.startswith(self._fixed, 12)
+            and self._counts.unpack_from(data, self._counts_at) == self._expected
+        )
+
+    def _learn(self, data: bytearray) -> ros_wire.JointStateWire:
+        """Decode and check ``data`` in full (WireError when malformed); remember where its fields are."""
+        wire = ros_wire.decode_joint_state(data)
+        (frame_length,) = ros_wire.UINT32.unpack_from(data, 12)
+        names_end = 16 + frame_length + len(wire.names)
+        counts = tuple(len(values) for values in (wire.position, wire.velocity, wire.effort))
+        arrays, offset = [], names_end
+        for count in counts:
+            arrays.append((count, offset + 4))
+            offset += 4 + 8 * count
+        self._size, self._fixed, self._counts_at = len(data), bytes(data[12:names_end]), names_end
+        self._counts = struct.Struct("<" + "x".join(f"I{8 * count}" for count in counts[:-1]) + "xI")
+        self._expected, self._arrays, self._names = counts, tuple(arrays), wire.names
+        return wire
+
+
 class _DirectConnection:
     """The TCPROS connection of one subscription, read by the control loop's thread.
 
@@ -241,6 +306,7 @@ class RosTransport(RobotTransport):
         self._wrench_in_step = False
         self._stamp = rospy.Time(0)
         self._stamp_wire = (0, 0)
+        self._decoder = _StateDecoder()
         self._state_direct: _DirectConnection | None = None
         self._wrench_direct: _DirectConnection | None = None
         self._release = TopicsRelease(self._cond)
@@ -331,7 +397,7 @@ class RosTransport(RobotTransport):
     def _decode_state(self, raw: bytes | bytearray) -> JointStateSample | None:
         """A wire-format joint state as a sample, the stamp kept for the next command; None: a repeat."""
         try:
-            wire = ros_wire.decode_joint_state(raw)
+            wire = self._decoder.decode(raw)
             if self._seq and (wire.secs, wire.nsecs) == self._stamp_wire:
                 return None  # the same step again: a simulator repeats its state until the first command
             names = ros_wire.decode_names(wire.names) if self._names != wire.names else None
