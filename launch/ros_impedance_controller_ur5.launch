@@ -46,14 +46,14 @@
   <arg name="ft_noise" default="[0.2, 0.005]" doc="ur: sensor noise standard deviation, N and N m"/>
   <arg name="ft_seed" default="0"/>
   <arg name="protective_stop_force" default="150" doc="ur: tool force of a protective stop, N"/>
-  <!-- a CPU number: the node runs on that CPU only (taskset; L8_admittance.launch puts the lab node on the same one) -->
+  <!-- a CPU number: the node runs on that CPU only (taskset; L8_admittance.launch puts the lab node on the same one); not with gui -->
   <arg name="cpu" default=""/>
   <arg name="_cpu_prefix" value="$(eval 'taskset -c ' + str(arg('cpu')) if str(arg('cpu')) != '' else '')"/>
 
   <param name="/use_sim_time" value="true"/>
   <!-- Checked before any node starts (the value a bad cpu would otherwise give taskset). -->
   <param if="$(eval arg('cpu') != '')" name="ros_impedance_controller/checked_cpu"
-         command="python3 -m base_controllers.transports.cpu_placement '$(arg cpu)'"/>
+         command="python3 -m base_controllers.transports.cpu_placement 'cpu=$(arg cpu)' 'gui=$(arg gui)'"/>
 
   <group ns="$(arg robot_name)">
     <node name="$(eval 'ur_hardware_interface' if arg('driver') == 'ur' else 'ros_impedance_controller')" pkg="ros_impedance_controller" type="ros_impedance_controller_node.py"

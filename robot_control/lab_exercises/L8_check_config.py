@@ -4,15 +4,15 @@
 value stops ``roslaunch`` at once, non-zero, with this message (a required
 node that exits does not change roslaunch's exit code). Prints the checked
 exercise on success; exit code 2 and the reason on standard error otherwise.
-``cpu`` is the launch's own argument (the CPU of the lockstep pair), not a
-parameter of the lab node: it is checked here and not passed on.
+``cpu`` (the CPU of the lockstep pair) and ``gui`` are the launch's own
+arguments, not parameters of the lab node: checked here, not passed on.
 """
 
 from __future__ import annotations
 
 import sys
 
-from base_controllers.transports.cpu_placement import CPU_ARG, parse_cpu
+from base_controllers.transports.cpu_placement import CPU_ARG, check_placement
 from base_controllers.utils.parameters import ConfigError
 from lab_exercises.L8_admittance import load_parameters
 
@@ -32,7 +32,7 @@ def parse_pairs(argv: list[str]) -> dict[str, str]:
 def main(argv: list[str] | None = None) -> int:
     try:
         given = parse_pairs(sys.argv[1:] if argv is None else argv)
-        parse_cpu(given.pop(CPU_ARG, ""))
+        check_placement(given.pop(CPU_ARG, ""), given.pop("gui", ""))
         lab, robot = load_parameters(given.get, set(given))
     except ConfigError as exc:
         sys.stderr.write(f"\nL8_admittance: refusing to start: {exc}\n\n")

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from base_controllers.transports.cpu_placement import CPU_ARG, main, parse_cpu, usable_cpus
+from base_controllers.transports.cpu_placement import CPU_ARG, check_placement, main, parse_cpu, usable_cpus
 from base_controllers.utils.parameters import ConfigError
 from lab_exercises import L8_check_config
 
@@ -57,10 +57,29 @@ def test_without_linux_affinity_the_argument_is_refused(monkeypatch: pytest.Monk
 
 def test_the_module_check_prints_the_cpu_or_refuses(capsys: pytest.CaptureFixture[str]) -> None:
     first = min(usable_cpus())
-    assert main([str(first)]) == 0
+    assert main([f"cpu={first}", "gui=false"]) == 0
     assert capsys.readouterr().out == str(first)
-    assert main(["x"]) == 2
+    assert main(["cpu=", "gui=true"]) == 0
+    assert capsys.readouterr().out == ""
+    assert main(["cpu=x", "gui=false"]) == 2
     assert "launch argument 'cpu': 'x' is not a CPU number" in capsys.readouterr().err
+    assert main([f"cpu={first}", "gui=true"]) == 2
+    assert "refused with gui:=true" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("gui", ["true", "True", "1", "yes"])
+def test_a_cpu_with_the_pybullet_window_is_refused(gui: str) -> None:
+    """The window's thread never waits: on the pair's CPU the lockstep loop ran at 24 ticks/s (608 without cpu)."""
+    first = min(usable_cpus())
+    with pytest.raises(ConfigError, match=rf"launch argument 'cpu': {first} is refused with gui:=true"):
+        check_placement(str(first), gui)
+    assert check_placement("", gui) is None
+
+
+@pytest.mark.parametrize("gui", ["", "false", "0", "False"])
+def test_a_cpu_without_the_window_is_taken(gui: str) -> None:
+    first = min(usable_cpus())
+    assert check_placement(str(first), gui) == first
 
 
 def test_the_lab_launch_check_refuses_a_bad_cpu_and_passes_a_good_one(capsys: pytest.CaptureFixture[str]) -> None:
@@ -70,12 +89,14 @@ def test_the_lab_launch_check_refuses_a_bad_cpu_and_passes_a_good_one(capsys: py
     assert "not available here" in capsys.readouterr().err
     # cpu is the launch's own argument: not passed to the lab's parameters (which refuse unknown names)
     assert L8_check_config.main(["exercise=2.3", f"cpu={min(usable_cpus())}"]) == 0
-    assert L8_check_config.main(["exercise=2.3", "cpu="]) == 0
+    assert L8_check_config.main(["exercise=2.3", "cpu=", "gui=true"]) == 0
+    assert L8_check_config.main(["exercise=2.3", f"cpu={min(usable_cpus())}", "gui=true"]) == 2
+    assert "refused with gui:=true" in capsys.readouterr().err
 
 
 def test_the_simulator_launch_check_runs_as_a_command() -> None:
     result = subprocess.run(
-        [sys.executable, "-m", "base_controllers.transports.cpu_placement", "9999"],
+        [sys.executable, "-m", "base_controllers.transports.cpu_placement", "cpu=9999", "gui=false"],
         capture_output=True,
         text=True,
         check=False,
@@ -106,3 +127,5 @@ def test_a_bad_cpu_stops_the_simulator_launch_before_any_node() -> None:
 
     with pytest.raises(XmlParseException, match="checked_cpu"):
         _prefixes("ros_impedance_controller_ur5.launch", f"{CPU_ARG}:=x")
+    with pytest.raises(XmlParseException, match="checked_cpu"):
+        _prefixes("ros_impedance_controller_ur5.launch", f"{CPU_ARG}:={min(usable_cpus())}", "gui:=true")

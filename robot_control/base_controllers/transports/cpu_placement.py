@@ -11,13 +11,16 @@ back with cold caches. On one CPU a hand-over is a plain context switch.
 thread, rospy's and PyBullet's, inherits the placement). Empty (the default)
 leaves the placement to the kernel. It is opt-in because a fixed CPU cannot
 move away from other work: another busy process on CPU N, or a second
-launch placed on the same N, halves the pair's share of that CPU while the
-other CPUs may idle (docs/INTERNALS.md, "CPU placement", gives the numbers).
+launch placed on the same N, takes its share of that CPU while the other
+CPUs may idle (docs/INTERNALS.md, "CPU placement", gives the numbers). With
+``gui:=true`` it is refused: PyBullet's window thread runs in the simulator's
+process and never waits, so on the pair's CPU it takes the time slices the
+hand-overs need.
 
 Linux only (``os.sched_getaffinity``); this module is free of rospy. Run as
-``python3 -m base_controllers.transports.cpu_placement VALUE`` it checks a
-value (the simulator's launch does, before any node starts): exit code 2 and
-the reason on standard error when it is refused.
+``python3 -m base_controllers.transports.cpu_placement cpu=VALUE gui=VALUE``
+it checks the two arguments (the simulator's launch does, before any node
+starts): exit code 2 and the reason on standard error when they are refused.
 """
 
 from __future__ import annotations
@@ -69,16 +72,32 @@ def parse_cpu(value: str, usable: set[int] | None = None) -> int | None:
     return cpu
 
 
+def check_placement(cpu: str, gui: str = "") -> int | None:
+    """The CPU of the pair (:func:`parse_cpu`), refused with the PyBullet window (``gui`` true, 1, yes).
+
+    Raises:
+        ConfigError: a bad ``cpu``, or a CPU given with the window on.
+    """
+    placed = parse_cpu(cpu)
+    if placed is not None and gui.strip().lower() in ("true", "1", "yes"):
+        raise ConfigError(
+            f"launch argument '{CPU_ARG}': {placed} is refused with gui:=true: PyBullet's window thread runs in "
+            "the simulator's process and would take that CPU from the lockstep pair (24 ticks/s measured against "
+            "608 without cpu); leave cpu empty"
+        )
+    return placed
+
+
 def _listed(usable: set[int] | None) -> str:
     cpus = sorted(usable_cpus() if usable is None else usable)
     return ", ".join(str(cpu) for cpu in cpus)
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Check one value of ``cpu``; prints the CPU (nothing when empty), exit code 2 when refused."""
-    args = sys.argv[1:] if argv is None else argv
+    """Check ``cpu=VALUE gui=VALUE``; prints the CPU (nothing when empty), exit code 2 when refused."""
+    values = dict(word.partition("=")[::2] for word in (sys.argv[1:] if argv is None else argv))
     try:
-        cpu = parse_cpu(" ".join(args))
+        cpu = check_placement(values.get(CPU_ARG, ""), values.get("gui", ""))
     except ConfigError as exc:
         sys.stderr.write(f"\nrefusing to start: {exc}\n\n")
         return 2
