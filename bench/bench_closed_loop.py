@@ -10,12 +10,16 @@ given in ``closed_loop_rtf``'s note (``ceiling``, ``ceiling_ratio``). Its
 ``controller_cpu_us`` is the controller's own work per tick (the run's CPU
 less the simulator's steps): ``closed_loop_rtf``'s ``lab_cpu_ratio`` is the
 lab node's CPU per tick over it. ``closed_loop_plain`` is the closed loop
-with the transport's fast path off (``fast_path:=false``), in the same run.
+with the transport's fast path off (``fast_path:=false``), and
+``closed_loop_one_cpu`` the closed loop with the simulator and the lab node
+both placed on one CPU (``cpu:=N``), in the same run: the runs of the three
+alternate, so that a change of the machine's load falls on all three.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -30,6 +34,8 @@ DURATION = 10.0
 REPEATS = 3
 #: In-process runs take about 2 s each: more of them steady the median on a noisy host.
 IN_PROCESS_REPEATS = 7
+#: The CPU of ``closed_loop_one_cpu``'s pair: the first this process may use.
+ONE_CPU = min(os.sched_getaffinity(0))
 
 
 def _ros_run(results: Path, extra: list[str]) -> dict:
@@ -48,21 +54,28 @@ def _median(values: list[float]) -> float:
     return ordered[len(ordered) // 2]
 
 
-def closed_loop_rows(context: dict, extra: list[str] | None = None, name: str = "closed_loop_rtf") -> list[dict]:
-    """Exercise 2.3 over ROS, median of REPEATS runs.
+def closed_loop_rows(context: dict, variants: dict[str, list[str]]) -> list[dict]:
+    """Exercise 2.3 over ROS, one row per variant (row name -> launch arguments), median of REPEATS runs.
 
-    ``ratio`` is over the lean ping-pong (``transport_bound``); the note also
-    gives the ratio over rospy's queued ping-pong and the lab node's CPU per
-    tick (every thread of the process: the loop and its subscribers).
+    The variants' runs alternate (one of each, REPEATS times). ``ratio`` is
+    over the lean ping-pong (``transport_bound``); the note also gives the
+    ratio over rospy's queued ping-pong and the lab node's CPU per tick (every
+    thread of the process: the loop and its subscribers).
     """
-    rtfs, rates, missed, cpu = [], [], [], []
+    summaries: dict[str, list[dict]] = {name: [] for name in variants}
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(REPEATS):
-            summary = _ros_run(Path(tmp) / f"run{i}", extra or [])
-            rtfs.append(summary["sim_time"] / summary["wall_time"])
-            rates.append(summary["ticks"] / summary["wall_time"])
-            missed.append(summary["missed_ticks"])
-            cpu.append(summary["cpu_time"] / summary["ticks"] * 1e6)
+            for name, extra in variants.items():
+                summaries[name].append(_ros_run(Path(tmp) / f"{name}{i}", extra))
+    return [_closed_loop_row(context, name, runs) for name, runs in summaries.items()]
+
+
+def _closed_loop_row(context: dict, name: str, summaries: list[dict]) -> dict:
+    """The row of one variant from its runs' summaries (see closed_loop_rows)."""
+    rtfs = [summary["sim_time"] / summary["wall_time"] for summary in summaries]
+    rates = [summary["ticks"] / summary["wall_time"] for summary in summaries]
+    missed = [summary["missed_ticks"] for summary in summaries]
+    cpu = [summary["cpu_time"] / summary["ticks"] * 1e6 for summary in summaries]
     bound_row = context.get("transport_bound", {})
     bound, queued = bound_row.get("ours"), bound_row.get("queued_rate")
     rate = _median(rates)
@@ -82,7 +95,7 @@ def closed_loop_rows(context: dict, extra: list[str] | None = None, name: str = 
         "baseline": bound,
         "ratio": rate / bound if bound else None,
         "p99_us": None,
-        "n": REPEATS,
+        "n": len(summaries),
         "rate": rate,
         "missed_ticks": max(missed),
         "lab_cpu_us": lab_cpu,
@@ -101,7 +114,7 @@ def closed_loop_rows(context: dict, extra: list[str] | None = None, name: str = 
             f"{row['ceiling_ratio']:.2f}"
         )
     row["note"] = "; ".join(parts)
-    return [row]
+    return row
 
 
 #: One in-process run of exercise 2.3 in a fresh interpreter (as a student starts it): the bench's own
@@ -171,9 +184,15 @@ def run(context: dict | None = None) -> list[dict]:
     context = dict(context or {})
     in_process = in_process_rows(context)
     context["in_process_rtf"] = in_process[0]
-    fast = closed_loop_rows(context)
-    plain = closed_loop_rows(context, ["fast_path:=false"], name="closed_loop_plain")
-    return fast + plain + in_process + ratio_rows(fast[0], plain[0], in_process[0])
+    fast, one_cpu, plain = closed_loop_rows(
+        context,
+        {"closed_loop_rtf": [], "closed_loop_one_cpu": [f"cpu:={ONE_CPU}"], "closed_loop_plain": ["fast_path:=false"]},
+    )
+    one_cpu["note"] = (
+        f"the pair on CPU {ONE_CPU} (cpu:={ONE_CPU}): {one_cpu['rate'] / fast['rate']:.2f}x the ticks/s and "
+        f"{one_cpu['lab_cpu_us'] / fast['lab_cpu_us']:.2f}x the lab CPU of the kernel's placement; " + one_cpu["note"]
+    )
+    return [fast, one_cpu, plain, *in_process, *ratio_rows(fast, plain, in_process[0])]
 
 
 def ratio_rows(fast: dict, plain: dict, in_process: dict) -> list[dict]:
