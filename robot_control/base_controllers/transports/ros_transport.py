@@ -185,7 +185,8 @@ class _StateDecoder:
             arrays.append((count, offset + 4))
             offset += 4 + 8 * count
         self._size, self._fixed, self._counts_at = len(data), bytes(data[12:names_end]), names_end
-        self._counts = struct.Struct("<" + "x".join(f"I{8 * count}" for count in counts[:-1]) + "xI")
+        # The three counts in one read: each count, then its floats skipped.
+        self._counts = struct.Struct("<" + "".join(f"I{8 * count}x" for count in counts[:-1]) + "I")
         self._expected, self._arrays, self._names = counts, tuple(arrays), wire.names
         return wire
 
