@@ -199,6 +199,8 @@ class BaseControllerFixed:
         self.limiter = SetPointLimiter(speed_limits, SET_POINT_ACCELERATION, self.dt)
         self._nominal_acceleration = np.full(self.model.nv, SET_POINT_ACCELERATION)
         self._effort_limits = np.asarray(self.model.effortLimit, dtype=float)
+        #: Masks of the upper triangle with and without its diagonal (np.triu without building them each time).
+        self._upper = np.triu(np.ones((self.model.nv, self.model.nv)))
         self._strict_upper = np.triu(np.ones((self.model.nv, self.model.nv)), 1)
         if self.transport is None and self.transport_kind == "ros":
             from base_controllers.transports.ros_transport import RosTransport
@@ -400,8 +402,9 @@ class BaseControllerFixed:
         matrix, only its absolute values matter), g(q) and the velocity
         torques C(q, qd) qd (``self.h``).
         """
-        upper = np.abs(pin.crba(self.model, self.data, self.q))  # Pinocchio fills the upper triangle
-        mass = upper + (upper * self._strict_upper).T  # np.triu(upper, 1).T, without building its mask each time
+        # crba fills the upper triangle (Pinocchio 3) or the whole matrix (Pinocchio 4): the upper one, mirrored.
+        crba = np.abs(pin.crba(self.model, self.data, self.q))
+        mass = crba * self._upper + (crba * self._strict_upper).T  # np.triu(crba) + np.triu(crba, 1).T
         return feasible_acceleration(
             mass,
             self.h,

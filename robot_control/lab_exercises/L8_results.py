@@ -152,7 +152,7 @@ def write_plot_files(
     except (Terminated, KeyboardInterrupt) as exc:
         lab.warn(f"plots interrupted ({exc or 'Ctrl-C'}) after {len(written)}: the record is complete")
     except (ImportError, ValueError, RuntimeError, KeyError, OSError) as exc:
-        reason = "SIGTERM" if sigterm.received else "plots not written"
+        reason = "signal" if sigterm.received else "plots not written"
         lab.warn(f"{reason}: {exc}; {len(written)} plots written, the record is complete")
     summary["plots"] = [p.name for p in written]
     write_json_atomic(folder / "summary.json", summary)

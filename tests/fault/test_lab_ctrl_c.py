@@ -152,15 +152,45 @@ def _short_run(tmp_path: Path):
     return controller, summary, tmp_path
 
 
-@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "second Ctrl-C"])
-def test_a_signal_during_the_plots_keeps_the_record_and_the_plots_done(tmp_path: Path, monkeypatch, signum) -> None:
+def _swallowing_sigint(signum: int, frame) -> None:
+    """As rospy's SIGINT handler in a node: its shutdown, then Python's handler with the KeyboardInterrupt swallowed."""
+    try:
+        signal.default_int_handler(signum, frame)
+    except KeyboardInterrupt:
+        pass
+
+
+@pytest.mark.parametrize(
+    ("signum", "sigint_handler"),
+    [
+        (signal.SIGTERM, signal.default_int_handler),
+        (signal.SIGINT, signal.default_int_handler),
+        (signal.SIGINT, _swallowing_sigint),
+    ],
+    ids=["SIGTERM", "second Ctrl-C", "second Ctrl-C under rospy's handler"],
+)
+def test_a_signal_during_the_plots_keeps_the_record_and_the_plots_done(
+    tmp_path: Path, monkeypatch, signum, sigint_handler
+) -> None:
     """The signal arrives while the second plot is drawn (sent by the plot itself: the same moment every time).
 
     The record written before the plots is complete, the first plot is
     listed and whole, the second left no file, the others were not started.
+    The SIGINT handler in force is set by the test (a worker's may be any
+    earlier test's): Python's own, or one that swallows KeyboardInterrupt as
+    rospy's does in the lab node.
     """
     import lab_exercises.L8_plots as plots
 
+    previous = signal.signal(signal.SIGINT, sigint_handler)
+    try:
+        _signal_during_the_plots(tmp_path, monkeypatch, signum, plots)
+        assert signal.getsignal(signal.SIGINT) is sigint_handler, "the SIGINT handler of the plots stays in force"
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _signal_during_the_plots(tmp_path: Path, monkeypatch, signum: int, plots) -> None:
     controller, summary, folder = _short_run(tmp_path)
     ticks = len(controller.log)
     draw = plots.plotJoint

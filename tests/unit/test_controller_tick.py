@@ -34,21 +34,33 @@ def _states(n: int = 20):
         yield rng.uniform(-np.pi, np.pi, 6), rng.uniform(-2.0, 2.0, 6)
 
 
+def _mass_by_columns(model: pin.Model, q: np.ndarray) -> np.ndarray:
+    """M(q) column by column from inverse dynamics: M e_i = rnea(q, 0, e_i) - g(q) (independent of crba)."""
+    data = model.createData()
+    gravity = pin.rnea(model, data, q, np.zeros(model.nv), np.zeros(model.nv))
+    return np.column_stack([pin.rnea(model, data, q, np.zeros(model.nv), e) - gravity for e in np.eye(model.nv)])
+
+
 def test_feasible_acceleration_is_the_plain_formula(controller) -> None:
-    """|M| mirrored from its upper triangle with np.triu, the bias h = nle(q, qd): the same bounds."""
+    """The whole |M(q)| (from inverse dynamics, not crba) and the bias h = nle(q, qd): the same bounds.
+
+    Pinocchio 4's crba fills the whole matrix, Pinocchio 3's the upper
+    triangle: a mirror of the upper triangle is right for both, a sum of the
+    matrix and its mirrored strict upper triangle doubles the lower terms on 4.
+    """
     for q, qd in _states():
         controller.q, controller.qd = q, qd
         controller.updateKinematicsDynamics()
-        upper = np.abs(pin.crba(controller.model, controller.model.createData(), q))
+        mass = np.abs(_mass_by_columns(controller.model, q))
         plain = feasible_acceleration(
-            upper + np.triu(upper, 1).T,
+            mass,
             pin.nonLinearEffects(controller.model, controller.model.createData(), q, qd),
             np.asarray(controller.model.effortLimit, dtype=float),
             np.full(6, SET_POINT_ACCELERATION),
             SET_POINT_EFFORT_SHARE,
             SET_POINT_ACCELERATION_FLOOR,
         )
-        np.testing.assert_array_equal(controller.feasible_set_point_acceleration(), plain)
+        np.testing.assert_allclose(controller.feasible_set_point_acceleration(), plain, rtol=1e-12, atol=0.0)
 
 
 def test_kinematics_read_late_are_those_of_the_update(controller) -> None:

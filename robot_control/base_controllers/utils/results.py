@@ -65,48 +65,56 @@ def write_signals_atomic(path: Path, signals: dict[str, np.ndarray]) -> Path:
 
 
 class Terminated(BaseException):
-    """SIGTERM during ``SigtermWatch.interruptible`` (a BaseException, as KeyboardInterrupt: nothing swallows it)."""
+    """A SIGTERM or SIGINT during ``SigtermWatch.interruptible`` (a BaseException, as KeyboardInterrupt: nothing swallows it)."""
+
+
+#: The signals that end the plots: roslaunch's SIGTERM (15 s after Ctrl-C) and a second Ctrl-C.
+WATCHED_SIGNALS = (signal.SIGTERM, signal.SIGINT)
 
 
 class SigtermWatch:
-    """Notes a SIGTERM (after the handler in force, e.g. rospy's, ran) and turns it into ``Terminated`` where asked.
+    """Notes a SIGTERM or SIGINT (after the handler in force, e.g. rospy's, ran) and turns it into ``Terminated`` where asked.
 
-    ``received`` tells whether one came while the watch was on; inside
-    ``interruptible()`` a SIGTERM raises ``Terminated`` at once, and entering
-    it after one came raises it too. Only the main thread gets signals: in
-    another thread the watch does nothing.
+    The watch is on once the run is over, while its results are written: a
+    SIGINT then is a second Ctrl-C (rospy's own handler swallows the
+    KeyboardInterrupt of every SIGINT, so without the watch it would not stop
+    the plots). Python's default SIGINT handler is not chained: it would raise
+    KeyboardInterrupt in the middle of the record. ``received`` tells whether
+    a signal came while the watch was on; inside ``interruptible()`` one
+    raises ``Terminated`` at once, and entering it after one came raises it
+    too. Only the main thread gets signals: in another thread the watch does
+    nothing.
     """
 
     def __init__(self) -> None:
         self.received = False
         self._raise = False
-        self._previous: Any = None
-        self._installed = False
+        self._previous: dict[int, Any] = {}
 
-    def _on_sigterm(self, signum: int, frame: Any) -> None:
-        if callable(self._previous):
-            self._previous(signum, frame)
+    def _on_signal(self, signum: int, frame: Any) -> None:
+        previous = self._previous.get(signum)
+        if callable(previous) and previous is not signal.default_int_handler:
+            previous(signum, frame)
         self.received = True
         if self._raise:
             raise Terminated(f"signal {signum}")
 
     def __enter__(self) -> SigtermWatch:
         if threading.current_thread() is threading.main_thread():
-            self._previous = signal.getsignal(signal.SIGTERM)
-            signal.signal(signal.SIGTERM, self._on_sigterm)
-            self._installed = True
+            for signum in WATCHED_SIGNALS:
+                self._previous[signum] = signal.signal(signum, self._on_signal)
         return self
 
     def __exit__(self, *exc_info: object) -> None:
-        if self._installed:
-            signal.signal(signal.SIGTERM, self._previous if self._previous is not None else signal.SIG_DFL)
-            self._installed = False
+        for signum, previous in self._previous.items():
+            signal.signal(signum, previous if previous is not None else signal.SIG_DFL)
+        self._previous = {}
 
     @contextmanager
     def interruptible(self) -> Iterator[None]:
-        """A block that a SIGTERM ends at once (``Terminated``); one that came before ends it before it starts."""
+        """A block that a watched signal ends at once (``Terminated``); one that came before ends it before it starts."""
         if self.received:
-            raise Terminated("SIGTERM before")
+            raise Terminated("a signal before")
         self._raise = True
         try:
             yield
