@@ -11,15 +11,17 @@ given in ``closed_loop_rtf``'s note (``ceiling``, ``ceiling_ratio``). Its
 less the simulator's steps): ``closed_loop_rtf``'s ``lab_cpu_ratio`` is the
 lab node's CPU per tick over it. ``closed_loop_plain`` is the closed loop
 with the transport's fast path off (``fast_path:=false``), and
-``closed_loop_one_cpu`` the closed loop with the simulator and the lab node
-both placed on one CPU (``cpu:=N``), in the same run: the runs of the three
-alternate, so that a change of the machine's load falls on all three.
+``closed_loop_kernel`` the closed loop with the pair's placement left to the
+kernel (``cpu:=none``; the default, ``cpu:=auto``, places the simulator and
+the lab node on one CPU), in the same run: the runs of the three alternate,
+so that a change of the machine's load falls on all three. Each note says in
+how many runs the pair was placed on one CPU (the lab node's log).
 """
 
 from __future__ import annotations
 
 import json
-import os
+import re
 import subprocess
 import sys
 import tempfile
@@ -34,8 +36,9 @@ DURATION = 10.0
 REPEATS = 3
 #: In-process runs take about 2 s each: more of them steady the median on a noisy host.
 IN_PROCESS_REPEATS = 7
-#: The CPU of ``closed_loop_one_cpu``'s pair: the first this process may use.
-ONE_CPU = min(os.sched_getaffinity(0))
+#: The lab node's log lines of cpu:=auto: the pair placed, and the pair leaving its CPU to other work.
+_PLACED = re.compile(r"lockstep pair on CPU (\d+)")
+_LEFT = "the lockstep pair leaves it"
 
 
 def _ros_run(results: Path, extra: list[str]) -> dict:
@@ -46,7 +49,12 @@ def _ros_run(results: Path, extra: list[str]) -> dict:
     summary = results / "summary.json"
     if not summary.exists():
         raise RuntimeError(f"the lab wrote no summary (roslaunch exit {result.returncode}):\n{result.stdout[-3000:]}")
-    return json.loads(summary.read_text())
+    placed = _PLACED.search(result.stdout)
+    return {
+        **json.loads(summary.read_text()),
+        "placed_cpu": int(placed.group(1)) if placed else None,
+        "left_cpu": _LEFT in result.stdout,
+    }
 
 
 def _median(values: list[float]) -> float:
@@ -70,6 +78,16 @@ def closed_loop_rows(context: dict, variants: dict[str, list[str]]) -> list[dict
     return [_closed_loop_row(context, name, runs) for name, runs in summaries.items()]
 
 
+def _placement(summaries: list[dict]) -> str:
+    """How the runs' pairs were placed (cpu:=auto's log lines)."""
+    placed = [summary["placed_cpu"] for summary in summaries if summary["placed_cpu"] is not None]
+    if not placed:
+        return "the pair where the kernel put it"
+    left = sum(summary["left_cpu"] for summary in summaries)
+    cpus = ", ".join(str(cpu) for cpu in placed)
+    return f"the pair on one CPU in {len(placed)} of {len(summaries)} runs (CPU {cpus}; left to other work: {left})"
+
+
 def _closed_loop_row(context: dict, name: str, summaries: list[dict]) -> dict:
     """The row of one variant from its runs' summaries (see closed_loop_rows)."""
     rtfs = [summary["sim_time"] / summary["wall_time"] for summary in summaries]
@@ -83,6 +101,7 @@ def _closed_loop_row(context: dict, name: str, summaries: list[dict]) -> dict:
         f"{rate:,.0f} ticks/s" + (f" vs ping-pong {bound:,.0f}/s" if bound else ""),
         f"missed ticks {max(missed)}",
         f"lab node CPU {_median(cpu):.0f} us per tick",
+        _placement(summaries),
     ]
     if queued:
         parts.append(f"{rate / queued:.2f} of rospy's queued ping-pong ({queued:,.0f}/s)")
@@ -184,15 +203,15 @@ def run(context: dict | None = None) -> list[dict]:
     context = dict(context or {})
     in_process = in_process_rows(context)
     context["in_process_rtf"] = in_process[0]
-    fast, one_cpu, plain = closed_loop_rows(
+    fast, kernel, plain = closed_loop_rows(
         context,
-        {"closed_loop_rtf": [], "closed_loop_one_cpu": [f"cpu:={ONE_CPU}"], "closed_loop_plain": ["fast_path:=false"]},
+        {"closed_loop_rtf": [], "closed_loop_kernel": ["cpu:=none"], "closed_loop_plain": ["fast_path:=false"]},
     )
-    one_cpu["note"] = (
-        f"the pair on CPU {ONE_CPU} (cpu:={ONE_CPU}): {one_cpu['rate'] / fast['rate']:.2f}x the ticks/s and "
-        f"{one_cpu['lab_cpu_us'] / fast['lab_cpu_us']:.2f}x the lab CPU of the kernel's placement; " + one_cpu["note"]
+    kernel["note"] = (
+        f"placement left to the kernel (cpu:=none): {kernel['rate'] / fast['rate']:.2f}x the ticks/s and "
+        f"{kernel['lab_cpu_us'] / fast['lab_cpu_us']:.2f}x the lab CPU of the default (cpu:=auto); " + kernel["note"]
     )
-    return [fast, one_cpu, plain, *in_process, *ratio_rows(fast, plain, in_process[0])]
+    return [fast, kernel, plain, *in_process, *ratio_rows(fast, plain, in_process[0])]
 
 
 def ratio_rows(fast: dict, plain: dict, in_process: dict) -> list[dict]:

@@ -31,7 +31,7 @@
   <arg name="robot_name" default="ur5"/>
   <arg name="required" default="true" doc="the launch ends when the lab node ends (at a normal end, quietly)"/>
   <arg name="fast_path" default="true" doc="false: the lab's messages through genpy and rospy's threads (the reference path)"/>
-  <arg name="cpu" default="" doc="CPU number: the simulator and the lab node both run on it (Linux, not with gui; empty: the kernel places them)"/>
+  <arg name="cpu" default="auto" doc="CPU of the lockstep pair (simulator and lab node, Linux): auto = the least busy CPU no other launch holds, left when other work comes (not with gui); none = the kernel places them; N = that CPU (taskset, not with gui)"/>
   <arg name="duration" default=""/>
   <arg name="homing_velocity" default=""/>
   <arg name="amplitude" default=""/>
@@ -74,7 +74,7 @@
 
   <arg name="_control_type" value="$(eval arg('control_type') or ('torque' if str(arg('exercise')) == '3' else 'position'))"/>
   <arg name="_world" value="$(eval arg('world') or ('tavolo_obstacles' if str(arg('exercise')) == '3' else 'tavolo'))"/>
-  <arg name="_cpu_prefix" value="$(eval 'taskset -c ' + str(arg('cpu')) if str(arg('cpu')) != '' else '')"/>
+  <arg name="_cpu_prefix" value="$(eval 'taskset -c ' + str(arg('cpu')).strip() if str(arg('cpu')).strip().isdigit() else '')"/>
   <arg name="_payload_mass" value="$(eval arg('payload_mass') or ('1.5' if str(arg('exercise')) == '2.5' else '0.0'))"/>
   <arg name="_default_results" value="$(eval dirname().rsplit('/', 1)[0] + '/results/L8_' + str(arg('exercise')))"/>
   <!-- Nodes run in ROS_HOME: a relative results_dir is taken from where roslaunch was started. -->
@@ -88,6 +88,8 @@
   <arg name="_emulated_driver" value="$(eval arg('_real') and arg('sim_driver') == 'ur')"/>
   <param name="/use_sim_time" value="$(eval not arg('_real') or arg('_emulated_driver'))"/>
   <param name="/ros_transport/fast_path" value="$(arg fast_path)"/>
+  <!-- cpu:=auto: the lab node's transport places the pair (not with the PyBullet window) -->
+  <param name="/ros_transport/cpu" type="str" value="$(eval 'auto' if str(arg('cpu')).strip() == 'auto' and not arg('gui') else 'none')"/>
 
   <include if="$(eval arg('sim') and not arg('_real'))" file="$(dirname)/ros_impedance_controller_ur5.launch">
     <arg name="control_type" value="$(arg _control_type)"/>

@@ -46,9 +46,10 @@
   <arg name="ft_noise" default="[0.2, 0.005]" doc="ur: sensor noise standard deviation, N and N m"/>
   <arg name="ft_seed" default="0"/>
   <arg name="protective_stop_force" default="150" doc="ur: tool force of a protective stop, N"/>
-  <!-- a CPU number: the node runs on that CPU only (taskset; L8_admittance.launch puts the lab node on the same one); not with gui -->
+  <!-- a CPU number: the node runs on that CPU only (taskset; L8_admittance.launch puts the lab node on the same one); not with gui.
+       auto (L8_admittance.launch's default): the lab node places both; none or empty: the kernel places the node -->
   <arg name="cpu" default=""/>
-  <arg name="_cpu_prefix" value="$(eval 'taskset -c ' + str(arg('cpu')) if str(arg('cpu')) != '' else '')"/>
+  <arg name="_cpu_prefix" value="$(eval 'taskset -c ' + str(arg('cpu')).strip() if str(arg('cpu')).strip().isdigit() else '')"/>
 
   <param name="/use_sim_time" value="true"/>
   <!-- Checked before any node starts (the value a bad cpu would otherwise give taskset). -->

@@ -16,9 +16,10 @@ from lab_exercises import L8_check_config
 LAUNCH = Path(__file__).resolve().parents[2] / "launch"
 
 
-def test_empty_leaves_the_placement_to_the_kernel() -> None:
-    assert parse_cpu("", {0, 1}) is None
-    assert parse_cpu("  ", {0, 1}) is None
+@pytest.mark.parametrize("value", ["", "  ", "none", " none ", "auto", "auto "])
+def test_auto_none_and_empty_fix_no_cpu(value: str) -> None:
+    assert parse_cpu(value, {0, 1}) is None
+    assert check_placement(value, "true") is None  # nor are they refused with the window
 
 
 def test_a_usable_cpu_is_taken() -> None:
@@ -52,7 +53,8 @@ def test_without_linux_affinity_the_argument_is_refused(monkeypatch: pytest.Monk
     monkeypatch.delattr(os, "sched_getaffinity")
     with pytest.raises(ConfigError, match="launch argument 'cpu': CPU placement needs Linux"):
         parse_cpu("0")
-    assert parse_cpu("") is None  # the default needs nothing
+    assert parse_cpu("") is None  # no fixed CPU needs nothing
+    assert parse_cpu("auto") is None
 
 
 def test_the_module_check_prints_the_cpu_or_refuses(capsys: pytest.CaptureFixture[str]) -> None:
@@ -119,7 +121,26 @@ def test_both_nodes_of_the_pair_start_on_the_cpu_given() -> None:
     cpu = min(usable_cpus())
     pair = {"ros_impedance_controller_node.py": f"taskset -c {cpu}", "L8_admittance.py": f"taskset -c {cpu}"}
     assert _prefixes("L8_admittance.launch", f"{CPU_ARG}:={cpu}") == pair
-    assert _prefixes("L8_admittance.launch") == dict.fromkeys(pair)  # default: no prefix, the kernel places
+    assert _prefixes("L8_admittance.launch") == dict.fromkeys(pair)  # default (auto): placed by the lab node
+    assert _prefixes("L8_admittance.launch", f"{CPU_ARG}:=none") == dict.fromkeys(pair)
+
+
+def _transport_cpu(*argv: str) -> str:
+    """The lab transport's placement parameter as the lab's launch sets it."""
+    import roslaunch.config
+    import roslaunch.xmlloader
+
+    config = roslaunch.config.ROSLaunchConfig()
+    roslaunch.xmlloader.XmlLoader().load(str(LAUNCH / "L8_admittance.launch"), config, argv=list(argv), verbose=False)
+    return config.params["/ros_transport/cpu"].value
+
+
+def test_the_lab_transport_places_the_pair_by_default_and_never_with_the_window() -> None:
+    assert _transport_cpu() == "auto"
+    assert _transport_cpu(f"{CPU_ARG}:=auto") == "auto"
+    assert _transport_cpu("gui:=true") == "none"
+    assert _transport_cpu(f"{CPU_ARG}:=none") == "none"
+    assert _transport_cpu(f"{CPU_ARG}:={min(usable_cpus())}") == "none"  # taskset places it
 
 
 def test_a_bad_cpu_stops_the_simulator_launch_before_any_node() -> None:

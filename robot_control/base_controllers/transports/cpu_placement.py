@@ -7,15 +7,20 @@ every hand-over (two a tick) wakes a process on the other CPU, which in a
 virtual machine is an inter-processor interrupt and a halted vCPU coming
 back with cold caches. On one CPU a hand-over is a plain context switch.
 
-``cpu:=N`` starts both nodes under ``taskset -c N`` (launch-prefix: every
-thread, rospy's and PyBullet's, inherits the placement). Empty (the default)
-leaves the placement to the kernel. It is opt-in because a fixed CPU cannot
-move away from other work: another busy process on CPU N, or a second
-launch placed on the same N, takes its share of that CPU while the other
-CPUs may idle (docs/INTERNALS.md, "CPU placement", gives the numbers). With
-``gui:=true`` it is refused: PyBullet's window thread runs in the simulator's
-process and never waits, so on the pair's CPU it takes the time slices the
-hand-overs need.
+The values of ``cpu``:
+
+- ``auto`` (the default): the lab node places both, once the simulator's
+  first state has come, on the least busy CPU that no other pair has
+  claimed, and takes them back to the kernel when other work comes onto
+  that CPU (``cpu_pairing``, ``ros_pair_placement``). Not with
+  ``gui:=true``, nor without lockstep, nor when the simulator runs on
+  another machine: then the kernel places them;
+- ``none`` (or empty): the kernel places them;
+- a CPU number ``N``: both nodes start under ``taskset -c N``
+  (launch-prefix: every thread, rospy's and PyBullet's, inherits the
+  placement), whatever else runs there. Refused with ``gui:=true``:
+  PyBullet's window thread runs in the simulator's process and never
+  waits, so on the pair's CPU it takes the time slices the hand-overs need.
 
 Linux only (``os.sched_getaffinity``); this module is free of rospy. Run as
 ``python3 -m base_controllers.transports.cpu_placement cpu=VALUE gui=VALUE``
@@ -32,6 +37,9 @@ from base_controllers.utils.parameters import ConfigError
 
 #: The launch argument's name, as the messages give it.
 CPU_ARG = "cpu"
+#: The value of automatic placement (the default), and the values that leave the placement to the kernel.
+AUTO = "auto"
+KERNEL = ("", "none")
 
 
 def usable_cpus() -> set[int]:
@@ -47,24 +55,25 @@ def usable_cpus() -> set[int]:
 
 
 def parse_cpu(value: str, usable: set[int] | None = None) -> int | None:
-    """The CPU of launch argument ``cpu`` (``"1"`` -> 1); None for an empty value (the kernel places).
+    """The CPU of launch argument ``cpu`` (``"1"`` -> 1); None for ``auto``, ``none`` or empty (no fixed CPU).
 
     Args:
         value: the argument as given (surrounding spaces ignored).
         usable: the CPUs that may be chosen; None: :func:`usable_cpus`.
 
     Raises:
-        ConfigError: not a whole number, or a CPU this machine (or this process) cannot use.
+        ConfigError: not ``auto``, ``none``, empty or a whole number, or a CPU this machine (or this
+            process) cannot use.
     """
     text = value.strip()
-    if not text:
+    if text == AUTO or text in KERNEL:
         return None
     try:
         cpu = int(text)
     except ValueError:
         raise ConfigError(
             f"launch argument '{CPU_ARG}': {value!r} is not a CPU number (give one of {_listed(usable)}, "
-            "or leave it empty)"
+            f"'{AUTO}' or 'none')"
         ) from None
     usable = usable_cpus() if usable is None else usable
     if cpu not in usable:
@@ -83,7 +92,7 @@ def check_placement(cpu: str, gui: str = "") -> int | None:
         raise ConfigError(
             f"launch argument '{CPU_ARG}': {placed} is refused with gui:=true: PyBullet's window thread runs in "
             "the simulator's process and would take that CPU from the lockstep pair (24 ticks/s measured against "
-            "608 without cpu); leave cpu empty"
+            "608 without cpu); leave cpu to its default"
         )
     return placed
 

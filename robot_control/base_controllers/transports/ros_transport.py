@@ -44,6 +44,7 @@ import rospy
 from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
 
+from base_controllers.transports import ros_pair_placement
 from base_controllers.transports.robot_transport import JointStateSample, RobotTransport, TransportError, WrenchRequest
 from base_controllers.transports.ros_connections import is_connected_to, publisher_node
 from base_controllers.transports.ros_messages import TopicsRelease, apply_body_wrench_request
@@ -293,7 +294,11 @@ class RosTransport(RobotTransport):
         self.joint_names = list(joint_names)
         self.robot_name = robot_name
         self.fast_path = _flag(FAST_PATH_PARAM) if fast_path is None else fast_path
-        self._direct_reads = self.fast_path and _flag(LOCKSTEP_PARAM.format(robot=robot_name))
+        lockstep = _flag(LOCKSTEP_PARAM.format(robot=robot_name))
+        self._direct_reads = self.fast_path and lockstep
+        #: cpu:=auto in lockstep: the pair's CPU placement, started on the first state (its node known).
+        self._placement_wanted = lockstep and ros_pair_placement.wanted()
+        self._placement: ros_pair_placement.PairPlacement | None = None
         self._cond = threading.Condition()
         self._state: JointStateSample | None = None
         self._seq = 0
@@ -382,12 +387,19 @@ class RosTransport(RobotTransport):
         if self._seq and stamp == self._stamp:
             return  # the same step again: a simulator repeats its state until the first command
         if self._robot_node is None:
-            self._robot_node = publisher_node(msg)
+            self._found_robot(publisher_node(msg))
         sample = self._sample(stamp.to_sec(), q, qd, tau)
         with self._cond:
             self._store(sample)
             self._stamp = stamp
             self._cond.notify()
+
+    def _found_robot(self, node: str | None) -> None:
+        """The node that publishes the joint states is known: with cpu:=auto, place the pair (its own thread)."""
+        self._robot_node = node
+        if node is not None and self._placement_wanted and self._placement is None and not self._release.stopping:
+            self._placement = ros_pair_placement.PairPlacement(node)
+            self._placement.start()
 
     def _store(self, sample: JointStateSample) -> None:
         """The newest state (lock held)."""
@@ -421,7 +433,7 @@ class RosTransport(RobotTransport):
         if sample is None:
             return
         if self._robot_node is None:  # rospy's first message: the direct reads after it have no connection header
-            self._robot_node = publisher_node(msg)
+            self._found_robot(publisher_node(msg))
         with self._cond:
             self._store(sample)
             handed = self._take_over("_state_direct", self._sub_state)
@@ -624,4 +636,6 @@ class RosTransport(RobotTransport):
         """Stop and release the topics (idempotent); call it from the control loop's thread, after the loop."""
         self._release.stop()
         self._release_direct()
+        if self._placement is not None:
+            self._placement.stop()
         self._release.release((self._sub_state, self._sub_wrench, self._pub))
