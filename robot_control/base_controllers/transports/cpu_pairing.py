@@ -218,7 +218,7 @@ def is_this_machine(host: str) -> bool:
     A node on another machine cannot be placed from here (its process numbers are another machine's).
     """
     try:
-        addresses = {info[4][0] for info in socket.getaddrinfo(host, None, type=socket.SOCK_STREAM)}
+        addresses = {str(info[4][0]) for info in socket.getaddrinfo(host, None, type=socket.SOCK_STREAM)}
     except (OSError, UnicodeError):
         return False
     for address in addresses:

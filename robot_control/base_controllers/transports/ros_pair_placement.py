@@ -24,6 +24,7 @@ from __future__ import annotations
 import os
 import threading
 import xmlrpc.client
+from typing import Any
 from urllib.parse import urlparse
 
 import rosgraph
@@ -58,7 +59,8 @@ def simulator_pid(node: str) -> int | None:
     """
     try:
         uri = rosgraph.Master(rospy.get_name()).lookupNode(node)
-        code, _, pid = xmlrpc.client.ServerProxy(uri).getPid(rospy.get_name())
+        reply: Any = xmlrpc.client.ServerProxy(uri).getPid(rospy.get_name())
+        code, _, pid = reply  # the node API's (code, status message, value)
     except (OSError, rosgraph.MasterException, xmlrpc.client.Error) as exc:
         raise cpu_pairing.PlacementError(f"cannot ask {node} its process number: {exc}") from exc
     host = urlparse(uri).hostname or ""
@@ -89,40 +91,41 @@ class PairPlacement:
 
     def _run(self) -> None:
         try:
-            if self._place():
-                self._watch()
+            cpu = self._place()
+            if cpu is not None:
+                self._watch(cpu)
         except cpu_pairing.PlacementError as exc:
             rospy.logwarn(f"CPU placement of the lockstep pair: {exc}; the kernel places it")
         finally:
             self._undo()
 
-    def _place(self) -> bool:
-        """Claim a CPU and place both processes on it; False when there is nothing to place."""
+    def _place(self) -> int | None:
+        """Claim a CPU and place both processes on it: the CPU; None when there is nothing to place."""
         pid = simulator_pid(self.simulator_node)
         if pid is None:
             rospy.loginfo(f"{self.simulator_node} runs on another machine: the lab node stays where the kernel puts it")
-            return False
+            return None
         usable = os.sched_getaffinity(0)
         before = cpu_pairing.cpu_times()
         if self._stop.wait(START_SAMPLE):
-            return False
+            return None
         busy = cpu_pairing.busy_fractions(before, cpu_pairing.cpu_times())
         self._claim = cpu_pairing.claim_least_busy(busy, usable)
         if self._claim is None:
             rospy.loginfo("every CPU holds a lockstep pair already: this one stays where the kernel puts it")
-            return False
-        self.cpu = self._claim.cpu
+            return None
+        cpu = self.cpu = self._claim.cpu
         for process in (os.getpid(), pid):
             self._placed[process] = os.sched_getaffinity(process)
-            cpu_pairing.place(process, {self.cpu})
+            cpu_pairing.place(process, {cpu})
         rospy.loginfo(
-            f"lockstep pair on CPU {self.cpu} (busy {busy.get(self.cpu, 0.0):.0%} before): this node and "
+            f"lockstep pair on CPU {cpu} (busy {busy.get(cpu, 0.0):.0%} before): this node and "
             f"{self.simulator_node} (cpu:=none leaves them to the kernel)"
         )
-        return True
+        return cpu
 
-    def _watch(self) -> None:
-        """Until stopped: leave the CPU when other work takes it (``cpu_pairing.OtherWork``)."""
+    def _watch(self, cpu: int) -> None:
+        """Until stopped: leave ``cpu`` when other work takes it (``cpu_pairing.OtherWork``)."""
         other = cpu_pairing.OtherWork()
         while not self._stop.wait(WATCH_PERIOD):
             try:
@@ -130,9 +133,9 @@ class PairPlacement:
             except cpu_pairing.PlacementError as exc:  # the simulator ended: nothing left to watch
                 rospy.logdebug(f"CPU placement of the lockstep pair: {exc}")
                 return
-            if other.update(cpu_pairing.cpu_times()[self.cpu], ticks):
+            if other.update(cpu_pairing.cpu_times()[cpu], ticks):
                 rospy.logwarn(
-                    f"other work takes {other.share:.0%} of CPU {self.cpu}: the lockstep pair leaves it "
+                    f"other work takes {other.share:.0%} of CPU {cpu}: the lockstep pair leaves it "
                     "(the kernel places it from now on)"
                 )
                 return
