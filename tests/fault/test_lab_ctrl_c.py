@@ -300,13 +300,13 @@ def _check_complete(results: Path, summary: dict, sim_time: float, all_plots: bo
 
 @pytest.mark.parametrize("moment", ["homing", "exercise"])
 def test_ctrl_c_writes_complete_results(tmp_path: Path, moment: str) -> None:
-    """SIGINT at 1 s of a slow homing (0.1 rad/s), or at 4 s during the push of 2.3 and SIGTERM at the plots.
+    """SIGINT at 1 s of a slow homing (0.02 rad/s), or at 4 s during the push of 2.3 and SIGTERM at the plots.
 
     The results are complete: the record always, the plots listed always,
     all the plots unless a SIGTERM came (sent here, or roslaunch's).
     """
     if moment == "homing":
-        sim_time, arguments = 1.0, {"homing_velocity": "0.1"}
+        sim_time, arguments = 1.0, {"homing_velocity": "0.02"}
     else:
         sim_time, arguments = 4.0, {"push_time": "1.0"}
     terminate = moment == "exercise"
@@ -314,7 +314,8 @@ def test_ctrl_c_writes_complete_results(tmp_path: Path, moment: str) -> None:
     _check_complete(results, summary, sim_time, all_plots=not terminate and "escalating to SIGTERM" not in output)
     home_error = float(np.max(np.abs(np.array(summary["final_q"]) - Q0)))
     if moment == "homing":
-        # 0.5 rad of shoulder pan at 0.1 rad/s: 5 s of homing, stopped at about 1 s.
+        # 0.5 rad of shoulder pan at 0.02 rad/s: 25 s of homing, stopped at about 1 s (a few s later when the
+        # loop runs at a few times real time: the SIGINT takes a moment of wall time to come).
         assert home_error > 0.2, f"the arm was already home ({home_error:.3f} rad): not interrupted while homing"
     else:
         assert home_error < 0.1, f"{home_error:.3f} rad from q_0: not interrupted during the exercise"

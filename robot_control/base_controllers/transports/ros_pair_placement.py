@@ -95,7 +95,9 @@ class PairPlacement:
             if cpu is not None:
                 self._watch(cpu)
         except cpu_pairing.PlacementError as exc:
-            rospy.logwarn(f"CPU placement of the lockstep pair: {exc}; the kernel places it")
+            # A simulator that ended while this run was stopping is no fault.
+            log = rospy.logdebug if self._stop.is_set() else rospy.logwarn
+            log(f"CPU placement of the lockstep pair: {exc}; the kernel places it")
         finally:
             self._undo()
 
@@ -133,8 +135,8 @@ class PairPlacement:
             except cpu_pairing.PlacementError as exc:  # the simulator ended: nothing left to watch
                 rospy.logdebug(f"CPU placement of the lockstep pair: {exc}")
                 return
-            if other.update(cpu_pairing.cpu_times()[cpu], ticks):
-                rospy.logwarn(
+            if other.update(cpu_pairing.cpu_times()[cpu], ticks):  # the placement adapting: no fault
+                rospy.loginfo(
                     f"other work takes {other.share:.0%} of CPU {cpu}: the lockstep pair leaves it "
                     "(the kernel places it from now on)"
                 )
