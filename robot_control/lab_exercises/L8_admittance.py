@@ -26,6 +26,7 @@ from __future__ import annotations
 import gc
 import logging
 import math
+import signal
 import sys
 import time as wallclock
 from collections.abc import Callable
@@ -38,6 +39,7 @@ import base_controllers.params as conf
 from base_controllers.base_controller_fixed import BaseControllerFixed
 from base_controllers.components.inverse_kinematics.inv_kinematics_pinocchio import robotKinematics
 from base_controllers.transports.robot_transport import TransportError
+from base_controllers.utils import deferred_signals
 from base_controllers.utils.parameters import ConfigError, apply_overrides, refuse_unknown
 from base_controllers.utils.results import SigtermWatch
 from lab_exercises import L8_conf as lab_conf
@@ -380,6 +382,8 @@ def main() -> int:
     # subscribe /clock (one message less to read on every 1 kHz tick); its log lines and
     # throttles run on the wall clock, as the simulator's do.
     rospy.init_node("L8_admittance", anonymous=False, disable_rostime=True)
+    for signum in (signal.SIGINT, signal.SIGTERM):  # rospy's shutdown beside the loop, not inside a publish
+        deferred_signals.defer(signum)
     prefix = rospy.get_name() + "/"
     given = {name[len(prefix) :] for name in rospy.get_param_names() if name.startswith(prefix)}
     given = {name for name in given if "/" not in name}
