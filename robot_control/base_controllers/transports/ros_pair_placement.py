@@ -74,6 +74,7 @@ class PairPlacement:
 
     def __init__(self, simulator_node: str) -> None:
         self.simulator_node = simulator_node
+        #: The pair's CPU once both processes are placed on it; None before and after.
         self.cpu: int | None = None
         self._stop = threading.Event()
         self._claim: cpu_pairing.CpuClaim | None = None
@@ -116,10 +117,11 @@ class PairPlacement:
         if self._claim is None:
             rospy.loginfo("every CPU holds a lockstep pair already: this one stays where the kernel puts it")
             return None
-        cpu = self.cpu = self._claim.cpu
+        cpu = self._claim.cpu
         for process in (os.getpid(), pid):
             self._placed[process] = os.sched_getaffinity(process)
             cpu_pairing.place(process, {cpu})
+        self.cpu = cpu  # both placed
         rospy.loginfo(
             f"lockstep pair on CPU {cpu} (busy {busy.get(cpu, 0.0):.0%} before): this node and "
             f"{self.simulator_node} (cpu:=none leaves them to the kernel)"
