@@ -6,6 +6,7 @@ import os
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -107,14 +108,19 @@ def test_the_simulator_launch_check_runs_as_a_command() -> None:
     assert "launch argument 'cpu': CPU 9999 is not available here" in result.stderr
 
 
-def _prefixes(launch: str, *argv: str) -> dict[str, str | None]:
-    """Each node's launch-prefix as roslaunch resolves the file (the argument checks run, no node starts)."""
+def _launch_config(launch: str, *argv: str) -> Any:
+    """The launch file as roslaunch resolves it (the argument checks run, no node starts)."""
     import roslaunch.config
     import roslaunch.xmlloader
 
     config = roslaunch.config.ROSLaunchConfig()
     roslaunch.xmlloader.XmlLoader().load(str(LAUNCH / launch), config, argv=list(argv), verbose=False)
-    return {node.type: node.launch_prefix for node in config.nodes}
+    return config
+
+
+def _prefixes(launch: str, *argv: str) -> dict[str, str | None]:
+    """Each node's launch-prefix."""
+    return {node.type: node.launch_prefix for node in _launch_config(launch, *argv).nodes}
 
 
 def test_both_nodes_of_the_pair_start_on_the_cpu_given() -> None:
@@ -127,12 +133,7 @@ def test_both_nodes_of_the_pair_start_on_the_cpu_given() -> None:
 
 def _transport_cpu(*argv: str) -> str:
     """The lab transport's placement parameter as the lab's launch sets it."""
-    import roslaunch.config
-    import roslaunch.xmlloader
-
-    config = roslaunch.config.ROSLaunchConfig()
-    roslaunch.xmlloader.XmlLoader().load(str(LAUNCH / "L8_admittance.launch"), config, argv=list(argv), verbose=False)
-    return config.params["/ros_transport/cpu"].value
+    return _launch_config("L8_admittance.launch", *argv).params["/ros_transport/cpu"].value
 
 
 def test_the_lab_transport_places_the_pair_by_default_and_never_with_the_window() -> None:

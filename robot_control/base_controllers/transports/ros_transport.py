@@ -27,6 +27,11 @@ the plain rospy path, the reference the tests compare it with):
   after that. In lockstep one state is in flight at a time, so reading it
   where it is used changes nothing but the cost; without lockstep the
   simulator runs free and rospy's threads keep draining the sockets.
+
+CPU placement (parameter ``ros_pair_placement.CPU_PARAM``, ``auto`` from the
+lab's launch by default): in lockstep the first state starts a
+``PairPlacement``, which puts this node and the simulator node on one CPU
+on a thread of its own; ``shutdown()`` undoes it.
 """
 
 from __future__ import annotations
