@@ -180,7 +180,7 @@ def test_the_pair_placement_places_both_processes_and_puts_them_back(
     held = CpuClaim.take(busy_cpu, tmp_path)  # another pair holds the first CPU
     placement = ros_pair_placement.PairPlacement("/ur5/ros_impedance_controller")
     placement.start()
-    deadline = time.monotonic() + 10.0
+    deadline = time.monotonic() + 60.0  # a hang, not load: placing takes milliseconds
     while placement.cpu is None and time.monotonic() < deadline:
         time.sleep(0.01)
     try:
@@ -189,7 +189,7 @@ def test_the_pair_placement_places_both_processes_and_puts_them_back(
         assert _affinity_of_every_thread(os.getpid()) == {frozenset({placement.cpu})}
         assert CpuClaim.take(placement.cpu, tmp_path) is None  # claimed while placed
     finally:
-        placement.stop()
+        placement.stop(wait=60.0)  # the undo done before the checks below, however loaded the machine
         assert held is not None
         held.release()
     assert placement.cpu is None

@@ -84,11 +84,15 @@ class PairPlacement:
     def start(self) -> None:
         self._thread.start()
 
-    def stop(self) -> None:
-        """Put both processes back and give the CPU up (idempotent; waits up to ``_STOP_WAIT`` s for the watch)."""
+    def stop(self, wait: float = _STOP_WAIT) -> None:
+        """Put both processes back and give the CPU up (idempotent).
+
+        Waits up to ``wait`` s (wall) for the placement's thread, which does
+        it; past that the thread still does it, while the caller goes on.
+        """
         self._stop.set()
         if self._thread.is_alive() and self._thread is not threading.current_thread():
-            self._thread.join(_STOP_WAIT)
+            self._thread.join(wait)
 
     def _run(self) -> None:
         try:
