@@ -182,3 +182,16 @@ def test_no_master_exits_2_naming_it(tmp_path: Path, capsys, monkeypatch) -> Non
     monkeypatch.setenv("ROS_MASTER_URI", "http://127.0.0.1:9")
     code, _out, err = _run(capsys, "/ur5/joint_states/position[0]", "--output", str(tmp_path / "x.png"))
     assert code == 2 and "no ROS master at http://127.0.0.1:9" in err
+
+
+def test_a_live_recording_spans_at_most_the_duration_on_the_plot_axis() -> None:
+    """A clock that lags behind the stamps (a fast simulation): messages stamped past the duration end it."""
+    import threading
+
+    source = object.__new__(CLI.LiveSource)  # the window alone: no master, no subscribers
+    source.duration, source._first, source._window_passed, source._lock = 1.0, None, False, threading.Lock()
+    stamps = [10.0 + 0.01 * k for k in range(150)]  # 1.5 s of stamps, whatever this node's clock says
+    recorded = [t for t in stamps if not source._past_window(t)]
+    assert recorded[0] == 10.0 and recorded[-1] - recorded[0] <= 1.0 + 1e-9
+    assert recorded[-1] - recorded[0] > 0.98
+    assert source._window_passed and source._past_window(10.5)  # nothing recorded after the window passed
