@@ -2,7 +2,8 @@
 
 Topics: tool pose, its reference, contact force, payload, markers, published
 every ``publish_decimation`` ticks (10 = 100 Hz at 1 kHz), markers at 10 Hz:
-the 1 kHz loop pays for serialisation only when someone listens. The
+the 1 kHz loop pays for serialisation only when someone listens, and it
+never waits for a subscriber (``LoopTopic``). The
 exercise's class gives the reference shown and its own markers
 (``reference_position``, ``markers``).
 """
@@ -24,6 +25,7 @@ from std_msgs.msg import Float64
 from visualization_msgs.msg import MarkerArray
 
 from base_controllers.utils import rviz_markers as rm
+from ros_impedance_controller.direct_topic import DirectTopic
 
 if TYPE_CHECKING:
     from lab_exercises.L8_admittance import LabAdmittanceController
@@ -41,6 +43,31 @@ def _pose(position: np.ndarray, rotation: np.ndarray) -> Pose:
     return Pose(position=Point(*map(float, position)), orientation=Quaternion(q.x, q.y, q.z, q.w))
 
 
+class LoopTopic:
+    """A topic published from the control loop, which never waits for a subscriber.
+
+    Each message goes to the subscribers' sockets from the loop's thread
+    (``DirectTopic``): one non-blocking send per subscriber, no thread
+    switch, and a subscriber that does not read (a paused ``rostopic echo``)
+    loses messages, as a full rospy queue drops them. Where rospy lacks what
+    that needs, rospy's queued publish (its thread writes).
+    """
+
+    def __init__(self, name: str, message_class: type) -> None:
+        self.publisher = rospy.Publisher(name, message_class, queue_size=10)
+        self._direct = DirectTopic.of(self.publisher)
+
+    def subscribed(self) -> bool:
+        """Whether any subscriber is connected (a message nobody receives is not built)."""
+        return self.publisher.get_num_connections() > 0
+
+    def publish(self, message: object) -> None:
+        if self._direct is not None:
+            self._direct.publish_message(message)
+        else:
+            self.publisher.publish(message)
+
+
 class LabPublishers:
     """Publishers of the lab node; ``publish(tick)`` is called once per control tick."""
 
@@ -48,10 +75,10 @@ class LabPublishers:
         self.lab = lab
         robot = lab.robot_name
         self.decimation = int(lab.lab["publish_decimation"])
-        self.ee_pose = rospy.Publisher(f"/{robot}/ee_pose", Pose, queue_size=10)
-        self.ee_pose_des = rospy.Publisher(f"/{robot}/ee_pose_des", Pose, queue_size=10)
-        self.contact_force = rospy.Publisher(f"/{robot}/contact_force", WrenchStamped, queue_size=10)
-        self.payload = rospy.Publisher(f"/{robot}/payload_estimate", Float64, queue_size=10)
+        self.ee_pose = LoopTopic(f"/{robot}/ee_pose", Pose)
+        self.ee_pose_des = LoopTopic(f"/{robot}/ee_pose_des", Pose)
+        self.contact_force = LoopTopic(f"/{robot}/contact_force", WrenchStamped)
+        self.payload = LoopTopic(f"/{robot}/payload_estimate", Float64)
         self.markers = rospy.Publisher("/vis", MarkerArray, queue_size=1, latch=True)
 
     def publish(self, tick: int) -> None:
@@ -60,14 +87,14 @@ class LabPublishers:
         if tick % self.decimation:
             return
         lab = self.lab
-        if self.ee_pose.get_num_connections():
+        if self.ee_pose.subscribed():
             self.ee_pose.publish(_pose(lab.world(lab.x_ee), lab.w_R_e))
-        if self.ee_pose_des.get_num_connections():
+        if self.ee_pose_des.subscribed():
             reference = lab.family.reference_position()
             self.ee_pose_des.publish(_pose(lab.world(reference), getattr(lab, "R_target", lab.w_R_e)))
-        if self.contact_force.get_num_connections():
+        if self.contact_force.subscribed():
             self.contact_force.publish(self._wrench(lab.time, lab.contact_force))
-        if not math.isnan(lab.payload_estimate) and self.payload.get_num_connections():
+        if not math.isnan(lab.payload_estimate) and self.payload.subscribed():
             self.payload.publish(Float64(lab.payload_estimate))
         if tick % MARKER_PERIOD_TICKS == 0:
             self.markers.publish(rm.marker_array(self._markers()))

@@ -36,7 +36,10 @@ transport reads it too) /command is read, and the wrench, joint state and
 /clock written, in their wire format (``ros_wire``) instead of through genpy's
 message objects, and the three states go straight to the subscribers'
 connections: the same numbers to ``CommandSource``, the same bytes on the
-wire, bit for bit (tests/unit/test_sim_wire.py).
+wire, bit for bit (tests/unit/test_sim_wire.py). Written that way, a
+subscriber that stops reading (a paused ``rostopic echo``) loses states
+instead of stopping the simulator (``direct_topic``); rospy's own publish,
+the plain path, waits for it.
 """
 
 from __future__ import annotations
@@ -59,6 +62,7 @@ from std_msgs.msg import Float64
 from std_srvs.srv import Empty, EmptyResponse, Trigger, TriggerResponse
 
 from ros_impedance_controller import ros_wire
+from ros_impedance_controller.direct_topic import DirectTopic
 from ros_impedance_controller.joint_command import CommandError, CommandSource, JointCommand
 from ros_impedance_controller.lockstep import answers_an_earlier_step, stamp_ns
 from ros_impedance_controller.node_config import NodeOptions, ParameterError, parse_parameters
@@ -156,51 +160,6 @@ class _WireWrenchStamped(WrenchStamped):
         buff.write(ros_wire.encode_wrench_stamped(self.header.seq, secs, nsecs, self.header.frame_id, wrench))
 
 
-class _DirectTopic:
-    """A publisher's subscriber connections, written from the calling thread without rospy's ``publish`` (fast path).
-
-    rospy keeps the rest: the registration, the connections (a subscriber
-    that connects is greeted through rospy's own publish) and the numbering.
-    It relies on two attributes of rospy's publisher implementation (rospy
-    1.15, Debian 12, and Noetic): ``seq``, the number of the last message
-    published (rospy writes it into the header), and ``connections``, the
-    TCPROS transports of the subscribers (``write_data`` writes a frame on
-    one); a publisher without them is published through rospy (``of`` gives
-    None). Every call is made under the node's lock, as the greetings are:
-    that lock orders them as rospy's publish lock would.
-    """
-
-    def __init__(self, impl: Any) -> None:
-        self._impl = impl
-
-    @classmethod
-    def of(cls, publisher: rospy.Publisher) -> _DirectTopic | None:
-        """The connections of ``publisher``; None when its rospy lacks the two attributes."""
-        impl = getattr(publisher, "impl", None)
-        if type(getattr(impl, "seq", None)) is not int or type(getattr(impl, "connections", None)) is not list:
-            return None
-        return cls(impl)
-
-    def publish(self, frame: Callable[[int], bytes]) -> None:
-        """``frame(seq)`` (length prefix and message) to every subscriber, numbered as rospy numbers them.
-
-        As rospy: with no subscriber nothing is counted (nor built); a
-        connection that fails is closed.
-        """
-        impl = self._impl
-        connections = impl.connections
-        if not connections:
-            return
-        impl.seq += 1
-        data = frame(impl.seq)
-        for connection in connections:
-            try:
-                connection.write_data(data)
-            except (rospy.exceptions.TransportException, OSError) as exc:
-                rospy.logdebug(f"closing the connection to {getattr(connection, 'endpoint_id', '?')}: {exc}")
-                connection.close()
-
-
 class _Greeter(rospy.SubscribeListener):
     """rospy's SubscribeListener: ``greet(topic, peer_publish)`` for each subscriber that connects.
 
@@ -244,8 +203,9 @@ class StatePublisher:
     the state that work overlaps the next physics step instead of delaying
     the controller's answer. ``fast_path``: the three messages written in
     their wire format (``ros_wire``), the same bytes as genpy's, straight to
-    each subscriber's connection (``_DirectTopic``: rospy's publish costs
-    about 3 us a message); where rospy lacks what that needs, through
+    each subscriber's connection without waiting for one that does not read
+    (``DirectTopic``; rospy's publish costs about 3 us a message and blocks
+    on such a subscriber); where rospy lacks what that needs, through
     rospy's publish.
     """
 
@@ -275,9 +235,9 @@ class StatePublisher:
         self._wrench_frames = ros_wire.WrenchStampedFrames("world")
         self._state_frames = ros_wire.JointStateFrames(self._joint_names)
 
-    def _direct_topics(self) -> tuple[_DirectTopic, _DirectTopic, _DirectTopic] | None:
+    def _direct_topics(self) -> tuple[DirectTopic, DirectTopic, DirectTopic] | None:
         """The wrench's, the joint state's and the clock's connections; None if one of them cannot be written directly."""
-        wrench, joints, clock = (_DirectTopic.of(pub) for pub in (self._wrench_pub, self._state_pub, self._clock_pub))
+        wrench, joints, clock = (DirectTopic.of(pub) for pub in (self._wrench_pub, self._state_pub, self._clock_pub))
         if wrench is None or joints is None or clock is None:
             return None
         return wrench, joints, clock
@@ -339,7 +299,7 @@ class StatePublisher:
         self._clock_pub.publish(self._clock)
 
     def _publish_direct(
-        self, topics: tuple[_DirectTopic, _DirectTopic, _DirectTopic], secs: int, nsecs: int, state: SimState
+        self, topics: tuple[DirectTopic, DirectTopic, DirectTopic], secs: int, nsecs: int, state: SimState
     ) -> None:
         """The three frames written to the subscribers' connections, in ``publish``'s order (none once shutting down, as rospy)."""
         if rospy.is_shutdown():

@@ -18,7 +18,10 @@ the plain rospy path, the reference the tests compare it with):
 
 - Messages are read and written in their wire format (``ros_wire``), not
   through genpy's objects. /command goes without joint names when the
-  simulator's order is the controller's (DESIGN.md: names optional).
+  simulator's order is the controller's (DESIGN.md: names optional), written
+  to each subscriber's socket without waiting for one that does not read
+  (``direct_topic``: a paused ``rostopic echo /command`` loses commands
+  instead of stopping the loop; rospy's publish, the plain path, waits).
 - In lockstep (the simulator's ``~lockstep``, default true) the control
   loop's thread reads the joint states and the wrench off their sockets
   itself: rospy's receiving thread of each subscription delivers the first
@@ -54,6 +57,7 @@ from base_controllers.transports.robot_transport import JointStateSample, RobotT
 from base_controllers.transports.ros_connections import is_connected_to, publisher_node
 from base_controllers.transports.ros_messages import TopicsRelease, apply_body_wrench_request
 from ros_impedance_controller import ros_wire
+from ros_impedance_controller.direct_topic import DirectTopic
 
 
 def _direct_publisher(topic: str, message_class: type) -> rospy.Publisher:
@@ -338,6 +342,8 @@ class RosTransport(RobotTransport):
             self._command.name = list(self.joint_names)
             state_class, on_state, wrench_class, on_wrench = JointState, self._on_state, WrenchStamped, self._on_wrench
         self._pub = _direct_publisher("/command", JointState)
+        #: Fast path: /command written to the subscribers' sockets, never waiting for one that does not read.
+        self._command_topic = DirectTopic.of(self._pub) if self.fast_path else None
         self._sub_wrench = rospy.Subscriber(
             f"/{robot_name}/wrench", wrench_class, on_wrench, queue_size=1, tcp_nodelay=True
         )
@@ -576,7 +582,10 @@ class RosTransport(RobotTransport):
             msg.position = q_des.tolist()
             msg.velocity = qd_des.tolist()
             msg.effort = tau_ffwd.tolist()
-        self._pub.publish(msg)
+        if self._command_topic is not None:
+            self._command_topic.publish_message(msg)
+        else:
+            self._pub.publish(msg)
 
     def _wait_for_subscriber(self) -> None:
         """Before the first command: wait until the simulator is connected to /command.
