@@ -25,7 +25,7 @@ from std_msgs.msg import Float64
 from visualization_msgs.msg import MarkerArray
 
 from base_controllers.utils import rviz_markers as rm
-from ros_impedance_controller.direct_topic import DirectTopic
+from ros_impedance_controller.direct_topic import publish_function
 
 if TYPE_CHECKING:
     from lab_exercises.L8_admittance import LabAdmittanceController
@@ -55,17 +55,11 @@ class LoopTopic:
 
     def __init__(self, name: str, message_class: type) -> None:
         self.publisher = rospy.Publisher(name, message_class, queue_size=10)
-        self._direct = DirectTopic.of(self.publisher)
+        self.publish = publish_function(self.publisher)
 
     def subscribed(self) -> bool:
         """Whether any subscriber is connected (a message nobody receives is not built)."""
         return self.publisher.get_num_connections() > 0
-
-    def publish(self, message: object) -> None:
-        if self._direct is not None:
-            self._direct.publish_message(message)
-        else:
-            self.publisher.publish(message)
 
 
 class LabPublishers:

@@ -44,6 +44,7 @@ from std_msgs.msg import Bool, Float64MultiArray
 from base_controllers.transports.robot_transport import JointStateSample, RobotTransport, TransportError, WrenchRequest
 from base_controllers.transports.ros_connections import is_connected_to, publisher_node
 from base_controllers.transports.ros_messages import TopicsRelease, apply_body_wrench_request
+from ros_impedance_controller.direct_topic import publish_function
 
 #: The position controller Locosim adds to the driver's controllers file, and its type.
 POSITION_CONTROLLER = "joint_group_pos_controller"
@@ -112,6 +113,8 @@ class UrDriverTransport(RobotTransport):
         self._driver_node: str | None = None
         self._command = Float64MultiArray()
         self._pub = _direct_publisher(f"{self._ns}/{POSITION_CONTROLLER}/command", Float64MultiArray)
+        # Written without waiting for a subscriber that does not read (direct_topic): a paused echo stops no loop.
+        self._publish_command = publish_function(self._pub)
         self._sub_program = rospy.Subscriber(
             f"{self._ns}/ur_hardware_interface/robot_program_running", Bool, self._on_program_running, queue_size=10
         )
@@ -373,7 +376,7 @@ class UrDriverTransport(RobotTransport):
                 self._states.clear()
                 self._streaming = True
         self._command.data = q_des.tolist()
-        self._pub.publish(self._command)
+        self._publish_command(self._command)
 
     def set_pids(self, *, kp: np.ndarray, kd: np.ndarray, ki: np.ndarray) -> bool:
         rospy.logerr("ur driver: joint gains cannot be set on the real robot (position interface only)")

@@ -128,3 +128,9 @@ class DirectTopic:
             f"{self._topic}: {subscriber} is not reading: {outbox.dropped} message(s) not sent to it so far "
             "(this node does not wait for it; it gets the later messages once it reads again)"
         )
+
+
+def publish_function(publisher: rospy.Publisher) -> Callable[[Any], None]:
+    """``publisher``'s publish, written through a ``DirectTopic``; rospy's own where rospy lacks what that needs."""
+    direct = DirectTopic.of(publisher)
+    return direct.publish_message if direct is not None else publisher.publish

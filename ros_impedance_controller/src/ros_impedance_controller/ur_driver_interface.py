@@ -66,6 +66,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64MultiArray
 from std_srvs.srv import Trigger, TriggerResponse
 
+from ros_impedance_controller.direct_topic import publish_function
 from ros_impedance_controller.finite import all_finite
 from ros_impedance_controller.node_config import NodeOptions
 from ros_impedance_controller.sim_state import SimState
@@ -155,9 +156,10 @@ class UrDriverNode:
         self._state_msg = JointState(name=[self._joints[i] for i in self._order])
         self._wrench_msg = WrenchStamped()
         self._wrench_msg.header.frame_id = "tool0_controller"
-        self._state_pub = _publisher(f"/{robot}/joint_states", JointState)
-        self._wrench_pub = _publisher(f"/{robot}/wrench", WrenchStamped)
-        self._clock_pub = _publisher("/clock", Clock)
+        # Written without waiting for a subscriber that does not read (direct_topic): the driver's loop goes on.
+        self._publish_state = publish_function(_publisher(f"/{robot}/joint_states", JointState))
+        self._publish_wrench = publish_function(_publisher(f"/{robot}/wrench", WrenchStamped))
+        self._publish_clock = publish_function(_publisher("/clock", Clock))
         self._running_pub = _publisher(f"/{robot}/ur_hardware_interface/robot_program_running", Bool, latch=True)
         cm = f"/{robot}/controller_manager"
         rospy.Service(f"{cm}/list_controllers", ListControllers, self._on_list)
@@ -265,7 +267,7 @@ class UrDriverNode:
         wrench.header.stamp = stamp
         f, t = wrench.wrench.force, wrench.wrench.torque
         f.x, f.y, f.z, t.x, t.y, t.z = reading.tolist()
-        self._wrench_pub.publish(wrench)
+        self._publish_wrench(wrench)
         msg = self._state_msg
         msg.header.stamp = stamp
         order = self._order
@@ -273,8 +275,8 @@ class UrDriverNode:
         msg.position = [q[i] for i in order]
         msg.velocity = [qd[i] for i in order]
         msg.effort = [current[i] for i in order]
-        self._state_pub.publish(msg)
-        self._clock_pub.publish(Clock(clock=stamp))
+        self._publish_state(msg)
+        self._publish_clock(Clock(clock=stamp))
 
     def _protective_stop(self, reason: str) -> None:
         """Stop where the arm is, program not running, commands ignored; lock held."""
