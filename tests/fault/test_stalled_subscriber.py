@@ -25,8 +25,22 @@ from pathlib import Path
 
 from lab_tools import HERE, LAB_LAUNCH, WAIT, Process, free_port, read_summary, ros_env, roslaunch, wait_for
 
-#: Simulated s of exercise: the stopped node's buffers fill within about 30 s of joint states and commands.
-DURATION = 60.0
+#: Bytes of one /command frame (no joint names) and commands per simulated s.
+COMMAND_FRAME = 180
+COMMAND_RATE = 1000.0
+
+
+def _send_buffer_max() -> int:
+    """The most a TCP socket's send buffer grows to here (``net.ipv4.tcp_wmem``'s third value), bytes."""
+    try:
+        return int(Path("/proc/sys/net/ipv4/tcp_wmem").read_text().split()[2])
+    except (OSError, IndexError, ValueError):
+        return 4 * 1024 * 1024
+
+
+#: Simulated s of exercise: two and a half times what fills the stopped node's send buffer with commands (the
+#: smallest frames), 23 s with Linux's default 4 MB.
+DURATION = max(60.0, 2.5 * _send_buffer_max() / COMMAND_FRAME / COMMAND_RATE)
 #: Wall time allowed for the launch, s (generous: shared, loaded machine).
 RUN_TIMEOUT = 600.0
 TOPICS = ("/ur5/joint_states", "/command")
