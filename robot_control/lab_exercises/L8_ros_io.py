@@ -95,8 +95,8 @@ class LabPublishers:
 
     @staticmethod
     def _wrench(time_s: float, force: np.ndarray) -> WrenchStamped:
-        """A new message each time (a queued publisher serialises it later, from its own thread): ``force``
-        (N, world) at ``time_s`` (s)."""
+        """``force`` (N, world) at ``time_s`` (s), a new message each time: where rospy lacks what
+        ``LoopTopic`` needs, a queued publisher serialises it later, from its own thread."""
         msg = WrenchStamped()
         msg.header.frame_id = "world"
         msg.header.stamp = rospy.Time.from_sec(time_s)
