@@ -55,8 +55,10 @@ def test_a_subscriber_that_stops_reading_does_not_stop_the_loop(tmp_path: Path) 
     env = ros_env(port, tmp_path / "ros_home")
     results = tmp_path / "results"
     arguments = {"exercise": "2.3", "duration": DURATION, "max_rtf": 0, "results_dir": results}
-    launch = roslaunch(LAB_LAUNCH, arguments, env, tmp_path / "roslaunch.log", port=port)
+    # Started first (rospy waits for the master): it connects as the topics appear, however slow the machine,
+    # and is stopped with the whole run ahead.
     subscriber = Process([sys.executable, str(HERE / "stalled_subscriber.py"), *TOPICS], env, tmp_path / "sub.log")
+    launch = roslaunch(LAB_LAUNCH, arguments, env, tmp_path / "roslaunch.log", port=port)
     try:
         wait_for(lambda: "receiving" in subscriber.output(), WAIT, "the subscriber received both topics")
         os.kill(subscriber.pid, signal.SIGSTOP)

@@ -57,7 +57,7 @@ from base_controllers.transports.robot_transport import JointStateSample, RobotT
 from base_controllers.transports.ros_connections import is_connected_to, publisher_node
 from base_controllers.transports.ros_messages import TopicsRelease, apply_body_wrench_request
 from ros_impedance_controller import ros_wire
-from ros_impedance_controller.direct_topic import DirectTopic
+from ros_impedance_controller.direct_topic import publish_function
 
 
 def _direct_publisher(topic: str, message_class: type) -> rospy.Publisher:
@@ -343,7 +343,7 @@ class RosTransport(RobotTransport):
             state_class, on_state, wrench_class, on_wrench = JointState, self._on_state, WrenchStamped, self._on_wrench
         self._pub = _direct_publisher("/command", JointState)
         #: Fast path: /command written to the subscribers' sockets, never waiting for one that does not read.
-        self._command_topic = DirectTopic.of(self._pub) if self.fast_path else None
+        self._publish_command = publish_function(self._pub) if self.fast_path else self._pub.publish
         self._sub_wrench = rospy.Subscriber(
             f"/{robot_name}/wrench", wrench_class, on_wrench, queue_size=1, tcp_nodelay=True
         )
@@ -582,10 +582,7 @@ class RosTransport(RobotTransport):
             msg.position = q_des.tolist()
             msg.velocity = qd_des.tolist()
             msg.effort = tau_ffwd.tolist()
-        if self._command_topic is not None:
-            self._command_topic.publish_message(msg)
-        else:
-            self._pub.publish(msg)
+        self._publish_command(msg)
 
     def _wait_for_subscriber(self) -> None:
         """Before the first command: wait until the simulator is connected to /command.

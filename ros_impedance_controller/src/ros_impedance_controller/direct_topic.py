@@ -6,7 +6,7 @@ writes each message's TCPROS frame to every connection's socket through a
 ``FrameOutbox``: one non-blocking ``send``, and a subscriber that does not
 read loses messages instead of stopping the writer (rospy's ``sendall``
 would block it, see ``frame_outbox``). A lagging subscriber is named in a
-warning, once per ``WARN_PERIOD`` s per connection.
+warning, once per ``WARN_PERIOD`` s per subscriber.
 
 It relies on two attributes of rospy's publisher implementation (rospy 1.15
 of Debian 12 and Noetic's 1.16): ``seq``, the number of the last message
@@ -47,7 +47,7 @@ class DirectTopic:
     def __init__(self, impl: Any, topic: str) -> None:
         self._impl = impl
         self._topic = topic
-        self._outboxes: dict[int, tuple[Any, FrameOutbox]] = {}
+        self._outboxes: dict[Any, FrameOutbox] = {}
         self._reports = KeyedThrottle(WARN_PERIOD)
 
     @classmethod
@@ -61,7 +61,7 @@ class DirectTopic:
     @property
     def dropped(self) -> int:
         """Messages not sent to a subscriber of a connection still open because it was not reading."""
-        return sum(outbox.dropped for _, outbox in self._outboxes.values())
+        return sum(outbox.dropped for outbox in self._outboxes.values())
 
     def publish(self, frame: Callable[[int], bytes]) -> None:
         """``frame(seq)`` (length prefix and message) to every subscriber, numbered as rospy numbers them.
@@ -109,21 +109,19 @@ class DirectTopic:
             connection.close()
 
     def _outbox(self, connection: Any, sock: socket.socket) -> FrameOutbox:
-        entry = self._outboxes.get(id(connection))
-        if entry is None or entry[0] is not connection:
-            entry = (connection, FrameOutbox(_socket_send(sock)))
-            self._outboxes[id(connection)] = entry
-        return entry[1]
+        outbox = self._outboxes.get(connection)
+        if outbox is None:
+            outbox = self._outboxes[connection] = FrameOutbox(_socket_send(sock))
+        return outbox
 
     def _forget_closed(self, connections: list) -> None:
-        open_ids = {id(connection) for connection in connections}
-        for key in [key for key in self._outboxes if key not in open_ids]:
-            del self._outboxes[key]
+        for connection in [c for c in self._outboxes if c not in connections]:
+            del self._outboxes[connection]
 
     def _report_lag(self, connection: Any, outbox: FrameOutbox) -> None:
-        if self._reports.allow(id(connection)) is None:
-            return
         subscriber = getattr(connection, "endpoint_id", None) or "a subscriber"
+        if self._reports.allow(subscriber) is None:
+            return
         rospy.logwarn(
             f"{self._topic}: {subscriber} is not reading: {outbox.dropped} message(s) not sent to it so far "
             "(this node does not wait for it; it gets the later messages once it reads again)"
