@@ -150,6 +150,12 @@ class UrInterfaceCheck(unittest.TestCase):
         self.assertTrue(switch([ur.POSITION_CONTROLLER], ["scaled_pos_joint_traj_controller"], 2, False, 0.0).ok)
         # The stream starts with a hold, as the lab's does: with the position controller running and this
         # publisher connected, the emulation (lockstep) takes no step before the first command.
+        # The emulation subscribes the command topic when the switch starts the controller: a command
+        # published before that connection is up is lost (the lab's transport waits for it the same way).
+        deadline = time.monotonic() + WAIT
+        while not rec.pub.get_num_connections():
+            self.assertLess(time.monotonic(), deadline, f"the emulation did not subscribe the commands in {WAIT} s")
+            time.sleep(0.01)
         hold = rec.last_q()
         with rec.lock:
             rec.target = hold
