@@ -18,6 +18,7 @@
   <arg name="lockstep" default="true"/>
   <arg name="lockstep_timeout" default="1.0" doc="s (wall) a step waits when no controller is connected to /command (while one is: as long as it takes)"/>
   <arg name="max_rtf" default="$(eval 1.0 if arg('gui') else 0.0)" doc="pace cap against the wall clock (0: as fast as possible)"/>
+  <arg name="clock_max_rate" default="1000" doc="most /clock messages a second of wall time (0: every step): every step's time up to real time"/>
   <arg name="payload_mass" default="" doc="kg attached at the tool (default: 1.5 for exercise 2.5, else 0)"/>
   <arg name="results_dir" default="" doc="default: results/L8_EXERCISE in the repository"/>
   <arg name="record" default="false" doc="rosbag of every lab topic into the results folder"/>
@@ -98,6 +99,7 @@
     <arg name="lockstep" value="$(arg lockstep)"/>
     <arg name="lockstep_timeout" value="$(arg lockstep_timeout)"/>
     <arg name="max_rtf" value="$(arg max_rtf)"/>
+    <arg name="clock_max_rate" value="$(arg clock_max_rate)"/>
     <arg name="payload_mass" value="$(arg _payload_mass)"/>
     <arg name="robot_name" value="$(arg robot_name)"/>
     <arg name="viewer" value="$(arg viewer)"/>

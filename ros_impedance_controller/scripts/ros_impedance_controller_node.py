@@ -62,6 +62,7 @@ from std_msgs.msg import Float64
 from std_srvs.srv import Empty, EmptyResponse, Trigger, TriggerResponse
 
 from ros_impedance_controller import ros_wire
+from ros_impedance_controller.clock_rate import ClockRateLimit
 from ros_impedance_controller.direct_topic import DirectTopic
 from ros_impedance_controller.joint_command import CommandError, CommandSource, JointCommand
 from ros_impedance_controller.lockstep import answers_an_earlier_step, stamp_ns
@@ -87,6 +88,8 @@ _WARN_PERIOD = 5.0
 _PAUSE_POLL = 0.1
 #: How often a lockstep wait checks that the controller is still connected, s of wall time.
 _CONNECTION_POLL = 0.05
+#: Wall time without a step after which the /clock held back by its rate limit goes out, s.
+_CLOCK_IDLE = 0.005
 #: A lockstep wait for a connected controller is reported once it lasts this long, s of wall time.
 _WAIT_REPORT = 1.0
 #: Boolean parameter shared with the lab's transport: false reads /command through genpy (the reference path).
@@ -206,20 +209,30 @@ class StatePublisher:
     each subscriber's connection without waiting for one that does not read
     (``DirectTopic``; rospy's publish costs about 3 us a message and blocks
     on such a subscriber); where rospy lacks what that needs, through
-    rospy's publish.
+    rospy's publish. ``clock_limit``: a step's ``/clock`` goes out only when
+    the limit allows it (None: every step); the newest time held back goes
+    out with ``flush_clock``, when the simulator waits.
     """
 
     def __init__(
-        self, robot: str, joint_names: tuple[str, ...], lock: threading.Condition, fast_path: bool = False
+        self,
+        robot: str,
+        joint_names: tuple[str, ...],
+        lock: threading.Condition,
+        fast_path: bool = False,
+        clock_limit: ClockRateLimit | None = None,
     ) -> None:
         self._joint_names = list(joint_names)
         self._lock = lock
         self._fast_path = fast_path
+        self._clock_limit = clock_limit
+        #: The stamp of the newest step whose /clock was held back by the limit (None: every one went out).
+        self._clock_pending: tuple[int, int] | None = None
         self._topics = ("/clock", f"/{robot}/wrench", f"/{robot}/joint_states")
         self._stamp = rospy.Time()
         #: The stamp of the last state published, ns.
         self.stamp_ns = 0
-        self._clock = Clock(clock=self._stamp)
+        self._clock = Clock(clock=rospy.Time())
         self._wrench = _WireWrenchStamped() if fast_path else WrenchStamped()
         self._wrench.header.stamp = self._stamp
         self._wrench.header.frame_id = "world"
@@ -274,40 +287,62 @@ class StatePublisher:
         self._greetings = dict(zip(self._topics, (Clock(clock=stamp), wrench, joints)))
 
     def publish(self, state: SimState) -> None:
-        """Publish the three messages of ``state``, stamped with its simulated time (rounded to the ns)."""
+        """Publish the messages of ``state``, stamped with its simulated time (rounded to the ns).
+
+        The wrench and the joint state always; ``/clock`` when the limit allows.
+        """
         self.stamp_ns = round(state.time * 1e9)
         secs, nsecs = self._stamp.secs, self._stamp.nsecs = divmod(self.stamp_ns, 1_000_000_000)
         direct = self._direct
         if direct is not None:
             self._publish_direct(direct, secs, nsecs, state)
-            return
-        if self._fast_path:
+        elif self._fast_path:
             self._wrench.wire = (secs, nsecs, state.wrench)
             self._wrench_pub.publish(self._wrench)
             self._joints.wire = (secs, nsecs, state.q, state.qd, state.tau)
             self._state_pub.publish(self._joints)
+        else:
+            force, torque = self._wrench.wrench.force, self._wrench.wrench.torque
+            force.x, force.y, force.z, torque.x, torque.y, torque.z = state.wrench.tolist()
+            self._wrench_pub.publish(self._wrench)
+            joints = self._joints
+            joints.position = state.q.tolist()
+            joints.velocity = state.qd.tolist()
+            joints.effort = state.tau.tolist()
+            self._state_pub.publish(joints)
+        if self._clock_limit is None or self._clock_limit.allow():
+            self._publish_clock(secs, nsecs)
+        else:
+            self._clock_pending = (secs, nsecs)
+
+    @property
+    def clock_pending(self) -> bool:
+        """Whether the newest step's ``/clock`` was held back by the limit."""
+        return self._clock_pending is not None
+
+    def flush_clock(self) -> None:
+        """Publish the newest ``/clock`` held back by the limit, if any (the simulator is waiting)."""
+        if self._clock_pending is not None:
+            self._publish_clock(*self._clock_pending)
+
+    def _publish_clock(self, secs: int, nsecs: int) -> None:
+        self._clock_pending = None
+        direct = self._direct
+        if direct is None:
+            self._clock.clock.secs, self._clock.clock.nsecs = secs, nsecs
             self._clock_pub.publish(self._clock)
-            return
-        force, torque = self._wrench.wrench.force, self._wrench.wrench.torque
-        force.x, force.y, force.z, torque.x, torque.y, torque.z = state.wrench.tolist()
-        self._wrench_pub.publish(self._wrench)
-        joints = self._joints
-        joints.position = state.q.tolist()
-        joints.velocity = state.qd.tolist()
-        joints.effort = state.tau.tolist()
-        self._state_pub.publish(joints)
-        self._clock_pub.publish(self._clock)
+        elif not rospy.is_shutdown():
+            direct[2].publish(lambda seq: ros_wire.clock_frame(secs, nsecs))
 
     def _publish_direct(
         self, topics: tuple[DirectTopic, DirectTopic, DirectTopic], secs: int, nsecs: int, state: SimState
     ) -> None:
-        """The three frames written to the subscribers' connections, in ``publish``'s order (none once shutting down, as rospy)."""
+        """The wrench's and the joint state's frames written to the subscribers' connections, in that order (none once shutting down, as rospy)."""
         if rospy.is_shutdown():
             return
-        wrench, joints, clock = topics
+        wrench, joints, _ = topics
         wrench.publish(lambda seq: self._wrench_frames.frame(seq, secs, nsecs, state.wrench))
         joints.publish(lambda seq: self._state_frames.frame(seq, secs, nsecs, state.q, state.qd, state.tau))
-        clock.publish(lambda seq: ros_wire.clock_frame(secs, nsecs))
 
 
 class SimulatorNode:
@@ -343,7 +378,8 @@ class SimulatorNode:
         self._reports = KeyedThrottle(_WARN_PERIOD)
         robot = options.robot_name
         fast_path = bool(rospy.get_param(FAST_PATH_PARAM, True))
-        self._publisher = StatePublisher(robot, simulator.joint_names, self._lock, fast_path)
+        clock_limit = ClockRateLimit(options.clock_max_rate) if options.clock_max_rate > 0.0 else None
+        self._publisher = StatePublisher(robot, simulator.joint_names, self._lock, fast_path, clock_limit)
         #: The serialised names of the last wire-format /command and their decoding.
         self._wire_names, self._names = ros_wire.NO_NAMES, list[str]()
         if fast_path:
@@ -379,6 +415,7 @@ class SimulatorNode:
         pacer = RealTimePacer(self._options.max_rtf)
         while not rospy.is_shutdown():
             with self._lock:
+                self._flush_clock_when_idle()
                 if not self._running:
                     self._lock.wait(_PAUSE_POLL)
                     if self._running:  # set by /unpause_physics while this thread waited
@@ -389,6 +426,17 @@ class SimulatorNode:
                 self._step_and_publish()
                 sim_time = self._sim.time
             pacer.wait(sim_time)
+
+    def _flush_clock_when_idle(self) -> None:
+        """Publish the /clock the rate limit held back once no step has come for ``_CLOCK_IDLE`` s (lock held).
+
+        Nodes that read the time from /clock (rosout, rosbag, a student's
+        node) then see the newest step's time while the simulator waits for a
+        command, is paused or has stopped: within ``_CONNECTION_POLL`` s, the
+        longest this loop waits.
+        """
+        if self._publisher.clock_pending and time.monotonic() - self._last_step_wall >= _CLOCK_IDLE:
+            self._publisher.flush_clock()
 
     def _lockstep_timed_out(self) -> bool:
         """Wait a little (lock held, released while waiting) for the command of this step; True: step without it.

@@ -10,6 +10,7 @@ refusal the same refusal (no master needed).
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 import io
 import math
@@ -285,3 +286,56 @@ def test_without_rospys_numbering_the_fast_path_publishes_through_rospy(
             getattr(publisher, name).connections[0].frames for name in ("_wrench_pub", "_state_pub", "_clock_pub")
         ]
     assert frames[_RospyTopic] == frames[_OtherRospy]
+
+
+def test_the_clock_limit_holds_back_clock_only_and_the_newest_goes_out_when_flushed(
+    node_module: object, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Four steps a wall millisecond against 1000 /clock a second: every state, the rate of /clock, the same on both paths.
+
+    The /clock frames are the stamps of the steps the limit let through, in
+    order; once the simulator waits, ``flush_clock`` sends the newest step's
+    time, and a second flush sends nothing.
+    """
+    from ros_impedance_controller.clock_rate import ClockRateLimit
+
+    monkeypatch.setattr(node_module, "_publisher", _RospyTopic)
+    monkeypatch.setattr(rospy, "is_shutdown", lambda: False)
+    wall = [0.0]
+    publishers = {
+        fast: node_module.StatePublisher(
+            "ur5", tuple(JOINTS), None, fast_path=fast, clock_limit=ClockRateLimit(1000.0, 20, clock=lambda: wall[0])
+        )
+        for fast in (True, False)
+    }
+    rng = random.Random(11)
+    states = [dataclasses.replace(_random_state(rng), time=0.001 * (k + 1)) for k in range(400)]
+    for state in states:
+        wall[0] += 0.00025
+        for publisher in publishers.values():
+            publisher.publish(state)
+    for publisher in publishers.values():
+        assert publisher.clock_pending
+        publisher.flush_clock()
+        assert not publisher.clock_pending
+        publisher.flush_clock()
+    for path, publisher in publishers.items():
+        assert len(publisher._state_pub.connections[0].frames) == 400, path
+        assert len(publisher._wrench_pub.connections[0].frames) == 400, path
+        clocks = [genpy_clock(frame) for frame in publisher._clock_pub.connections[0].frames]
+        # 0.1 s of wall time at 1000/s plus the burst of 20, then the flush.
+        assert 100 + 20 - 1 <= len(clocks) - 1 <= 100 + 20, path
+        assert clocks == sorted(set(clocks)), "in order, none twice"
+        assert clocks[-1] == round(states[-1].time * 1e9), "the flush sends the newest step's time"
+        assert set(clocks) <= {round(state.time * 1e9) for state in states}
+    fast, plain = (publishers[path]._clock_pub.connections[0].frames for path in (True, False))
+    assert fast == plain
+
+
+def genpy_clock(frame: bytes) -> int:
+    """The time of a TCPROS frame of rosgraph_msgs/Clock, ns (genpy's reading)."""
+    from rosgraph_msgs.msg import Clock
+
+    message = Clock()
+    message.deserialize(frame[4:])
+    return message.clock.to_nsec()

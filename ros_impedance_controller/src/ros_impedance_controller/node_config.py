@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from .clock_rate import DEFAULT_MAX_RATE
 from .errors import ParameterError
 from .joint_controller import JointGains
 from .parameter_parsing import as_bool, as_list, as_number, as_vector
@@ -37,6 +38,7 @@ PARAMETERS: dict[str, str] = {
     "lockstep_timeout": "with no controller connected to /command: how long a step waits before it reuses the last command, s of wall time",
     "command_timeout": "wall time without a valid command after which the arm is held where it is, s (default 0.1)",
     "max_rtf": "cap on the real-time factor, 0 = none (default 1 with a GUI, 0 without)",
+    "clock_max_rate": "most /clock messages a second of wall time, 0 = one every step (default 1000: every step up to real time)",
     "dt": "command period, s (default 0.001)",
     "substeps": "physics sub-steps per command period (default 1)",
     "payload_mass": "point mass at the tool, kg (default 0)",
@@ -61,6 +63,8 @@ class NodeOptions:
     lockstep_timeout: float
     max_rtf: float
     command_timeout: float = 0.1
+    #: Most /clock messages a second of wall time (0: one every step).
+    clock_max_rate: float = DEFAULT_MAX_RATE
 
 
 def _as_bool(name: str, value: Any) -> bool:
@@ -184,11 +188,17 @@ def parse_parameters(params: Mapping[str, Any], default_urdf: Path | None) -> tu
     max_rtf = _as_float("max_rtf", params.get("max_rtf", 1.0 if gui else 0.0))
     if max_rtf < 0.0:
         raise ParameterError(f"parameter max_rtf must be >= 0 (0 = no cap), got {max_rtf}")
+    clock_max_rate = _as_float("clock_max_rate", params.get("clock_max_rate", DEFAULT_MAX_RATE))
+    if clock_max_rate < 0.0:
+        raise ParameterError(
+            f"parameter clock_max_rate must be >= 0 (messages/s of wall time, 0 = every step), got {clock_max_rate}"
+        )
     options = NodeOptions(
         robot_name=robot_name,
         lockstep=_as_bool("lockstep", params.get("lockstep", True)),
         lockstep_timeout=timeout,
         max_rtf=max_rtf,
         command_timeout=command_timeout,
+        clock_max_rate=clock_max_rate,
     )
     return config, options
