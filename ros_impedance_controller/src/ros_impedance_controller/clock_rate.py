@@ -6,8 +6,8 @@ rosbag's receive times, ``rospy.Time.now()`` in a student's node). While
 the simulation runs at or below real time every step's time goes out. Run
 faster (headless, ``max_rtf`` 0: three to four steps a millisecond on a
 laptop) one ``/clock`` a step would wake every such node thousands of times
-a second of wall time, a rate no observer can use and that costs the
-lockstep loop a fifth of its speed on a 2-core machine. ``ClockRateLimit``
+a second of wall time, a rate no observer can use and that cost the
+lockstep loop 12-22 % of its steps a second on a 2-core machine. ``ClockRateLimit``
 lets out at most ``max_rate`` a wall second, with a burst allowance that
 absorbs the pacer's jitter at real time, so that a real-time run keeps
 every step's time.
