@@ -71,6 +71,6 @@ def test_the_fast_path_sends_the_plain_paths_commands_bit_for_bit(tmp_path: Path
         assert ours[:2] == theirs[:2], f"command {k}: stamp {ours[:2]} != {theirs[:2]}"
         for field in (3, 4, 5):
             assert _bits(ours[field]) == _bits(theirs[field]), f"command {k}, field {field}: {ours} != {theirs}"
-    # The simulator's order is the controller's: the fast path leaves the names out (DESIGN.md allows it).
+    # The simulator's order is the controller's: the fast path leaves the names out (/command's names are optional).
     assert {tuple(c[2]) for c in fast["commands"]} == {()}
     assert {tuple(c[2]) for c in plain["commands"]} == {tuple(JOINTS)}

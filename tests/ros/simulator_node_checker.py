@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""rostest node: the simulator node's ROS interface (DESIGN.md) in lockstep, headless.
+"""rostest node: the simulator node's ROS interface (ros_impedance_controller/README.md) in lockstep, headless.
 
 Drives ``/command`` one message per received joint state and checks the
 topics and services against the contract and against Pinocchio: the

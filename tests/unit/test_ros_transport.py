@@ -199,7 +199,7 @@ def test_a_simulator_that_never_connects_is_named(monkeypatch: pytest.MonkeyPatc
 
 
 def test_the_fast_path_names_the_joints_of_a_command_only_when_the_orders_differ(transport: RosTransport) -> None:
-    """DESIGN.md: /command names are optional when in the simulator's order; the values are the same either way."""
+    """/command names are optional when in the simulator's order; the values are the same either way."""
     q, qd, tau = np.array([0.1, 0.2, 0.3]), np.array([1.0, 2.0, 3.0]), np.array([-1.0, -2.0, -3.0])
     for secs, names in enumerate((NAMES, ["c", "a", "b"], NAMES)):
         _feed(transport, _state(names, [0.0, 0.0, 0.0], [], secs=secs))

@@ -1,6 +1,6 @@
 """Transport over the ROS topics and services of ``ros_impedance_controller``.
 
-Topics and services (DESIGN.md): ``/command`` (sensor_msgs/JointState out),
+Topics and services (ros_impedance_controller/README.md): ``/command`` (sensor_msgs/JointState out),
 ``/<robot>/joint_states`` and ``/<robot>/wrench`` (in), ``/set_pids``,
 ``/pybullet/apply_body_wrench``. The controller ticks on each arriving joint
 state: in lockstep the simulator publishes the state of step k, waits for the
@@ -18,7 +18,7 @@ the plain rospy path, the reference the tests compare it with):
 
 - Messages are read and written in their wire format (``ros_wire``), not
   through genpy's objects. /command goes without joint names when the
-  simulator's order is the controller's (DESIGN.md: names optional), written
+  simulator's order is the controller's (names are optional in /command), written
   to each subscriber's socket without waiting for one that does not read
   (``direct_topic``: a paused ``rostopic echo /command`` loses commands
   instead of stopping the loop; rospy's publish, the plain path, waits).
