@@ -43,15 +43,21 @@ DT_NS = 1_000_000
 
 
 class ClockedSimClient(SimClient):
-    """The simulator's client that also follows /clock: ``clock_ns`` is the latest time it read, ns (-1: none)."""
+    """The simulator's client that also follows /clock.
+
+    ``clock_ns`` is the latest time it read, ns (-1: none); ``clocks`` every
+    time read, ns, in order of arrival.
+    """
 
     def __init__(self) -> None:
         super().__init__()
         self.clock_ns = -1
+        self.clocks: list[int] = []
         self._clock_sub = rospy.Subscriber("/clock", Clock, self._on_clock, queue_size=10000, tcp_nodelay=True)
 
     def _on_clock(self, message: Clock) -> None:
         self.clock_ns = message.clock.to_nsec()
+        self.clocks.append(self.clock_ns)
 
 
 class TestSimulatorNode(SimulatorTestCase):
@@ -68,6 +74,7 @@ class TestSimulatorNode(SimulatorTestCase):
         client = self.client
         state = client.exchange(command(Q0, tau=self.model.gravity(Q0)))
         stamps = [state.header.stamp.to_nsec()]
+        first_clock = len(client.clocks)
         for _ in range(300):
             state = client.exchange(command(Q0, tau=self.model.gravity(q_of(state))))
             stamps.append(state.header.stamp.to_nsec())
@@ -77,8 +84,11 @@ class TestSimulatorNode(SimulatorTestCase):
         self.assertEqual(len(state.effort), 6)
         deadline = time.monotonic() + WAIT
         while client.clock_ns < stamps[-1] and time.monotonic() < deadline:
-            time.sleep(0.001)  # /clock of a step follows its joint state
-        self.assertGreaterEqual(client.clock_ns, stamps[-1])
+            time.sleep(0.001)  # /clock of the last step: with the step, or once the simulator waits
+        self.assertEqual(client.clock_ns, stamps[-1], "the newest step's time goes out once the simulator waits")
+        clocks = client.clocks[first_clock:]
+        self.assertEqual(clocks, sorted(set(clocks)), "/clock in order, no time twice")
+        self.assertLessEqual({c for c in clocks if c >= stamps[0]}, set(stamps), "/clock carries the steps' times")
 
     def test_set_pids_acks_valid_gains_and_refuses_negative_ones(self) -> None:
         proxy = rospy.ServiceProxy("/set_pids", set_pids)
