@@ -75,9 +75,11 @@ class TestSimulatorNode(SimulatorTestCase):
         state = client.exchange(command(Q0, tau=self.model.gravity(Q0)))
         stamps = [state.header.stamp.to_nsec()]
         first_clock = len(client.clocks)
+        start = time.monotonic()
         for _ in range(300):
             state = client.exchange(command(Q0, tau=self.model.gravity(q_of(state))))
             stamps.append(state.header.stamp.to_nsec())
+        wall = time.monotonic() - start
         self.assertEqual(set(np.diff(stamps)), {DT_NS}, "each command must give exactly one 1 ms step")
         np.testing.assert_allclose(q_of(state), Q0, atol=1e-4)
         self.assertEqual(list(state.name), NAMES)
@@ -88,7 +90,12 @@ class TestSimulatorNode(SimulatorTestCase):
         self.assertEqual(client.clock_ns, stamps[-1], "the newest step's time goes out once the simulator waits")
         clocks = client.clocks[first_clock:]
         self.assertEqual(clocks, sorted(set(clocks)), "/clock in order, no time twice")
-        self.assertLessEqual({c for c in clocks if c >= stamps[0]}, set(stamps), "/clock carries the steps' times")
+        ours = [c for c in clocks if c >= stamps[0]]
+        self.assertLessEqual(set(ours), set(stamps), "/clock carries the steps' times")
+        # clock_max_rate 100 (simulator_node.test): a burst of 20, 100 a wall second, the first step's, the flush.
+        self.assertLessEqual(
+            len(ours), 20 + 100 * wall + 2, f"{len(ours)} /clock for {len(stamps)} steps in {wall:.2f} s"
+        )
 
     def test_set_pids_acks_valid_gains_and_refuses_negative_ones(self) -> None:
         proxy = rospy.ServiceProxy("/set_pids", set_pids)
