@@ -40,7 +40,7 @@ import sys
 import tempfile
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -333,6 +333,25 @@ class _Role:
             except (BrokenPipeError, subprocess.TimeoutExpired):
                 pass
         _stop(self.process)
+
+
+@contextmanager
+def ping_pong() -> Iterator[Callable[[], float]]:
+    """``transport_bound``'s lean ping-pong, kept up: yields a function that times one repetition (round trips/s).
+
+    For benches that pair the bound with measurements of their own, taken
+    right before or after it (the host's speed drifts within a minute).
+    """
+    with _ros_master() as env:
+        roles = [_Role(env, "echo")]
+        try:
+            pinger = _Role(env, "pinger")
+            roles.append(pinger)
+            pinger.wait_ready()
+            yield lambda: pinger.measure()["rate"]
+        finally:
+            for role in reversed(roles):
+                role.stop()
 
 
 def _cpu_seconds(pid: int) -> float:
