@@ -47,7 +47,6 @@ from __future__ import annotations
 import sys
 import threading
 import time
-import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -63,7 +62,7 @@ from std_srvs.srv import Empty, EmptyResponse, Trigger, TriggerResponse
 
 from ros_impedance_controller import ros_wire
 from ros_impedance_controller.clock_rate import ClockRateLimit
-from ros_impedance_controller.direct_topic import DirectTopic
+from ros_impedance_controller.direct_topic import DirectTopic, synchronous_publisher
 from ros_impedance_controller.joint_command import CommandError, CommandSource, JointCommand
 from ros_impedance_controller.lockstep import answers_an_earlier_step, stamp_ns
 from ros_impedance_controller.node_config import NodeOptions, ParameterError, parse_parameters
@@ -110,20 +109,6 @@ def _default_urdf() -> Path | None:
 def _rounded(values: np.ndarray) -> list[float]:
     """``values`` to 0.1 mrad for a log line (no negative zeros)."""
     return (np.round(values, 4) + 0.0).tolist()
-
-
-def _publisher(topic: str, message_class: type, listener: rospy.SubscribeListener | None = None) -> rospy.Publisher:
-    """A publisher that writes in the caller's thread, Nagle off.
-
-    Without ``queue_size`` rospy sends from the publishing thread instead of
-    handing each message to a queue thread: one thread switch less per
-    message on the closed loop, and no message is ever dropped (a lockstep
-    simulator must not drop states). rospy warns about the missing queue
-    size; that is the point here, so the warning is silenced.
-    """
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", SyntaxWarning)
-        return rospy.Publisher(topic, message_class, tcp_nodelay=True, queue_size=None, subscriber_listener=listener)
 
 
 class _WireCommand(JointState):
@@ -241,9 +226,9 @@ class StatePublisher:
         self._joints.name = list(joint_names)
         self._greetings: dict[str, object] = {}
         greeter = _Greeter(self._greet)
-        self._clock_pub = _publisher(self._topics[0], Clock, greeter)
-        self._wrench_pub = _publisher(self._topics[1], WrenchStamped, greeter)
-        self._state_pub = _publisher(self._topics[2], JointState, greeter)
+        self._clock_pub = synchronous_publisher(self._topics[0], Clock, listener=greeter)
+        self._wrench_pub = synchronous_publisher(self._topics[1], WrenchStamped, listener=greeter)
+        self._state_pub = synchronous_publisher(self._topics[2], JointState, listener=greeter)
         self._direct = self._direct_topics() if fast_path else None
         self._wrench_frames = ros_wire.WrenchStampedFrames("world")
         self._state_frames = ros_wire.JointStateFrames(self._joint_names)

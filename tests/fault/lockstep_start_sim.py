@@ -22,7 +22,6 @@ from __future__ import annotations
 import json
 import sys
 import threading
-import warnings
 
 import numpy as np
 import rospy
@@ -32,15 +31,10 @@ from std_srvs.srv import Empty, EmptyResponse
 
 from base_controllers.base_controller_fixed import BaseControllerFixed
 from lab_exercises.L8_admittance import SIMULATOR_START
+from ros_impedance_controller.direct_topic import synchronous_publisher
 from ros_impedance_controller.srv import ApplyBodyWrench, ApplyBodyWrenchResponse
 
 ROBOT = "ur5"
-
-
-def _publisher(topic: str, message_class: type) -> rospy.Publisher:
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # no queue: written from the stepping thread, in order
-        return rospy.Publisher(topic, message_class, queue_size=None, tcp_nodelay=True)
 
 
 class LockstepStartSim:
@@ -59,8 +53,8 @@ class LockstepStartSim:
         self._wrench = WrenchStamped()
         self._wrench.header.frame_id = "world"
         self._joints = JointState(name=list(self.sim.joint_names))
-        self._wrench_pub = _publisher(f"/{ROBOT}/wrench", WrenchStamped)
-        self._state_pub = _publisher(f"/{ROBOT}/joint_states", JointState)
+        self._wrench_pub = synchronous_publisher(f"/{ROBOT}/wrench", WrenchStamped)
+        self._state_pub = synchronous_publisher(f"/{ROBOT}/joint_states", JointState)
         self._command_sub = rospy.Subscriber(
             "/command", JointState, self._on_command, queue_size=None, tcp_nodelay=True
         )

@@ -163,7 +163,7 @@ def test_published_states_are_genpys_bytes(node_module: object, monkeypatch: pyt
     wires = {fast: _Wire() for fast in (True, False)}
     publishers = {}
     for fast, wire in wires.items():
-        monkeypatch.setattr(node_module, "_publisher", wire.publisher)
+        monkeypatch.setattr(node_module, "synchronous_publisher", wire.publisher)
         publishers[fast] = node_module.StatePublisher("ur5", tuple(JOINTS), None, fast_path=fast)
     for _ in range(500):
         state = SimState(
@@ -229,7 +229,7 @@ def test_states_written_to_the_connections_are_rospys_frames(
     node_module: object, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """The fast path writes each subscriber's connection itself: the frames rospy writes, numbered as rospy does."""
-    monkeypatch.setattr(node_module, "_publisher", _RospyTopic)
+    monkeypatch.setattr(node_module, "synchronous_publisher", _RospyTopic)
     monkeypatch.setattr(rospy, "is_shutdown", lambda: False)
     rng = random.Random(2022)
     publishers = {
@@ -254,7 +254,7 @@ def test_states_written_to_the_connections_are_rospys_frames(
 def test_a_connection_that_fails_is_closed_and_the_others_still_get_the_state(
     node_module: object, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    monkeypatch.setattr(node_module, "_publisher", _RospyTopic)
+    monkeypatch.setattr(node_module, "synchronous_publisher", _RospyTopic)
     monkeypatch.setattr(rospy, "is_shutdown", lambda: False)
     publisher = node_module.StatePublisher("ur5", tuple(JOINTS), None, fast_path=True)
     broken, good = _Connection(fails=True), _Connection()
@@ -269,14 +269,14 @@ def test_without_rospys_numbering_the_fast_path_publishes_through_rospy(
     """A rospy whose publisher lacks ``seq`` (or ``connections``): rospy's publish, the same frames."""
 
     class _OtherRospy(_RospyTopic):
-        def __init__(self, *args: object) -> None:
-            super().__init__(*args)
+        def __init__(self, *args: object, **kwargs: object) -> None:
+            super().__init__(*args, **kwargs)
             self.impl = None
 
     monkeypatch.setattr(rospy, "is_shutdown", lambda: False)
     frames = {}
     for kind in (_RospyTopic, _OtherRospy):
-        monkeypatch.setattr(node_module, "_publisher", kind)
+        monkeypatch.setattr(node_module, "synchronous_publisher", kind)
         publisher = node_module.StatePublisher("ur5", tuple(JOINTS), None, fast_path=True)
         assert (publisher._direct is None) == (kind is _OtherRospy)
         rng = random.Random(5)
@@ -299,7 +299,7 @@ def test_the_clock_limit_holds_back_clock_only_and_the_newest_goes_out_when_flus
     """
     from ros_impedance_controller.clock_rate import ClockRateLimit
 
-    monkeypatch.setattr(node_module, "_publisher", _RospyTopic)
+    monkeypatch.setattr(node_module, "synchronous_publisher", _RospyTopic)
     monkeypatch.setattr(rospy, "is_shutdown", lambda: False)
     wall = [0.0]
     publishers = {

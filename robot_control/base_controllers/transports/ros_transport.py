@@ -43,7 +43,6 @@ import socket
 import struct
 import threading
 import time
-import warnings
 from collections.abc import Callable
 from typing import Any
 
@@ -57,20 +56,7 @@ from base_controllers.transports.robot_transport import JointStateSample, RobotT
 from base_controllers.transports.ros_connections import is_connected_to, publisher_node
 from base_controllers.transports.ros_messages import TopicsRelease, apply_body_wrench_request
 from ros_impedance_controller import ros_wire
-from ros_impedance_controller.direct_topic import publish_function
-
-
-def _direct_publisher(topic: str, message_class: type) -> rospy.Publisher:
-    """A publisher that writes from the calling thread (no queue thread), Nagle off.
-
-    In lockstep nothing may be dropped and every hand-off between threads
-    costs latency on the loop: rospy without ``queue_size`` sends
-    synchronously. rospy warns about the missing queue size; silenced here.
-    """
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        return rospy.Publisher(topic, message_class, queue_size=None, tcp_nodelay=True)
-
+from ros_impedance_controller.direct_topic import publish_function, synchronous_publisher
 
 #: Longest wait, before the first command, for the simulator to connect to /command, s (wall; a hang, not load).
 CONNECT_WAIT = 30.0
@@ -341,7 +327,7 @@ class RosTransport(RobotTransport):
             self._command = JointState()
             self._command.name = list(self.joint_names)
             state_class, on_state, wrench_class, on_wrench = JointState, self._on_state, WrenchStamped, self._on_wrench
-        self._pub = _direct_publisher("/command", JointState)
+        self._pub = synchronous_publisher("/command", JointState)
         #: Fast path: /command written to the subscribers' sockets, never waiting for one that does not read.
         self._publish_command = publish_function(self._pub) if self.fast_path else self._pub.publish
         self._sub_wrench = rospy.Subscriber(

@@ -31,7 +31,6 @@ from __future__ import annotations
 import collections
 import threading
 import time
-import warnings
 from collections.abc import Callable
 from typing import Any
 
@@ -44,7 +43,7 @@ from std_msgs.msg import Bool, Float64MultiArray
 from base_controllers.transports.robot_transport import JointStateSample, RobotTransport, TransportError, WrenchRequest
 from base_controllers.transports.ros_connections import is_connected_to, publisher_node
 from base_controllers.transports.ros_messages import TopicsRelease, apply_body_wrench_request
-from ros_impedance_controller.direct_topic import publish_function
+from ros_impedance_controller.direct_topic import publish_function, synchronous_publisher
 
 #: The position controller Locosim adds to the driver's controllers file, and its type.
 POSITION_CONTROLLER = "joint_group_pos_controller"
@@ -65,13 +64,6 @@ WRENCH_WAIT = 0.002
 
 class RobotProgramStopped(TransportError):
     """The robot program stopped (robot_program_running false): no command is sent any more."""
-
-
-def _direct_publisher(topic: str, message_class: type) -> rospy.Publisher:
-    """A publisher writing from the calling thread (nothing queued or dropped), Nagle off."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        return rospy.Publisher(topic, message_class, queue_size=None, tcp_nodelay=True)
 
 
 class UrDriverTransport(RobotTransport):
@@ -112,7 +104,7 @@ class UrDriverTransport(RobotTransport):
         #: The node that publishes the joint states (the driver): the stream starts once it is connected.
         self._driver_node: str | None = None
         self._command = Float64MultiArray()
-        self._pub = _direct_publisher(f"{self._ns}/{POSITION_CONTROLLER}/command", Float64MultiArray)
+        self._pub = synchronous_publisher(f"{self._ns}/{POSITION_CONTROLLER}/command", Float64MultiArray)
         # Written without waiting for a subscriber that does not read (direct_topic): a paused echo stops no loop.
         self._publish_command = publish_function(self._pub)
         self._sub_program = rospy.Subscriber(

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import io
 import socket
+import warnings
 from collections.abc import Callable
 from typing import Any
 
@@ -32,6 +33,25 @@ from ros_impedance_controller.throttle import KeyedThrottle
 
 #: Wall seconds between two warnings about the same lagging subscriber.
 WARN_PERIOD = 10.0
+
+
+def synchronous_publisher(
+    topic: str, message_class: type, *, latch: bool = False, listener: rospy.SubscribeListener | None = None
+) -> rospy.Publisher:
+    """A rospy publisher that writes from the publishing thread, Nagle off.
+
+    Without ``queue_size`` rospy sends from the caller's thread instead of
+    handing each message to a queue thread: one thread switch less per
+    message on a loop, and nothing dropped. rospy warns about the missing
+    queue size (a SyntaxWarning); that is the point here, so it is silenced.
+    ``publish_function`` of such a publisher never waits for a subscriber
+    that does not read.
+    """
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SyntaxWarning)
+        return rospy.Publisher(
+            topic, message_class, tcp_nodelay=True, queue_size=None, latch=latch, subscriber_listener=listener
+        )
 
 
 def _socket_send(sock: socket.socket) -> Callable[[memoryview], int]:

@@ -45,7 +45,6 @@ from __future__ import annotations
 import collections
 import threading
 import time
-import warnings
 
 import numpy as np
 import rospy
@@ -66,7 +65,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, Float64MultiArray
 from std_srvs.srv import Trigger, TriggerResponse
 
-from ros_impedance_controller.direct_topic import publish_function
+from ros_impedance_controller.direct_topic import publish_function, synchronous_publisher
 from ros_impedance_controller.finite import all_finite
 from ros_impedance_controller.node_config import NodeOptions
 from ros_impedance_controller.sim_state import SimState
@@ -88,13 +87,6 @@ CONNECTION_POLL = 0.05
 #: Period of the statistics parameters, s (wall), and their name.
 STATS_PERIOD = 0.5
 STATS_PARAM = "/pybullet/ur_driver_stats"
-
-
-def _publisher(topic: str, message_class: type, latch: bool = False) -> rospy.Publisher:
-    """A publisher writing in the caller's thread (no queue: nothing dropped), Nagle off."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", SyntaxWarning)
-        return rospy.Publisher(topic, message_class, tcp_nodelay=True, queue_size=None, latch=latch)
 
 
 class UrDriverNode:
@@ -157,10 +149,12 @@ class UrDriverNode:
         self._wrench_msg = WrenchStamped()
         self._wrench_msg.header.frame_id = "tool0_controller"
         # Written without waiting for a subscriber that does not read (direct_topic): the driver's loop goes on.
-        self._publish_state = publish_function(_publisher(f"/{robot}/joint_states", JointState))
-        self._publish_wrench = publish_function(_publisher(f"/{robot}/wrench", WrenchStamped))
-        self._publish_clock = publish_function(_publisher("/clock", Clock))
-        self._running_pub = _publisher(f"/{robot}/ur_hardware_interface/robot_program_running", Bool, latch=True)
+        self._publish_state = publish_function(synchronous_publisher(f"/{robot}/joint_states", JointState))
+        self._publish_wrench = publish_function(synchronous_publisher(f"/{robot}/wrench", WrenchStamped))
+        self._publish_clock = publish_function(synchronous_publisher("/clock", Clock))
+        self._running_pub = synchronous_publisher(
+            f"/{robot}/ur_hardware_interface/robot_program_running", Bool, latch=True
+        )
         cm = f"/{robot}/controller_manager"
         rospy.Service(f"{cm}/list_controllers", ListControllers, self._on_list)
         rospy.Service(f"{cm}/load_controller", LoadController, self._on_load)
