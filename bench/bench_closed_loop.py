@@ -100,14 +100,6 @@ def _in_process_run(results: Path) -> dict:
     return json.loads(result.stdout.strip().splitlines()[-1])
 
 
-def _in_process_run(results: Path) -> dict:
-    command = [sys.executable, "-c", _IN_PROCESS_RUN, str(DURATION), str(results)]
-    result = subprocess.run(command, capture_output=True, text=True, timeout=300, check=False)
-    if result.returncode != 0:
-        raise RuntimeError(f"the in-process lab failed (exit {result.returncode}):\n{result.stderr[-3000:]}")
-    return json.loads(result.stdout.strip().splitlines()[-1])
-
-
 @dataclass
 class InProcess:
     """One in-process run: wall and CPU time per tick, the controller's CPU per tick (us), sim s per wall s."""
