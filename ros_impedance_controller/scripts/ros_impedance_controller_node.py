@@ -195,8 +195,8 @@ class StatePublisher:
     (``DirectTopic``; rospy's publish costs about 3 us a message and blocks
     on such a subscriber); where rospy lacks what that needs, through
     rospy's publish. ``clock_limit``: a step's ``/clock`` goes out only when
-    the limit allows it (None: every step); the newest time held back goes
-    out with ``flush_clock``, when the simulator waits.
+    the limit allows it (None: no limit); the newest time held back goes out
+    with ``flush_clock``, when the simulator waits.
     """
 
     def __init__(
@@ -210,7 +210,7 @@ class StatePublisher:
         self._joint_names = list(joint_names)
         self._lock = lock
         self._fast_path = fast_path
-        self._clock_limit = clock_limit
+        self._clock_limit = clock_limit if clock_limit is not None else ClockRateLimit(0.0)
         #: The stamp of the newest step whose /clock was held back by the limit (None: every one went out).
         self._clock_pending: tuple[int, int] | None = None
         self._topics = ("/clock", f"/{robot}/wrench", f"/{robot}/joint_states")
@@ -295,7 +295,7 @@ class StatePublisher:
             joints.velocity = state.qd.tolist()
             joints.effort = state.tau.tolist()
             self._state_pub.publish(joints)
-        if self._clock_limit is None or self._clock_limit.allow():
+        if self._clock_limit.allow():
             self._publish_clock(secs, nsecs)
         else:
             self._clock_pending = (secs, nsecs)
@@ -363,8 +363,9 @@ class SimulatorNode:
         self._reports = KeyedThrottle(_WARN_PERIOD)
         robot = options.robot_name
         fast_path = bool(rospy.get_param(FAST_PATH_PARAM, True))
-        clock_limit = ClockRateLimit(options.clock_max_rate) if options.clock_max_rate > 0.0 else None
-        self._publisher = StatePublisher(robot, simulator.joint_names, self._lock, fast_path, clock_limit)
+        self._publisher = StatePublisher(
+            robot, simulator.joint_names, self._lock, fast_path, ClockRateLimit(options.clock_max_rate)
+        )
         #: The serialised names of the last wire-format /command and their decoding.
         self._wire_names, self._names = ros_wire.NO_NAMES, list[str]()
         if fast_path:
