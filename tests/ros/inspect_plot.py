@@ -5,7 +5,8 @@ Each lab run is ``roslaunch launch/L8_admittance.launch ... record:=true`` on a
 master of its own (a free port), started from here, so that the bag is
 closed by roslaunch itself (two runs: one ends by itself, one by Ctrl-C):
 
-1. exercise 2.3 with a short push, ending by itself. While it runs,
+1. exercise 2.3 with a short push, ending by itself, at real time (``max_rtf:=1``:
+   see _assert_same_samples). While it runs,
    ``plot_topics FORCE:xyz position[0] --output --csv`` records it live (stopped
    with SIGINT once the lab is over) and ``--duration 1`` ends after 1 s of
    simulated time. The live CSV holds the push force within 5 % during the push,
@@ -122,6 +123,7 @@ class PlotAndRecordCheck(unittest.TestCase):
             f"push_time:={PUSH_TIME}",
             f"push_duration:={PUSH_DURATION}",
             f"push_force:=[{','.join(map(str, PUSH_FORCE))}]",
+            "max_rtf:=1",
         )
         live_csv, short_csv = results / "live.csv", results / "short.csv"
         live = start_plot_topics(
@@ -199,8 +201,11 @@ class PlotAndRecordCheck(unittest.TestCase):
         connects to each publisher a moment after it appears (the bag may lack
         the first samples of a topic), and its subscriber queue holds 100
         messages: on a machine too busy to run it for 0.1 s of simulated time it
-        drops some. Hence: over the common span, at least MIN_BAG_SHARE of the
-        live samples are in the bag, and every bag sample is a live one.
+        drops some. Headless, 0.1 s of simulated time passes in 0.03 s of wall
+        time, which a loaded machine can take from rosbag; at real time it is
+        0.1 s. Hence the run at real time and: over the common span, at least
+        MIN_BAG_SHARE of the live samples are in the bag, and every bag sample
+        is a live one.
         """
         live_header, live = read_csv(live_csv)
         bag_header, bag = read_csv(bag_csv)
