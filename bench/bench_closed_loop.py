@@ -25,6 +25,13 @@ closed-loop variant. Every ratio is computed within a repetition (the lab's
 CPU over that repetition's controller, the rate over that repetition's
 ceiling, the in-process tick over that repetition's step), and a row gives
 the median of its repetitions' ratios.
+
+``lab_cpu_split``: each repetition also runs the default closed loop once
+with the lab node under ``lab_cpu_probe.py`` (thread-CPU counters around the
+transport's wait for a state and its sending of /command). It splits the lab's
+CPU per tick into the transport's part and the controller's own code over ROS,
+and compares the latter with the same repetition's in-process controller.
+That run's rate is not reported: the counters cost a little.
 """
 
 from __future__ import annotations
@@ -43,6 +50,7 @@ sys.path.append(str(ROOT / "tests" / "tools"))
 from bench_transport import ping_pong, sim_core_row  # noqa: E402
 from ros_env import free_port, lab_launch, ros_env  # noqa: E402
 
+PROBE = Path(__file__).resolve().parent / "lab_cpu_probe.py"
 DURATION = 10.0
 #: Paired repetitions (ping-pong, core step, in-process run, one run of each closed-loop variant).
 REPEATS = 5
@@ -121,6 +129,40 @@ class InProcess:
 
 
 @dataclass
+class LabSplit:
+    """The lab node's CPU per tick over ROS (us), split by ``lab_cpu_probe.py``'s counters.
+
+    ``wait``: waiting for and reading the joint state and the wrench;
+    ``send``: sending /command; ``controller``: the rest, the controller's
+    own code (and any other thread of the lab node).
+    """
+
+    wait: float
+    send: float
+    controller: float
+
+    @property
+    def transport(self) -> float:
+        return self.wait + self.send
+
+    @classmethod
+    def of(cls, summary: dict, counters: dict) -> LabSplit:
+        lab = summary["cpu_time"] / summary["ticks"] * 1e6
+        wait = counters["wait_ns"] / counters["wait_calls"] * 1e-3
+        send = counters["send_ns"] / counters["send_calls"] * 1e-3
+        return cls(wait=wait, send=send, controller=lab - wait - send)
+
+
+def _split_run(results: Path) -> LabSplit:
+    """One default closed-loop run with the lab node under the probe; its split."""
+    counters = results / "lab_cpu_split.json"
+    summary = _ros_run(results, [f"lab_launch_prefix:={sys.executable} {PROBE} {counters}"])
+    if not counters.exists():
+        raise RuntimeError(f"the probe wrote no counters ({counters})")
+    return LabSplit.of(summary, json.loads(counters.read_text()))
+
+
+@dataclass
 class Repetition:
     """What one paired repetition measured, back to back.
 
@@ -133,6 +175,7 @@ class Repetition:
     core_us: float
     in_process: InProcess
     runs: dict[str, dict] = field(default_factory=dict)
+    split: LabSplit | None = None
 
     def ceiling(self) -> float:
         """Ticks/s of a lockstep tick that costs one bare round trip plus the in-process tick."""
@@ -151,6 +194,7 @@ def measure(variants: dict[str, list[str]], repeats: int = REPEATS) -> list[Repe
             )
             for name, extra in variants.items():
                 repetition.runs[name] = _ros_run(Path(tmp) / f"{name}{i}", extra)
+            repetition.split = _split_run(Path(tmp) / f"split{i}")
             repetitions.append(repetition)
     return repetitions
 
@@ -243,7 +287,33 @@ def run(context: dict | None = None) -> list[dict]:
         f"{kernel['lab_cpu_us'] / fast['lab_cpu_us']:.2f}x the lab CPU of the default (cpu:=auto); " + kernel["note"]
     )
     in_process = in_process_row(repetitions)
-    return [fast, kernel, plain, in_process, *ratio_rows(fast, plain, in_process)]
+    return [fast, kernel, plain, in_process, *ratio_rows(fast, plain, in_process), split_row(repetitions)]
+
+
+def split_row(repetitions: list[Repetition]) -> dict:
+    """The transport's CPU per tick over the controller's own code, both in the lab node over ROS (medians)."""
+    splits = [repetition.split for repetition in repetitions if repetition.split is not None]
+    in_process = [repetition.in_process.controller_us for repetition in repetitions if repetition.split is not None]
+    wait, send = _median([split.wait for split in splits]), _median([split.send for split in splits])
+    transport, controller = _median([split.transport for split in splits]), _median([s.controller for s in splits])
+    cold = _median([split.controller / ip for split, ip in zip(splits, in_process)])
+    return {
+        "name": "lab_cpu_split",
+        "ours_us": transport,
+        "baseline_us": controller,
+        "ratio": _median([split.transport / split.controller for split in splits]),
+        "p99_us": None,
+        "n": len(splits),
+        "wait_us": wait,
+        "send_us": send,
+        "cold_ratio": cold,
+        "note": f"the lab node's CPU per tick over ROS (lab_cpu_probe.py's counters, a run of its own per "
+        f"repetition): waiting for and reading the state and the wrench {wait:.0f} us, sending /command "
+        f"{send:.0f} us, the controller's own code {controller:.0f} us; ratio = transport / controller; the "
+        f"controller's code over ROS takes {cold:.2f}x its in-process time (the same repetition's in-process "
+        f"run): after each switch from the simulator's process it runs on cold caches; medians of "
+        f"{len(splits)} paired repetitions",
+    }
 
 
 def ratio_rows(fast: dict, plain: dict, in_process: dict) -> list[dict]:

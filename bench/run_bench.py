@@ -35,6 +35,7 @@ GOALS = {
     "in_process_rtf": ">= 10, tick <= 3x sim_core_rate",
     "lab_cpu_tick": "ratio <= 2",
     "closed_loop_ceiling": "ratio >= 0.8, 0 missed",
+    "lab_cpu_split": "ratio <= 1 (rospy's part at most the controller's own code)",
     "viewer_overhead": "within 10 %",
     "console_overhead": "within 10 %",
 }

@@ -131,6 +131,16 @@ def test_both_nodes_of_the_pair_start_on_the_cpu_given() -> None:
     assert _prefixes("L8_admittance.launch", f"{CPU_ARG}:=none") == dict.fromkeys(pair)
 
 
+def test_the_lab_launch_prefix_runs_the_lab_node_under_it_after_the_cpu_placement() -> None:
+    cpu = min(usable_cpus())
+    probe = "python3 probe.py out.json"
+    prefixes = _prefixes("L8_admittance.launch", f"lab_launch_prefix:={probe}")
+    assert prefixes == {"ros_impedance_controller_node.py": None, "L8_admittance.py": probe}
+    prefixes = _prefixes("L8_admittance.launch", f"lab_launch_prefix:={probe}", f"{CPU_ARG}:={cpu}")
+    assert prefixes["L8_admittance.py"] == f"taskset -c {cpu} {probe}"
+    assert prefixes["ros_impedance_controller_node.py"] == f"taskset -c {cpu}"
+
+
 def _transport_cpu(*argv: str) -> str:
     """The lab transport's placement parameter as the lab's launch sets it."""
     return _launch_config("L8_admittance.launch", *argv).params["/ros_transport/cpu"].value
