@@ -41,7 +41,7 @@ import re
 import subprocess
 import sys
 import tempfile
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -168,14 +168,15 @@ class Repetition:
 
     ``bound``: the ping-pong's round trips/s; ``core_us``: the core step, us;
     ``in_process``: the in-process run; ``runs``: each closed-loop variant's
-    summary (the lab's ``summary.json`` and its placement).
+    summary (the lab's ``summary.json`` and its placement); ``split``: the
+    probe run's split of the lab's CPU.
     """
 
     bound: float
     core_us: float
     in_process: InProcess
-    runs: dict[str, dict] = field(default_factory=dict)
-    split: LabSplit | None = None
+    runs: dict[str, dict]
+    split: LabSplit
 
     def ceiling(self) -> float:
         """Ticks/s of a lockstep tick that costs one bare round trip plus the in-process tick."""
@@ -187,14 +188,14 @@ def measure(variants: dict[str, list[str]], repeats: int = REPEATS) -> list[Repe
     repetitions = []
     with ping_pong() as bound, tempfile.TemporaryDirectory() as tmp:
         for i in range(repeats):
+            # In this order, back to back (keyword arguments are evaluated left to right).
             repetition = Repetition(
                 bound=bound(),
                 core_us=sim_core_row()["ours_us"],
                 in_process=InProcess.of(_in_process_run(Path(tmp) / f"in_process{i}")),
+                runs={name: _ros_run(Path(tmp) / f"{name}{i}", extra) for name, extra in variants.items()},
+                split=_split_run(Path(tmp) / f"split{i}"),
             )
-            for name, extra in variants.items():
-                repetition.runs[name] = _ros_run(Path(tmp) / f"{name}{i}", extra)
-            repetition.split = _split_run(Path(tmp) / f"split{i}")
             repetitions.append(repetition)
     return repetitions
 
@@ -292,11 +293,10 @@ def run(context: dict | None = None) -> list[dict]:
 
 def split_row(repetitions: list[Repetition]) -> dict:
     """The transport's CPU per tick over the controller's own code, both in the lab node over ROS (medians)."""
-    splits = [repetition.split for repetition in repetitions if repetition.split is not None]
-    in_process = [repetition.in_process.controller_us for repetition in repetitions if repetition.split is not None]
+    splits = [repetition.split for repetition in repetitions]
     wait, send = _median([split.wait for split in splits]), _median([split.send for split in splits])
     transport, controller = _median([split.transport for split in splits]), _median([s.controller for s in splits])
-    cold = _median([split.controller / ip for split, ip in zip(splits, in_process)])
+    cold = _median([r.split.controller / r.in_process.controller_us for r in repetitions])
     return {
         "name": "lab_cpu_split",
         "ours_us": transport,
