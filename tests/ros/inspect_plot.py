@@ -203,7 +203,8 @@ class PlotAndRecordCheck(unittest.TestCase):
         messages: on a machine too busy to run it for 0.1 s of simulated time it
         drops some. Headless, 0.1 s of simulated time passes in 0.03 s of wall
         time, which a loaded machine can take from rosbag; at real time it is
-        0.1 s. Hence the run at real time and: over the common span, at least
+        0.1 s (shorter only while the pacer catches up after a stall of the
+        pair). Hence the run at real time and: over the common span, at least
         MIN_BAG_SHARE of the live samples are in the bag, and every bag sample
         is a live one.
         """
