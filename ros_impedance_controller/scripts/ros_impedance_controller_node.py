@@ -36,7 +36,10 @@ transport reads it too) /command is read, and the wrench, joint state and
 /clock written, in their wire format (``ros_wire``) instead of through genpy's
 message objects, and the three states go straight to the subscribers'
 connections: the same numbers to ``CommandSource``, the same bytes on the
-wire, bit for bit (tests/unit/test_sim_wire.py). Written that way, a
+wire, bit for bit (tests/unit/test_sim_wire.py). After the first /command,
+rospy's receiving thread of a subscription with one publisher reads the
+next ones off the socket itself (``direct_connection``), skipping rospy's
+per-message machinery, until shutdown or until the publisher leaves. Written that way, a
 subscriber that stops reading (a paused ``rostopic echo``) loses states
 instead of stopping the simulator (``direct_topic``); rospy's own publish,
 the plain path, waits for it.
@@ -62,6 +65,7 @@ from std_srvs.srv import Empty, EmptyResponse, Trigger, TriggerResponse
 
 from ros_impedance_controller import ros_wire
 from ros_impedance_controller.clock_rate import ClockRateLimit
+from ros_impedance_controller.direct_connection import DirectConnection
 from ros_impedance_controller.direct_topic import DirectTopic, synchronous_publisher
 from ros_impedance_controller.joint_command import CommandError, CommandSource, JointCommand
 from ros_impedance_controller.lockstep import answers_an_earlier_step, stamp_ns
@@ -91,6 +95,9 @@ _CONNECTION_POLL = 0.05
 _CLOCK_IDLE = 0.005
 #: A lockstep wait for a connected controller is reported once it lasts this long, s of wall time.
 _WAIT_REPORT = 1.0
+#: Longest wait of a direct read of /command before it looks again, s of wall time (shutdown is seen within
+#: ``direct_connection.POLL`` s anyway).
+_DIRECT_READ_WAIT = 1.0
 #: Boolean parameter shared with the lab's transport: false reads /command through genpy (the reference path).
 FAST_PATH_PARAM = "/ros_transport/fast_path"
 #: Before the first command, the first state is published again once a publisher has been connected
@@ -366,6 +373,8 @@ class SimulatorNode:
         self._publisher = StatePublisher(
             robot, simulator.joint_names, self._lock, fast_path, ClockRateLimit(options.clock_max_rate)
         )
+        #: The /command connection read by its receiving thread itself (fast path), while it is.
+        self._direct_command: DirectConnection | None = None
         #: The serialised names of the last wire-format /command and their decoding.
         self._wire_names, self._names = ros_wire.NO_NAMES, list[str]()
         if fast_path:
@@ -514,28 +523,65 @@ class SimulatorNode:
     # ------------------------------------------------------------------ inputs
 
     def _on_wire_command(self, message: _WireCommand) -> None:
-        """A /command read from its wire format (the fast path): the same numbers as genpy's, without its objects."""
+        """A /command read from its wire format (the fast path); then its connection's next ones off the socket."""
+        header = getattr(message, "_connection_header", None)
+        self._accept_wire(message.raw, header)
+        self._read_commands_directly(header)
+
+    def _accept_wire(self, raw: bytes | bytearray, header: dict | None) -> None:
+        """Decode and merge one wire-format /command: the same numbers as genpy's, without its objects."""
         try:
-            wire_names, position, velocity, effort = ros_wire.decode_joint_values(message.raw)
+            wire_names, position, velocity, effort = ros_wire.decode_joint_values(raw)
         except ros_wire.WireError as exc:  # genpy refuses such bytes before any callback: so does this
             rospy.logerr_throttle(_WARN_PERIOD, f"/command dropped, not a sensor_msgs/JointState: {exc}")
             return
         if wire_names != self._wire_names:
             self._wire_names, self._names = wire_names, ros_wire.decode_names(wire_names)
-        self._merge_command(
-            message, stamp_ns(*ros_wire.header_stamp(message.raw)), self._names, position, velocity, effort
-        )
+        self._merge_command(header, stamp_ns(*ros_wire.header_stamp(raw)), self._names, position, velocity, effort)
+
+    def _read_commands_directly(self, header: dict | None) -> None:
+        """On rospy's receiving thread of /command: read its next commands off the socket, until it must stop.
+
+        Only for a subscription with exactly one publisher (the controller),
+        and one connection at a time; others stay with rospy's reading. The
+        thread returns to rospy's loop, with the bytes read ahead, at
+        shutdown or when the publisher leaves (rospy then closes the connection).
+        """
+        with self._lock:
+            if self._direct_command is not None:
+                return
+            direct = DirectConnection.of(self._command_sub)
+            if direct is None:
+                return
+            self._direct_command = direct
+        rospy.loginfo("/command: read off its socket by its receiving thread (fast path)")
+        try:
+            while not rospy.is_shutdown():
+                raw = direct.newest(_DIRECT_READ_WAIT, rospy.is_shutdown)
+                if raw is not None:
+                    self._accept_wire(raw, header)
+        except (ConnectionError, OSError) as exc:
+            rospy.logdebug(f"/command: {exc}: back to rospy's reading")
+        finally:
+            direct.give_back()
+            with self._lock:
+                self._direct_command = None
 
     def _on_command(self, message: JointState) -> None:
         """Merge a /command; in lockstep without pacing, step right here (subscriber thread)."""
         stamp = message.header.stamp
         self._merge_command(
-            message, stamp_ns(stamp.secs, stamp.nsecs), message.name, message.position, message.velocity, message.effort
+            getattr(message, "_connection_header", None),
+            stamp_ns(stamp.secs, stamp.nsecs),
+            message.name,
+            message.position,
+            message.velocity,
+            message.effort,
         )
 
     def _merge_command(
         self,
-        message: JointState,
+        header: dict | None,
         command_ns: int,
         names: list[str],
         position: Sequence[float],
@@ -543,7 +589,7 @@ class SimulatorNode:
         effort: Sequence[float],
     ) -> None:
         with self._lock:
-            self._controller = getattr(message, "_connection_header", None)
+            self._controller = header
             if self._options.lockstep and self._answers_an_earlier_step(command_ns):
                 return
             self._commands += 1

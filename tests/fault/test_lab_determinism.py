@@ -12,7 +12,10 @@ position and in torque mode, twice each:
 
 Each run: 0 missed ticks, one joint state every 1 ms of simulated time, and
 the disturbed run's measured joint positions identical, bit for bit and
-stamp for stamp, to the undisturbed run's. Each launch ends by itself with exit status 0, prints
+stamp for stamp, to the undisturbed run's. In position mode once more with
+``fast_path:=false`` (both nodes on genpy's messages and rospy's threads):
+the same joint states as the undisturbed run (the default fast path), bit
+for bit. Each launch ends by itself with exit status 0, prints
 the normalised results folder and the headline figures, and shows neither
 roslaunch's "REQUIRED process has died" banner nor any warning.
 """
@@ -46,9 +49,11 @@ DT_NS = 1_000_000
 WRAPPER = """<launch>
   <arg name="control_type"/>
   <arg name="results_dir"/>
+  <arg name="fast_path" default="true"/>
   <include file="{lab_launch}">
     <arg name="control_type" value="$(arg control_type)"/>
     <arg name="results_dir" value="$(arg results_dir)"/>
+    <arg name="fast_path" value="$(arg fast_path)"/>
 {exercise_args}
   </include>
   <node name="joint_state_recorder" pkg="l8_tests" type="joint_state_recorder.py" args="{output}"/>
@@ -93,7 +98,12 @@ def stop_the_lab_during_the_push(env: dict[str, str], _launch: Process) -> None:
         os.kill(pid, signal.SIGCONT)
 
 
-def run_lab(folder: Path, control_type: str, disturb: Callable[[dict[str, str], Process], None] | None = None) -> Run:
+def run_lab(
+    folder: Path,
+    control_type: str,
+    disturb: Callable[[dict[str, str], Process], None] | None = None,
+    fast_path: bool = True,
+) -> Run:
     """Launch the exercise with the recorder, disturb it, wait for its end; the run."""
     folder.mkdir(parents=True)
     recording = folder / "joint_states.npz"
@@ -104,7 +114,11 @@ def run_lab(folder: Path, control_type: str, disturb: Callable[[dict[str, str], 
     env = ros_env(port, folder / "ros_home")
     results = folder / "results" / ".." / "results"
     process = roslaunch(
-        launch, {"control_type": control_type, "results_dir": results}, env, folder / "roslaunch.log", port=port
+        launch,
+        {"control_type": control_type, "results_dir": results, "fast_path": str(fast_path).lower()},
+        env,
+        folder / "roslaunch.log",
+        port=port,
     )
     try:
         if disturb is not None:
@@ -155,11 +169,26 @@ def assert_identical(reference: Run, other: Run, label: str) -> int:
     return len(common)
 
 
+@pytest.fixture(scope="module")
+def undisturbed(tmp_path_factory: pytest.TempPathFactory) -> Callable[[str], Run]:
+    """The undisturbed run of a control type (fast path), made once for the module's tests."""
+    runs: dict[str, Run] = {}
+
+    def run(control_type: str) -> Run:
+        if control_type not in runs:
+            folder = tmp_path_factory.mktemp(f"undisturbed_{control_type}")
+            runs[control_type] = run_lab(folder / "run", control_type)
+            check_run(runs[control_type], folder / "run")
+        return runs[control_type]
+
+    return run
+
+
 @pytest.mark.parametrize("control_type", ["position", "torque"])
 def test_the_lab_stopped_among_busy_processes_gives_the_undisturbed_run_bit_for_bit(
-    control_type: str, tmp_path: Path
+    control_type: str, tmp_path: Path, undisturbed: Callable[[str], Run]
 ) -> None:
-    reference = run_lab(tmp_path / "undisturbed", control_type)
+    reference = undisturbed(control_type)
     busy = busy_processes()
     try:
         disturbed = run_lab(tmp_path / "disturbed", control_type, stop_the_lab_during_the_push)
@@ -167,11 +196,28 @@ def test_the_lab_stopped_among_busy_processes_gives_the_undisturbed_run_bit_for_
         for process in busy:
             process.kill()
             process.wait(10)
-    for name, run in (("undisturbed", reference), ("disturbed", disturbed)):
-        check_run(run, tmp_path / name)
+    check_run(disturbed, tmp_path / "disturbed")
     assert "lockstep: waiting for the controller's command of step" in disturbed.output, disturbed.output[-5000:]
     compared = assert_identical(reference, disturbed, "disturbed")
     print(
         f"{control_type}: {compared} joint states identical bit for bit; ticks {reference.summary['ticks']}, "
         f"wall time undisturbed {reference.summary['wall_time']:.1f} s, disturbed {disturbed.summary['wall_time']:.1f} s"
     )
+
+
+def test_the_simulator_steps_the_same_on_its_plain_path_bit_for_bit(
+    tmp_path: Path, undisturbed: Callable[[str], Run]
+) -> None:
+    """The simulator node's fast path (wire format, /command read off its socket) against genpy and rospy's threads.
+
+    The lab and the simulator both on ``fast_path:=false``: the same joint
+    states as the default run, bit for bit and stamp for stamp.
+    """
+    fast = undisturbed("position")
+    plain = run_lab(tmp_path / "plain", "position", fast_path=False)
+    check_run(plain, tmp_path / "plain")
+    direct = "/command: read off its socket by its receiving thread (fast path)"
+    assert direct in fast.output and direct not in plain.output, plain.output[-5000:]
+    compared = assert_identical(fast, plain, "plain path")
+    assert compared == len(positions_by_stamp(fast)) == len(positions_by_stamp(plain))
+    print(f"plain path: {compared} joint states identical bit for bit")

@@ -14,8 +14,13 @@ import dataclasses
 import importlib.util
 import io
 import math
+import queue
 import random
+import socket
+import struct
+import threading
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -74,6 +79,16 @@ def _command(rng: random.Random) -> bytes:
     return buff.getvalue()
 
 
+def _bare_node(node_module: object, connections: list | None = None) -> object:
+    """A SimulatorNode with only what its /command handlers use; ``connections``: its subscription's."""
+    node = object.__new__(node_module.SimulatorNode)
+    node._wire_names, node._names = node_module.ros_wire.NO_NAMES, []
+    node._lock = threading.Condition()
+    node._direct_command = None
+    node._command_sub = SimpleNamespace(impl=SimpleNamespace(connections=list(connections or [])))
+    return node
+
+
 def _handled(node_module: object, handler: str, raw: bytes, node: object) -> tuple:
     """The fields a handler of the node merges (what it gives ``CommandSource.accept``)."""
     calls: list[tuple] = []
@@ -106,8 +121,7 @@ def _outcome(source: CommandSource, fields: tuple) -> tuple:
 
 def test_the_wire_path_merges_the_commands_of_genpys_path_bit_for_bit(node_module: object) -> None:
     rng = random.Random(2020)
-    nodes = {handler: object.__new__(node_module.SimulatorNode) for handler in ("wire", "genpy")}
-    nodes["wire"]._wire_names, nodes["wire"]._names = node_module.ros_wire.NO_NAMES, []
+    nodes = {handler: _bare_node(node_module) for handler in ("wire", "genpy")}
     initial = JointCommand.hold(np.linspace(-1.0, 1.0, len(JOINTS)))
     sources = {handler: CommandSource(JOINTS, initial, 1.0, clock=lambda: 0.0) for handler in nodes}
     kinds = set()
@@ -127,8 +141,7 @@ def test_bytes_that_are_not_a_joint_state_are_dropped_as_genpy_drops_them(
 ) -> None:
     logged: list[str] = []
     monkeypatch.setattr(node_module.rospy, "logerr_throttle", lambda period, text: logged.append(text))
-    node = object.__new__(node_module.SimulatorNode)
-    node._wire_names, node._names = node_module.ros_wire.NO_NAMES, []
+    node = _bare_node(node_module)
     calls: list[tuple] = []
     node._merge_command = lambda message, *fields: calls.append(fields)
     raw = _command(random.Random(1))
@@ -138,6 +151,65 @@ def test_bytes_that_are_not_a_joint_state_are_dropped_as_genpy_drops_them(
         node._on_wire_command(node_module._WireCommand().deserialize(raw[:cut]))
     assert calls == []
     assert len(logged) == 4 and all("/command dropped, not a sensor_msgs/JointState" in text for text in logged)
+
+
+def test_commands_read_off_the_socket_merge_as_rospys_deliveries_do(
+    node_module: object, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Fast path: after the first /command, rospy's receiving thread reads the next ones off the socket itself.
+
+    Random commands (malformed ones too), one at a time, merge exactly as
+    the same handler merges them delivered by rospy (repr: NaN and -0.0 too), each with the first message's connection
+    header; the bytes read ahead by rospy come first; when the publisher
+    closes, the thread returns to rospy's loop with the partial frame it read ahead.
+    """
+    monkeypatch.setattr(node_module.rospy, "is_shutdown", lambda: False)
+    monkeypatch.setattr(node_module.rospy, "logerr_throttle", lambda period, text: None)
+    rng = random.Random(7)
+    raws = [_command(rng) for _ in range(400)]
+    raws[50] = raws[50][: len(raws[50]) // 2]  # a malformed one: dropped, the next ones still read
+    frames = [struct.pack("<I", len(raw)) + raw for raw in raws]
+    ours, controller = socket.socketpair()
+    connection = SimpleNamespace(socket=ours, read_buff=io.BytesIO())
+    connection.read_buff.write(frames[1][:5])  # rospy had read part of the second command
+    node = _bare_node(node_module, [connection])
+    merged: queue.Queue = queue.Queue()
+    node._merge_command = lambda header, *fields: merged.put((header, fields))
+    header = {"callerid": "/L8_admittance", "topic": "/command"}
+    first = node_module._WireCommand().deserialize(raws[0])
+    first._connection_header = header
+    rospy_thread = threading.Thread(target=node._on_wire_command, args=(first,), daemon=True)
+    rospy_thread.start()
+    reference = _bare_node(node_module)
+    for k, frame in enumerate(frames):
+        if k >= 1:
+            controller.sendall(frame[5:] if k == 1 else frame)
+        if k == 50:
+            continue
+        got_header, fields = merged.get(timeout=10.0)
+        assert got_header is header
+        assert repr(fields) == repr(_handled(node_module, "wire", raws[k], reference)), f"command {k}"
+    assert node._direct_command is not None and rospy_thread.is_alive()
+    controller.sendall(frames[0][:3])
+    controller.close()
+    rospy_thread.join(10.0)
+    assert not rospy_thread.is_alive(), "the thread did not return to rospy's loop when the publisher left"
+    assert node._direct_command is None and merged.empty()
+    assert connection.read_buff.getvalue() == frames[0][:3]
+    ours.close()
+
+
+def test_a_second_publisher_of_command_stays_with_rospys_reading(node_module: object) -> None:
+    """Direct reads take one connection at a time, and only while the subscription has exactly one."""
+    ours, controller = socket.socketpair()
+    connections = [SimpleNamespace(socket=ours, read_buff=io.BytesIO()) for _ in range(2)]
+    node = _bare_node(node_module, connections)
+    merged: list[tuple] = []
+    node._merge_command = lambda header, *fields: merged.append(fields)
+    node._on_wire_command(node_module._WireCommand().deserialize(_command(random.Random(3))))  # returns at once
+    assert len(merged) == 1 and node._direct_command is None
+    ours.close()
+    controller.close()
 
 
 class _Wire:

@@ -26,7 +26,7 @@ the plain rospy path, the reference the tests compare it with):
   loop's thread reads the joint states and the wrench off their sockets
   itself: rospy's receiving thread of each subscription delivers the first
   message, then parks in the callback and hands its connection over (the
-  bytes it had read ahead included). No message is handed between threads
+  bytes it had read ahead included; ``ros_impedance_controller.direct_connection``). No message is handed between threads
   after that. In lockstep one state is in flight at a time, so reading it
   where it is used changes nothing but the cost; without lockstep the
   simulator runs free and rospy's threads keep draining the sockets.
@@ -39,11 +39,9 @@ on a thread of its own; ``shutdown()`` undoes it.
 
 from __future__ import annotations
 
-import socket
 import struct
 import threading
 import time
-from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -56,6 +54,7 @@ from base_controllers.transports.robot_transport import JointStateSample, RobotT
 from base_controllers.transports.ros_connections import is_connected_to, publisher_node
 from base_controllers.transports.ros_messages import TopicsRelease, apply_body_wrench_request
 from ros_impedance_controller import ros_wire
+from ros_impedance_controller.direct_connection import DirectConnection
 from ros_impedance_controller.direct_topic import publish_function, synchronous_publisher
 
 #: Longest wait, before the first command, for the simulator to connect to /command, s (wall; a hang, not load).
@@ -69,9 +68,6 @@ WRENCH_IN_STEP_WAIT = 1.0
 FAST_PATH_PARAM = "/ros_transport/fast_path"
 #: The simulator's lockstep parameter, under the robot's namespace.
 LOCKSTEP_PARAM = "/{robot}/ros_impedance_controller/lockstep"
-#: Longest blocking read of a socket between two looks at the shutdown flag, s.
-_POLL = 0.05
-_RECV_SIZE = 65536
 
 
 def _flag(name: str) -> bool:
@@ -80,11 +76,6 @@ def _flag(name: str) -> bool:
         return bool(rospy.get_param(name, True))
     except OSError:
         return True
-
-
-def _timeval(seconds: float) -> bytes:
-    """A ``struct timeval`` for SO_RCVTIMEO (0: no timeout)."""
-    return struct.pack("@ll", int(seconds), int(round((seconds % 1.0) * 1e6)))
 
 
 class _RawJointState(JointState):
@@ -187,94 +178,6 @@ class _StateDecoder:
         return wire
 
 
-class _DirectConnection:
-    """The TCPROS connection of one subscription, read by the control loop's thread.
-
-    Built on rospy's receiving thread, in the subscription's callback, from
-    the connection rospy made (its socket and the bytes it had read ahead);
-    that thread then waits in ``park()`` until ``release()``, when it gets
-    back the bytes read ahead here and goes on receiving. It relies on two
-    attributes of rospy's TCPROSTransport, ``socket`` and ``read_buff``
-    (rospy 1.15, Debian 12, and Noetic); a subscription without them stays
-    with rospy.
-    """
-
-    def __init__(self, connection: Any) -> None:
-        self._connection = connection
-        self._socket: socket.socket = connection.socket
-        read_buff = connection.read_buff
-        self._buffer = bytearray(read_buff.getvalue()[: read_buff.tell()])
-        self._released = threading.Event()
-        # Blocking reads that give up after _POLL s: one system call a read (Python's own
-        # timeouts poll() before every recv()).
-        self._socket.settimeout(None)
-        self._socket.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO, _timeval(_POLL))
-
-    @classmethod
-    def of(cls, subscriber: rospy.Subscriber) -> _DirectConnection | None:
-        """The direct connection of a subscription with exactly one publisher; None otherwise."""
-        connections = list(subscriber.impl.connections)
-        if len(connections) != 1 or None in (
-            getattr(connections[0], "socket", None),
-            getattr(connections[0], "read_buff", None),
-        ):
-            return None
-        return cls(connections[0])
-
-    def newest(self, timeout: float, stopping: Callable[[], bool]) -> bytearray | None:
-        """The newest complete message of what has arrived (older ones dropped, as queue_size 1 does).
-
-        Waits up to ``timeout`` s (wall) for one; None on timeout or once
-        ``stopping()``. ConnectionError when the publisher closed the connection.
-        """
-        deadline = time.monotonic() + timeout
-        while True:
-            message = self._pop_newest()
-            if message is not None:
-                return message
-            if stopping() or time.monotonic() >= deadline:
-                return None
-            try:
-                chunk = self._socket.recv(_RECV_SIZE)
-            except BlockingIOError:  # _POLL elapsed
-                continue
-            if not chunk:
-                raise ConnectionError("the publisher closed the connection")
-            self._buffer += chunk
-
-    def _pop_newest(self) -> bytearray | None:
-        buffer, offset, newest = self._buffer, 0, None
-        while len(buffer) - offset >= 4:
-            (size,) = ros_wire.UINT32.unpack_from(buffer, offset)
-            end = offset + 4 + size
-            if end > len(buffer):
-                break
-            newest = (offset + 4, end)
-            offset = end
-        if newest is None:
-            return None
-        message = buffer[newest[0] : newest[1]]
-        del buffer[:offset]
-        return message
-
-    def park(self) -> None:
-        """On rospy's receiving thread: wait until released, then give rospy the bytes read ahead."""
-        self._released.wait()
-        read_buff = self._connection.read_buff
-        if read_buff is None:  # rospy closed the connection
-            return
-        try:
-            self._socket.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO, _timeval(0.0))
-        except OSError:  # closed meanwhile: rospy's thread reconnects
-            pass
-        read_buff.seek(0)
-        read_buff.truncate(0)
-        read_buff.write(bytes(self._buffer))
-
-    def release(self) -> None:
-        self._released.set()
-
-
 class RosTransport(RobotTransport):
     """Joint states in, joint commands out, Locosim's services.
 
@@ -308,8 +211,8 @@ class RosTransport(RobotTransport):
         self._stamp = rospy.Time(0)
         self._stamp_wire = (0, 0)
         self._decoder = _StateDecoder()
-        self._state_direct: _DirectConnection | None = None
-        self._wrench_direct: _DirectConnection | None = None
+        self._state_direct: DirectConnection | None = None
+        self._wrench_direct: DirectConnection | None = None
         self._release = TopicsRelease(self._cond)
         self._connected = False
         #: The node that publishes the joint states (the simulator): the first command waits for its connection.
@@ -453,11 +356,11 @@ class RosTransport(RobotTransport):
         self._wrench = np.array(values)
         self._wrench_time = ros_wire.stamp_to_sec(secs, nsecs)
 
-    def _take_over(self, slot: str, subscriber: rospy.Subscriber) -> _DirectConnection | None:
+    def _take_over(self, slot: str, subscriber: rospy.Subscriber) -> DirectConnection | None:
         """The subscription's connection for the loop's thread (lock held); None when it stays with rospy."""
         if not self._direct_reads or self._release.stopping or getattr(self, slot) is not None:
             return None
-        direct = _DirectConnection.of(subscriber)
+        direct = DirectConnection.of(subscriber)
         setattr(self, slot, direct)
         if direct is not None:
             rospy.loginfo(f"{subscriber.resolved_name}: read by the control loop (fast path)")
@@ -472,7 +375,7 @@ class RosTransport(RobotTransport):
             if direct is not None:
                 direct.release()
 
-    def _read(self, direct: _DirectConnection, timeout: float) -> bytearray | None:
+    def _read(self, direct: DirectConnection, timeout: float) -> bytearray | None:
         """The newest message of a direct connection; back to rospy's thread if the publisher left."""
         try:
             return direct.newest(timeout, self.is_shutdown)
@@ -481,7 +384,7 @@ class RosTransport(RobotTransport):
             self._release_direct()
             return None
 
-    def _next_state_direct(self, direct: _DirectConnection, timeout: float) -> JointStateSample | None:
+    def _next_state_direct(self, direct: DirectConnection, timeout: float) -> JointStateSample | None:
         """The next state off the socket; None when the connection went back to rospy."""
         deadline = time.monotonic() + timeout
         sample = None
@@ -501,7 +404,7 @@ class RosTransport(RobotTransport):
             self._returned_seq = self._seq
         return sample
 
-    def _wrench_direct_until(self, direct: _DirectConnection, time_s: float, wait: float) -> None:
+    def _wrench_direct_until(self, direct: DirectConnection, time_s: float, wait: float) -> None:
         """Read wrenches until the one stamped ``time_s`` (or newer) or ``wait`` s (wall) elapsed."""
         deadline = time.monotonic() + wait
         while self._wrench_time < time_s:
