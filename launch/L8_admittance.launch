@@ -19,7 +19,7 @@
   <arg name="lockstep_timeout" default="1.0" doc="s (wall) a step waits when no controller is connected to /command (while one is: as long as it takes)"/>
   <arg name="max_rtf" default="$(eval 1.0 if arg('gui') else 0.0)" doc="pace cap against the wall clock (0: as fast as possible)"/>
   <arg name="lab_launch_prefix" default="" doc="command the lab node runs under, as roslaunch's launch-prefix (e.g. a profiler); after cpu's taskset"/>
-  <arg name="clock_max_rate" default="1000" doc="most /clock messages a second of wall time (0: every step): every step's time up to real time"/>
+  <arg name="clock_max_rate" default="" doc="most /clock messages a second of wall time (0: every step); empty: 1000 when paced (every step's time up to real time), 100 with max_rtf 0"/>
   <arg name="payload_mass" default="" doc="kg attached at the tool (default: 1.5 for exercise 2.5, else 0)"/>
   <arg name="results_dir" default="" doc="default: results/L8_EXERCISE in the repository"/>
   <arg name="record" default="false" doc="rosbag of every lab topic into the results folder"/>

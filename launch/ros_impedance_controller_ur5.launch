@@ -17,9 +17,10 @@
   <arg name="command_timeout" default="0.1"/>
   <!-- empty: 1 with the GUI, 0 (no cap) without -->
   <arg name="max_rtf" default=""/>
-  <!-- most /clock messages a second of wall time, 0: one every step. Up to real time every step's time goes out;
-       faster (headless, max_rtf 0) the nodes that read /clock (rosout, rosbag) are not woken thousands of times a second -->
-  <arg name="clock_max_rate" default="1000"/>
+  <!-- most /clock messages a second of wall time, 0: one every step; empty: 1000 when paced (max_rtf > 0: every
+       step's time up to real time), 100 unpaced (headless, max_rtf 0: the nodes that read /clock, rosout and rosbag,
+       are not woken thousands of times a second) -->
+  <arg name="clock_max_rate" default=""/>
   <arg name="dt" default="0.001"/>
   <!-- physics sub-steps per dt: 1 is stable for Locosim's gains with the URDF's inertias -->
   <arg name="substeps" default="1"/>
@@ -72,7 +73,7 @@
       <param name="lockstep_timeout" value="$(arg lockstep_timeout)"/>
       <param name="command_timeout" value="$(arg command_timeout)"/>
       <param if="$(eval arg('max_rtf') != '')" name="max_rtf" value="$(arg max_rtf)"/>
-      <param name="clock_max_rate" value="$(arg clock_max_rate)"/>
+      <param if="$(eval arg('clock_max_rate') != '')" name="clock_max_rate" value="$(arg clock_max_rate)"/>
       <param name="dt" value="$(arg dt)"/>
       <param name="substeps" value="$(arg substeps)"/>
       <param name="payload_mass" value="$(arg payload_mass)"/>

@@ -8,7 +8,13 @@ import random
 
 import pytest
 
-from ros_impedance_controller.clock_rate import DEFAULT_BURST, DEFAULT_MAX_RATE, ClockRateLimit
+from ros_impedance_controller.clock_rate import (
+    DEFAULT_BURST,
+    DEFAULT_MAX_RATE,
+    UNPACED_MAX_RATE,
+    ClockRateLimit,
+    default_max_rate,
+)
 
 
 class WallClock:
@@ -81,3 +87,9 @@ def test_without_a_limit_everything_goes_out() -> None:
 def test_bad_settings_are_refused(rate: float, burst: int, message: str) -> None:
     with pytest.raises(ValueError, match=message):
         ClockRateLimit(rate, burst)
+
+
+def test_the_default_cap_keeps_every_step_when_paced_and_a_hundred_a_second_unpaced() -> None:
+    assert default_max_rate(1.0) == DEFAULT_MAX_RATE == 1000.0
+    assert default_max_rate(0.5) == default_max_rate(3.0) == DEFAULT_MAX_RATE
+    assert default_max_rate(0.0) == UNPACED_MAX_RATE == 100.0

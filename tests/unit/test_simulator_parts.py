@@ -378,7 +378,7 @@ def test_default_parameters_give_locosim_gains_and_lockstep() -> None:
     np.testing.assert_array_equal(config.kd, [20, 20, 20, 5, 5, 0.5])
     assert options.lockstep and options.max_rtf == 0.0 and options.robot_name == "ur5"
     assert options.command_timeout == 0.1 and config.substeps == 1
-    assert options.clock_max_rate == 1000.0, "every step's /clock up to real time"
+    assert options.clock_max_rate == 100.0, "unpaced: the time every 10 ms of wall time"
 
 
 def test_launch_style_parameters_are_parsed() -> None:
@@ -397,6 +397,9 @@ def test_launch_style_parameters_are_parsed() -> None:
     assert config.payload_mass == 1.0 and config.substeps == 4
     np.testing.assert_array_equal(config.joint_friction, [0.1] * 6)
     assert options.max_rtf == 1.0, "a GUI runs at real time unless told otherwise"
+    assert options.clock_max_rate == 1000.0, "paced: every step's /clock up to real time"
+    assert parse_parameters({"max_rtf": 2.0}, urdf_path())[1].clock_max_rate == 1000.0
+    assert parse_parameters({"max_rtf": 0.0, "clock_max_rate": 1000}, urdf_path())[1].clock_max_rate == 1000.0
     assert parse_parameters({"clock_max_rate": "0"}, urdf_path())[1].clock_max_rate == 0.0
 
 

@@ -11,6 +11,15 @@ lockstep loop 12-22 % of its steps a second on a 2-core machine. ``ClockRateLimi
 lets out at most ``max_rate`` a wall second, with a burst allowance that
 absorbs the pacer's jitter at real time, so that a real-time run keeps
 every step's time.
+
+The default depends on the pace (``default_max_rate``): a paced run
+(``max_rtf`` > 0) gets ``DEFAULT_MAX_RATE``, 1,000 a wall second, every
+step's time at real time; an unpaced one (headless, as fast as it goes)
+gets ``UNPACED_MAX_RATE``, 100. Each ``/clock`` wakes its readers on the
+other CPU than the lockstep pair's, and that costs the writing step 46-56 us
+of its CPU against 10-21 us for the wrench or the joint state (the
+wake-up of a halted virtual CPU): at 1,000 a second and 3,000 steps a
+second, 14 us a step.
 """
 
 from __future__ import annotations
@@ -18,10 +27,17 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 
-#: Default cap, messages per second of wall time: a real-time run at the 1 ms step keeps every step's /clock.
+#: Default cap of a paced run, messages per second of wall time: at real time and the 1 ms step, every step's /clock.
 DEFAULT_MAX_RATE = 1000.0
+#: Default cap of an unpaced run (max_rtf 0), messages per second of wall time: the time every 10 ms of wall time.
+UNPACED_MAX_RATE = 100.0
 #: Messages that may go out back to back after a quiet moment (a late step followed by the pacer's catch-up).
 DEFAULT_BURST = 20
+
+
+def default_max_rate(max_rtf: float) -> float:
+    """The default cap for a run paced at ``max_rtf`` (0: unpaced), /clock messages per second of wall time."""
+    return DEFAULT_MAX_RATE if max_rtf > 0.0 else UNPACED_MAX_RATE
 
 
 class ClockRateLimit:

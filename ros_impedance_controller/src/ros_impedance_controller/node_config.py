@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from .clock_rate import DEFAULT_MAX_RATE
+from .clock_rate import DEFAULT_MAX_RATE, default_max_rate
 from .errors import ParameterError
 from .joint_controller import JointGains
 from .parameter_parsing import as_bool, as_list, as_number, as_vector
@@ -38,7 +38,8 @@ PARAMETERS: dict[str, str] = {
     "lockstep_timeout": "with no controller connected to /command: how long a step waits before it reuses the last command, s of wall time",
     "command_timeout": "wall time without a valid command after which the arm is held where it is, s (default 0.1)",
     "max_rtf": "cap on the real-time factor, 0 = none (default 1 with a GUI, 0 without)",
-    "clock_max_rate": "most /clock messages a second of wall time, 0 = one every step (default 1000: every step up to real time)",
+    "clock_max_rate": "most /clock messages a second of wall time, 0 = one every step "
+    "(default 1000 when paced, max_rtf > 0: every step up to real time; 100 unpaced)",
     "dt": "command period, s (default 0.001)",
     "substeps": "physics sub-steps per command period (default 1)",
     "payload_mass": "point mass at the tool, kg (default 0)",
@@ -188,7 +189,7 @@ def parse_parameters(params: Mapping[str, Any], default_urdf: Path | None) -> tu
     max_rtf = _as_float("max_rtf", params.get("max_rtf", 1.0 if gui else 0.0))
     if max_rtf < 0.0:
         raise ParameterError(f"parameter max_rtf must be >= 0 (0 = no cap), got {max_rtf}")
-    clock_max_rate = _as_float("clock_max_rate", params.get("clock_max_rate", DEFAULT_MAX_RATE))
+    clock_max_rate = _as_float("clock_max_rate", params.get("clock_max_rate", default_max_rate(max_rtf)))
     if clock_max_rate < 0.0:
         raise ParameterError(
             f"parameter clock_max_rate must be >= 0 (messages/s of wall time, 0 = every step), got {clock_max_rate}"
