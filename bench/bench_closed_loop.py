@@ -24,7 +24,10 @@ therefore measures, back to back: the ping-pong, the core step
 closed-loop variant. Every ratio is computed within a repetition (the lab's
 CPU over that repetition's controller, the rate over that repetition's
 ceiling, the in-process tick over that repetition's step), and a row gives
-the median of its repetitions' ratios.
+the median of its repetitions' ratios. ``in_process_rtf`` also gives its
+tick over the core step in position mode (``position_ratio``), the mode
+exercise 2.3 runs in: its physics, the drives' velocity servo, costs more
+than the torque mode's of ``sim_core_rate``.
 
 ``lab_cpu_split``: each repetition also runs the default closed loop once
 with the lab node under ``lab_cpu_probe.py`` (thread-CPU counters around the
@@ -166,7 +169,9 @@ def _split_run(results: Path) -> LabSplit:
 class Repetition:
     """What one paired repetition measured, back to back.
 
-    ``bound``: the ping-pong's round trips/s; ``core_us``: the core step, us;
+    ``bound``: the ping-pong's round trips/s; ``core_us``: the core step, us
+    (``sim_core_rate``'s, torque mode); ``position_core_us``: the core step in
+    position mode, exercise 2.3's, us;
     ``in_process``: the in-process run; ``runs``: each closed-loop variant's
     summary (the lab's ``summary.json`` and its placement); ``split``: the
     probe run's split of the lab's CPU.
@@ -174,6 +179,7 @@ class Repetition:
 
     bound: float
     core_us: float
+    position_core_us: float
     in_process: InProcess
     runs: dict[str, dict]
     split: LabSplit
@@ -189,9 +195,11 @@ def measure(variants: dict[str, list[str]], repeats: int = REPEATS) -> list[Repe
     with ping_pong() as bound, tempfile.TemporaryDirectory() as tmp:
         for i in range(repeats):
             # In this order, back to back (keyword arguments are evaluated left to right).
+            core = sim_core_row()
             repetition = Repetition(
                 bound=bound(),
-                core_us=sim_core_row()["ours_us"],
+                core_us=core["ours_us"],
+                position_core_us=core["position_us"],
                 in_process=InProcess.of(_in_process_run(Path(tmp) / f"in_process{i}")),
                 runs={name: _ros_run(Path(tmp) / f"{name}{i}", extra) for name, extra in variants.items()},
                 split=_split_run(Path(tmp) / f"split{i}"),
@@ -260,6 +268,8 @@ def in_process_row(repetitions: list[Repetition]) -> dict:
     runs = [repetition.in_process for repetition in repetitions]
     tick_us = _median([run.tick_us for run in runs])
     core_us = _median([repetition.core_us for repetition in repetitions])
+    position_core_us = _median([repetition.position_core_us for repetition in repetitions])
+    position_ratio = _median([r.in_process.tick_us / r.position_core_us for r in repetitions])
     return {
         "name": "in_process_rtf",
         "ours": _median([run.rtf for run in runs]),
@@ -269,11 +279,14 @@ def in_process_row(repetitions: list[Repetition]) -> dict:
         "n": len(runs),
         "tick_us": tick_us,
         "controller_cpu_us": _median([run.controller_us for run in runs]),
+        "position_core_us": position_core_us,
+        "position_ratio": position_ratio,
         "note": f"exercise 2.3, in-process transport, simulated s per wall s; wall {tick_us:.0f} us and "
         f"CPU {_median([run.cpu_us for run in runs]):.0f} us per tick (controller and simulator), of which the "
         f"controller {_median([run.controller_us for run in runs]):.0f} us; ratio = wall tick / the core step "
         f"measured just before it (sim_core_rate's measurement, {core_us:.1f} us), median of "
-        f"{len(runs)} paired repetitions",
+        f"{len(runs)} paired repetitions; over the core step in exercise 2.3's position mode "
+        f"({position_core_us:.1f} us, the same measurement): {position_ratio:.2f}",
     }
 
 

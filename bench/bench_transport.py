@@ -17,6 +17,9 @@ Rows (``run() -> list[dict]``; ``__main__`` prints them as JSON):
 - ``sim_core_rate``: ``PyBulletSimulator.step`` alone, in process, with the
   node's defaults (torque mode, tavolo, default sub-steps) holding q0 with
   g(q0): ``ours`` = steps per second, ``ours_us`` = time of one step.
+  ``position_us``: the same step in position mode (exercise 2.3's, the
+  drives' velocity servo), timed in blocks alternating with the torque
+  mode's; ``position_ratio`` = the median of the blocks' ratios.
 
 Every figure is the median over ``REPEATS`` repetitions of ``EXCHANGES``
 exchanges (or steps). The ROS rows run on a master of their own, on a free
@@ -43,10 +46,14 @@ import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ros_impedance_controller.sim_config import UR5_JOINT_NAMES
+
+if TYPE_CHECKING:
+    from ros_impedance_controller.simulator_core import PyBulletSimulator
 
 ROOT = Path(__file__).resolve().parents[1]
 # A master port and ROS_HOME of its own: the tests' tool.
@@ -452,35 +459,60 @@ def _lockstep_row(sim: list[dict], bound: float, extra: list[str]) -> dict:
     }
 
 
-def sim_core_row() -> dict:
-    """``PyBulletSimulator.step`` alone with the node's defaults, holding q0 with g(q0)."""
-    import pybullet as pb
-
+def _core_simulator(control_type: str) -> PyBulletSimulator:
+    """A simulator core with the node's defaults in ``control_type`` mode, at q0."""
     import base_controllers.params as conf
     from base_controllers.utils.robot_model import urdf_path
     from ros_impedance_controller.simulator_core import PyBulletSimulator, SimConfig
 
-    config = SimConfig(urdf_path=urdf_path(), q_init=np.array(Q0), spawn=tuple(conf.base_offset()), world="tavolo")
-    per_step = []
-    with PyBulletSimulator(config) as sim:
-        q_des, qd_des = np.array(Q0), np.zeros(6)
-        tau = np.array(pb.calculateInverseDynamics(sim.robot_id, Q0, [0.0] * 6, [0.0] * 6, physicsClientId=sim.client))
-        for _ in range(WARMUP):
-            sim.step(q_des, qd_des, tau)
+    config = SimConfig(
+        urdf_path=urdf_path(),
+        q_init=np.array(Q0),
+        spawn=tuple(conf.base_offset()),
+        world="tavolo",
+        control_type=control_type,
+    )
+    return PyBulletSimulator(config)
+
+
+def _time_steps(sim: PyBulletSimulator, command: tuple[np.ndarray, np.ndarray, np.ndarray], steps: int) -> float:
+    """Seconds (wall) of one ``sim.step(*command)``, the mean of ``steps``."""
+    start = time.perf_counter()
+    for _ in range(steps):
+        sim.step(*command)
+    return (time.perf_counter() - start) / steps
+
+
+def sim_core_row() -> dict:
+    """``PyBulletSimulator.step`` alone with the node's defaults, holding q0 with g(q0); and in position mode.
+
+    The two modes run in alternating blocks of ``EXCHANGES`` steps, so that
+    their ratio is taken at the same moment of the host.
+    """
+    import pybullet as pb
+
+    with _core_simulator("torque") as torque, _core_simulator("position") as position:
+        tau = pb.calculateInverseDynamics(torque.robot_id, Q0, [0.0] * 6, [0.0] * 6, physicsClientId=torque.client)
+        command = (np.array(Q0), np.zeros(6), np.array(tau))
+        per_step: dict[str, list[float]] = {"torque": [], "position": []}
+        for sim in (torque, position):
+            _time_steps(sim, command, WARMUP)
         for _ in range(REPEATS):
-            start = time.perf_counter()
-            for _ in range(EXCHANGES):
-                sim.step(q_des, qd_des, tau)
-            per_step.append((time.perf_counter() - start) / EXCHANGES)
-        substeps = sim.config.substeps
-    seconds = _median(per_step)
+            per_step["torque"].append(_time_steps(torque, command, EXCHANGES))
+            per_step["position"].append(_time_steps(position, command, EXCHANGES))
+        substeps = torque.config.substeps
+    seconds, position_seconds = _median(per_step["torque"]), _median(per_step["position"])
+    position_ratio = _median([p / t for p, t in zip(per_step["position"], per_step["torque"])])
     return {
         "name": "sim_core_rate",
         "ours": 1.0 / seconds,
         "ours_us": seconds * 1e6,
         "n": REPEATS * EXCHANGES,
+        "position_us": position_seconds * 1e6,
+        "position_ratio": position_ratio,
         "note": f"PyBulletSimulator.step alone (torque mode, tavolo, {substeps} sub-step(s) per 1 ms): steps/s, "
-        f"median of {REPEATS} x {EXCHANGES}",
+        f"median of {REPEATS} x {EXCHANGES}; in position mode (exercise 2.3's: the drives' velocity servo, "
+        f"alternating blocks) {position_seconds * 1e6:.1f} us a step, {position_ratio:.2f}x",
     }
 
 
