@@ -195,9 +195,10 @@ def measure(variants: dict[str, list[str]], repeats: int = REPEATS) -> list[Repe
     with ping_pong() as bound, tempfile.TemporaryDirectory() as tmp:
         for i in range(repeats):
             # In this order, back to back (keyword arguments are evaluated left to right).
+            rate = bound()
             core = sim_core_row()
             repetition = Repetition(
-                bound=bound(),
+                bound=rate,
                 core_us=core["ours_us"],
                 position_core_us=core["position_us"],
                 in_process=InProcess.of(_in_process_run(Path(tmp) / f"in_process{i}")),
