@@ -77,7 +77,8 @@ class LabPublishers:
 
     def publish(self, tick: int) -> None:
         """Every ``decimation`` ticks: each topic's message, built only when the topic has a subscriber
-        (rospy drops an unlatched message nobody receives); the latched markers at their own period."""
+        (rospy drops an unlatched message nobody receives); the latched markers at their own period,
+        also only while someone listens (an rviz that connects gets the current ones within a period)."""
         if tick % self.decimation:
             return
         lab = self.lab
@@ -90,7 +91,7 @@ class LabPublishers:
             self.contact_force.publish(self._wrench(lab.time, lab.contact_force))
         if not math.isnan(lab.payload_estimate) and self.payload.subscribed():
             self.payload.publish(Float64(lab.payload_estimate))
-        if tick % MARKER_PERIOD_TICKS == 0:
+        if tick % MARKER_PERIOD_TICKS == 0 and self.markers.get_num_connections() > 0:
             self.markers.publish(rm.marker_array(self._markers()))
 
     @staticmethod

@@ -153,6 +153,34 @@ def test_frames_are_what_rospy_writes_on_a_connection() -> None:
         assert ros_wire.clock_frame(secs, nsecs) == _rospy_frame(seq, clock)
 
 
+def test_one_writer_gives_rospys_frame_every_time_and_keeps_none_of_them() -> None:
+    """The writer reuses its frame: each result is rospy's bytes and stays so after later calls."""
+    rng = random.Random(29)
+    names = ["shoulder_pan_joint", "elbow_joint", "wrist_1_joint"]
+    for writer_names in (names, ()):
+        writer = ros_wire.JointStateFrames(writer_names, count=len(names))
+        written = []
+        for _ in range(200):
+            seq, secs, nsecs = rng.randrange(2**32), rng.randrange(2**32), rng.randrange(10**9)
+            values = [np.array([_random_float(rng) for _ in names]) for _ in range(3)]
+            state = sensor_msgs.JointState(name=list(writer_names), position=values[0].tolist())
+            state.velocity, state.effort = values[1].tolist(), values[2].tolist()
+            state.header.stamp = genpy.Time(secs, nsecs)
+            written.append((writer.frame(seq, secs, nsecs, *values), _rospy_frame(seq, state)))
+        for ours, rospys in written:
+            assert ours == rospys
+
+
+def test_a_writer_without_names_needs_the_joint_count() -> None:
+    with pytest.raises(ValueError, match="2 joint names for 3 joints"):
+        ros_wire.JointStateFrames(["a", "b"], count=3)
+    empty = sensor_msgs.JointState()
+    empty.header.stamp = genpy.Time(2, 3)
+    assert ros_wire.JointStateFrames((), count=0).frame(1, 2, 3, np.zeros(0), np.zeros(0), np.zeros(0)) == (
+        _rospy_frame(1, empty)
+    )
+
+
 def test_a_frame_of_the_wrong_size_is_refused() -> None:
     with pytest.raises(ValueError, match="3 joints, got 3, 2 and 3 values"):
         ros_wire.JointStateFrames(["a", "b", "c"]).frame(1, 0, 0, np.zeros(3), np.zeros(2), np.zeros(3))

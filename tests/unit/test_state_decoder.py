@@ -91,6 +91,59 @@ def test_a_stream_of_states_decodes_as_genpy_reads_each(as_bytearray: bool) -> N
             message = _next_of(rng, message)
 
 
+def test_a_simulators_stream_one_value_per_joint_in_each_array_decodes_as_genpy() -> None:
+    """The simulator's layout (three arrays of one count: read as the rows of one view), then a change of count."""
+    rng = random.Random(17)
+    for count in (0, 1, 6, 7):
+        decoder, message = _StateDecoder(), _random_joint_state(rng)
+        for step in range(60):
+            n = count if step < 40 else count + 1
+            message.position, message.velocity, message.effort = (_values(rng, n) for _ in range(3))
+            message.header.stamp = genpy.Time(rng.randrange(2**32), rng.randrange(10**9))
+            raw = _serialize(message)
+            _assert_as_genpy(decoder.decode(bytearray(raw)), raw)
+            _assert_as_genpy(decoder.decode(raw), raw)
+
+
+def test_joint_values_are_the_decoded_arrays_in_an_aligned_array_of_their_own() -> None:
+    """The transport's steady case: the same numbers as ``decode``, or None where the layout is not the learnt one."""
+    rng = random.Random(18)
+    given = 0
+
+    def counts(state: object) -> list[int]:
+        return [len(state.position), len(state.velocity), len(state.effort)]
+
+    for _ in range(30):
+        decoder, message = _StateDecoder(), _random_joint_state(rng)
+        count = rng.randint(0, 7)
+        message.position, message.velocity, message.effort = (_values(rng, count) for _ in range(3))
+        decoder.decode(_serialize(message))
+        for _ in range(40):
+            following = _next_of(rng, message)
+            raw = bytearray(_serialize(following))
+            learnt = counts(message)
+            steady = (
+                following.header.frame_id == message.header.frame_id
+                and following.name == message.name
+                and counts(following) == learnt == [learnt[0]] * 3
+                and learnt[0] > 0
+            )
+            values = decoder.joint_values(raw)
+            assert (values is not None) == steady
+            if values is not None:
+                given += 1
+                wire = ros_wire.decode_joint_state(raw)
+                secs, nsecs, array = values
+                assert (secs, nsecs) == (wire.secs, wire.nsecs)
+                assert array.shape == (3, learnt[0]) and array.flags.aligned and array.flags.owndata
+                assert not np.shares_memory(array, np.frombuffer(raw, np.uint8))
+                for row, theirs in zip(array, (wire.position, wire.velocity, wire.effort)):
+                    assert row.tobytes() == theirs.tobytes()
+            decoder.decode(raw)  # learnt anew where the layout changed
+            message = following
+    assert given > 100  # the steady case is exercised
+
+
 def test_the_arrays_of_a_bytearray_are_views_into_it_and_of_bytes_a_private_copy() -> None:
     raw = _serialize(sensor_msgs.JointState(position=[1.0, 2.0], velocity=[3.0], effort=[]))
     decoder = _StateDecoder()

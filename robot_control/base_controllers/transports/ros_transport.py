@@ -42,6 +42,7 @@ from __future__ import annotations
 import struct
 import threading
 import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -55,7 +56,7 @@ from base_controllers.transports.ros_connections import is_connected_to, publish
 from base_controllers.transports.ros_messages import TopicsRelease, apply_body_wrench_request
 from ros_impedance_controller import ros_wire
 from ros_impedance_controller.direct_connection import DirectConnection
-from ros_impedance_controller.direct_topic import publish_function, synchronous_publisher
+from ros_impedance_controller.direct_topic import DirectTopic, synchronous_publisher
 
 #: Longest wait, before the first command, for the simulator to connect to /command, s (wall; a hang, not load).
 CONNECT_WAIT = 30.0
@@ -101,15 +102,17 @@ class _RawWrenchStamped(WrenchStamped):
 
 
 class _WireCommand(JointState):
-    """A /command serialised by ``ros_wire`` from the fields ``send_command`` sets (rospy sets the seq)."""
+    """A /command serialised from the frame ``send_command`` built (rospy sets the seq and the length).
+
+    For a publisher whose connections cannot be written directly (``DirectTopic.of`` gives None).
+    """
 
     def __init__(self) -> None:
         super().__init__()
-        self.wire: tuple = (0, 0, ros_wire.NO_NAMES, np.zeros(0), np.zeros(0), np.zeros(0))
+        self.frame: Callable[[int], bytes] = lambda seq: b""
 
     def serialize(self, buff: Any) -> None:
-        secs, nsecs, names, q, qd, tau = self.wire
-        buff.write(ros_wire.encode_joint_state(self.header.seq, secs, nsecs, names, q, qd, tau))
+        buff.write(self.frame(self.header.seq)[4:])
 
 
 #: float64, little-endian, as a dtype object (numpy parses a dtype given as text on every call).
@@ -137,29 +140,45 @@ class _StateDecoder:
         self._expected: tuple[int, ...] = ()
         self._arrays: tuple[tuple[int, int], ...] = ()
         self._names = ros_wire.NO_NAMES
+        self._rows: tuple[int, int] | None = None
 
     def decode(self, raw: bytes | bytearray) -> ros_wire.JointStateWire:
         """A serialised sensor_msgs/JointState; its arrays are views into ``raw`` when it is a bytearray (owned)."""
         data = raw if isinstance(raw, bytearray) else bytearray(raw)
-        if not self._same_layout(data):
+        if (
+            len(data) != self._size
+            or not data.startswith(self._fixed, 12)
+            or self._counts.unpack_from(data, self._counts_at) != self._expected
+        ):
             return self._learn(data)
         secs, nsecs = ros_wire.header_stamp(data)
-        (n_q, at_q), (n_qd, at_qd), (n_tau, at_tau) = self._arrays
-        return ros_wire.JointStateWire(
-            secs,
-            nsecs,
-            self._names,
-            np.frombuffer(data, _FLOAT64, n_q, at_q),
-            np.frombuffer(data, _FLOAT64, n_qd, at_qd),
-            np.frombuffer(data, _FLOAT64, n_tau, at_tau),
-        )
+        if self._rows is not None:  # one value per joint in each array: the three as rows of one view
+            (count, at), _, _ = self._arrays
+            position, velocity, effort = np.ndarray((3, count), _FLOAT64, data, at, self._rows)
+        else:
+            (n_q, at_q), (n_qd, at_qd), (n_tau, at_tau) = self._arrays
+            position = np.frombuffer(data, _FLOAT64, n_q, at_q)
+            velocity = np.frombuffer(data, _FLOAT64, n_qd, at_qd)
+            effort = np.frombuffer(data, _FLOAT64, n_tau, at_tau)
+        return ros_wire.JointStateWire(secs, nsecs, self._names, position, velocity, effort)
 
-    def _same_layout(self, data: bytearray) -> bool:
-        return (
-            len(data) == self._size
-            and data.startswith(self._fixed, 12)
-            and self._counts.unpack_from(data, self._counts_at) == self._expected
-        )
+    def joint_values(self, data: bytearray) -> tuple[int, int, np.ndarray] | None:
+        """(secs, nsecs, values) of a state of the learnt layout with one value per joint in each array, else None.
+
+        ``values`` is a (3, joints) array of its own, aligned, copied out of
+        ``data``: position, velocity and effort as its rows (the arrays of
+        ``decode`` are views into ``data``, at the offsets of the message).
+        """
+        if (
+            self._rows is None
+            or len(data) != self._size
+            or not data.startswith(self._fixed, 12)
+            or self._counts.unpack_from(data, self._counts_at) != self._expected
+        ):
+            return None
+        secs, nsecs = ros_wire.header_stamp(data)
+        (count, at), _, _ = self._arrays
+        return secs, nsecs, np.ndarray((3, count), _FLOAT64, data, at, self._rows).copy()
 
     def _learn(self, data: bytearray) -> ros_wire.JointStateWire:
         """Decode and check ``data`` in full (WireError when malformed); remember where its fields are."""
@@ -175,6 +194,9 @@ class _StateDecoder:
         # The three counts in one read: each count, then its floats skipped.
         self._counts = struct.Struct("<" + "".join(f"I{8 * count}x" for count in counts[:-1]) + "I")
         self._expected, self._arrays, self._names = counts, tuple(arrays), wire.names
+        #: Strides of the three arrays as the rows of one (3, count) view, when they have the same count (> 0).
+        equal = counts[0] == counts[1] == counts[2] > 0
+        self._rows = (4 + 8 * counts[0], _FLOAT64.itemsize) if equal else None
         return wire
 
 
@@ -219,7 +241,6 @@ class RosTransport(RobotTransport):
         self._robot_node: str | None = None
         if self.fast_path:
             self._command: JointState = _WireCommand()
-            self._command_names = ros_wire.encode_names(self.joint_names)
             state_class, on_state, wrench_class, on_wrench = (
                 _RawJointState,
                 self._on_raw_state,
@@ -231,8 +252,10 @@ class RosTransport(RobotTransport):
             self._command.name = list(self.joint_names)
             state_class, on_state, wrench_class, on_wrench = JointState, self._on_state, WrenchStamped, self._on_wrench
         self._pub = synchronous_publisher("/command", JointState)
-        #: Fast path: /command written to the subscribers' sockets, never waiting for one that does not read.
-        self._publish_command = publish_function(self._pub) if self.fast_path else self._pub.publish
+        #: Fast path: /command's frames, named until the simulator's order is known to be the controller's,
+        #: written to the subscribers' sockets, never waiting for one that does not read.
+        self._command_frames = ros_wire.JointStateFrames(self.joint_names)
+        self._command_topic = DirectTopic.of(self._pub) if self.fast_path else None
         self._sub_wrench = rospy.Subscriber(
             f"/{robot_name}/wrench", wrench_class, on_wrench, queue_size=1, tcp_nodelay=True
         )
@@ -308,7 +331,19 @@ class RosTransport(RobotTransport):
 
     # ------------------------------------------------------------------ fast path (wire format)
     def _decode_state(self, raw: bytes | bytearray) -> JointStateSample | None:
-        """A wire-format joint state as a sample, the stamp kept for the next command; None: a repeat."""
+        """A wire-format joint state as a sample, the stamp kept for the next command; None: a repeat.
+
+        The simulator's usual state (the learnt layout, its joints in the
+        controller's order, a new stamp) gives a sample of its own aligned
+        arrays (``_StateDecoder.joint_values``); any other goes through the
+        full decoding below. Both give the same numbers.
+        """
+        if self._order is None and isinstance(raw, bytearray):
+            steady = self._decoder.joint_values(raw)
+            if steady is not None and steady[:2] != self._stamp_wire:
+                secs, nsecs, (q, qd, tau) = steady
+                self._stamp_wire = (secs, nsecs)
+                return JointStateSample(time=ros_wire.stamp_to_sec(secs, nsecs), q=q, qd=qd, tau=tau)
         try:
             wire = self._decoder.decode(raw)
             if self._seq and (wire.secs, wire.nsecs) == self._stamp_wire:
@@ -320,7 +355,8 @@ class RosTransport(RobotTransport):
             self._learn_order(names)
             self._names = wire.names
             named_alike = self._order is None and wire.names != ros_wire.NO_NAMES
-            self._command_names = ros_wire.NO_NAMES if named_alike else ros_wire.encode_names(self.joint_names)
+            names_sent = () if named_alike else self.joint_names
+            self._command_frames = ros_wire.JointStateFrames(names_sent, count=len(self.joint_names))
         self._stamp_wire = (wire.secs, wire.nsecs)
         return self._sample(ros_wire.stamp_to_sec(wire.secs, wire.nsecs), wire.position, wire.velocity, wire.effort)
 
@@ -352,8 +388,7 @@ class RosTransport(RobotTransport):
             handed.park()
 
     def _store_wrench(self, raw: bytes | bytearray) -> None:
-        secs, nsecs, values = ros_wire.decode_wrench_stamped(raw)
-        self._wrench = np.array(values)
+        secs, nsecs, self._wrench = ros_wire.decode_wrench_stamped(raw)
         self._wrench_time = ros_wire.stamp_to_sec(secs, nsecs)
 
     def _take_over(self, slot: str, subscriber: rospy.Subscriber) -> DirectConnection | None:
@@ -463,15 +498,23 @@ class RosTransport(RobotTransport):
             return
         if not self._connected:
             self._wait_for_subscriber()
-        msg = self._command
         if self.fast_path:
-            msg.wire = (*self._stamp_wire, self._command_names, q_des, qd_des, tau_ffwd)
+            frames, (secs, nsecs) = self._command_frames, self._stamp_wire
+
+            def frame(seq: int) -> bytes:
+                return frames.frame(seq, secs, nsecs, q_des, qd_des, tau_ffwd)
+
+            if self._command_topic is not None:
+                self._command_topic.publish(frame)
+                return
+            self._command.frame = frame
         else:
+            msg = self._command
             msg.header.stamp = self._stamp  # the stamp of the latest joint state, as received
             msg.position = q_des.tolist()
             msg.velocity = qd_des.tolist()
             msg.effort = tau_ffwd.tolist()
-        self._publish_command(msg)
+        self._pub.publish(self._command)
 
     def _wait_for_subscriber(self) -> None:
         """Before the first command: wait until the simulator is connected to /command.

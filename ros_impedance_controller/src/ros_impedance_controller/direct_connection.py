@@ -61,6 +61,9 @@ class DirectConnection:
         self._socket: socket.socket = connection.socket
         read_buff = connection.read_buff
         self._buffer = bytearray(read_buff.getvalue()[: read_buff.tell()])
+        #: What one ``recv_into`` reads (allocated once: a ``recv`` would allocate its largest size each time).
+        self._chunk = bytearray(_RECV_SIZE)
+        self._chunk_view = memoryview(self._chunk)
         self._released = threading.Event()
         # Blocking reads that give up after POLL s: one system call a read (Python's own
         # timeouts poll() before every recv()).
@@ -83,23 +86,28 @@ class DirectConnection:
         """The newest complete message of what has arrived (older ones dropped, as queue_size 1 does).
 
         Waits up to ``timeout`` s (wall) for one; None on timeout or once
-        ``stopping()`` (looked at every ``POLL`` s at most). ConnectionError
-        when the publisher closed the connection, OSError when the socket failed.
+        ``stopping()``. Both are looked at when a read has waited ``POLL`` s
+        for nothing (so a wait may last up to ``POLL`` s longer than
+        ``timeout``). ConnectionError when the publisher closed the
+        connection, OSError when the socket failed.
         """
         deadline = time.monotonic() + timeout
         while True:
-            message = self._pop_newest()
-            if message is not None:
-                return message
-            if stopping() or time.monotonic() >= deadline:
-                return None
+            if self._buffer:
+                message = self._pop_newest()
+                if message is not None:
+                    return message
             try:
-                chunk = self._socket.recv(_RECV_SIZE)
+                size = self._socket.recv_into(self._chunk)
             except BlockingIOError:  # POLL elapsed
+                if stopping() or time.monotonic() >= deadline:
+                    return None
                 continue
-            if not chunk:
+            if not size:
                 raise ConnectionError("the publisher closed the connection")
-            self._buffer += chunk
+            if not self._buffer and size >= 4 and _UINT32.unpack_from(self._chunk)[0] == size - 4:
+                return self._chunk[4:size]  # one whole message and nothing before it: a lockstep tick's
+            self._buffer += self._chunk_view[:size]
 
     def _pop_newest(self) -> bytearray | None:
         buffer, offset, newest = self._buffer, 0, None

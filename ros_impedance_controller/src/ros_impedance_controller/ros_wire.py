@@ -37,6 +37,8 @@ UINT32 = struct.Struct("<I")
 #: Header's seq, stamp.secs, stamp.nsecs.
 _STAMP = struct.Struct("<3I")
 _WRENCH = struct.Struct("<6d")
+#: Header's seq, stamp.secs, stamp.nsecs and the length of its frame_id.
+_HEADER = struct.Struct("<4I")
 #: An empty string[] (no joint names).
 NO_NAMES = UINT32.pack(0)
 #: An empty string (the command's frame_id).
@@ -180,17 +182,17 @@ def encode_names(names: Sequence[str]) -> bytes:
     return b"".join(parts)
 
 
-def decode_wrench_stamped(buff: bytes | bytearray) -> tuple[int, int, tuple[float, ...]]:
-    """(secs, nsecs, (fx, fy, fz, tx, ty, tz)) of a serialised geometry_msgs/WrenchStamped."""
+def decode_wrench_stamped(buff: bytes | bytearray) -> tuple[int, int, np.ndarray]:
+    """(secs, nsecs, [fx, fy, fz, tx, ty, tz]) of a serialised geometry_msgs/WrenchStamped (the array: owned)."""
     end = len(buff)
     try:
-        secs, nsecs, offset = _skip_header(buff, end)
-        values = _WRENCH.unpack_from(buff, offset)
+        _, secs, nsecs, frame_length = _HEADER.unpack_from(buff)
     except struct.error as exc:
         raise WireError(f"truncated geometry_msgs/WrenchStamped ({end} bytes): {exc}") from exc
+    offset = 16 + frame_length
     if offset + _WRENCH.size != end:
         raise WireError(f"geometry_msgs/WrenchStamped of {end} bytes, expected {offset + _WRENCH.size}")
-    return secs, nsecs, values
+    return secs, nsecs, np.frombuffer(buff, _FLOAT64_LE, 6, offset).copy()
 
 
 def encode_joint_state(
@@ -230,17 +232,36 @@ class JointStateFrames:
     """TCPROS frames of sensor_msgs/JointState with fixed joint names: empty frame_id, one value per joint.
 
     ``frame(...)`` gives the uint32 length and then the bytes genpy
-    serialises (as rospy writes them on a connection).
+    serialises (as rospy writes them on a connection). Every frame of one
+    instance has the same layout, so the frame is kept whole between calls:
+    a call writes the header's seq and stamp and the three vectors in place
+    (through a float64 view of the three arrays) and returns a copy.
+
+    Args:
+        names: the joint names every frame carries (``()``: none, as
+            /command may be sent).
+        count: the number of joints; needed only without names (with names:
+            ``len(names)``, else ValueError).
     """
 
-    def __init__(self, names: Sequence[str]) -> None:
+    def __init__(self, names: Sequence[str], count: int | None = None) -> None:
+        if count is None:
+            count = len(names)
+        if names and count != len(names):
+            raise ValueError(f"{len(names)} joint names for {count} joints")
         encoded = encode_names(names)
-        self._count = len(names)
-        # Length, seq, secs, nsecs, the empty frame_id (its length 0), the names, the count of positions.
-        self._head = struct.Struct(f"<5I{len(encoded)}sI")
-        self._length = self._head.size - 4 + 3 * 8 * self._count + 2 * 4
-        self._names = encoded
-        self._count_field = UINT32.pack(self._count)
+        self._count = count
+        arrays_at = 20 + len(encoded)  # length, seq, secs, nsecs, the empty frame_id, the names
+        array_size = 4 + 8 * count
+        self._frame = bytearray(arrays_at + 3 * array_size)
+        UINT32.pack_into(self._frame, 0, len(self._frame) - 4)
+        self._frame[20:arrays_at] = encoded
+        for k in range(3):
+            UINT32.pack_into(self._frame, arrays_at + k * array_size, count)
+        #: position, velocity and effort: rows of a view into the frame (each array after its count).
+        self._values = np.ndarray(
+            (3, count), _FLOAT64_LE, memoryview(self._frame), arrays_at + 4, (array_size, _FLOAT64_LE.itemsize)
+        )
 
     def frame(
         self, seq: int, secs: int, nsecs: int, position: np.ndarray, velocity: np.ndarray, effort: np.ndarray
@@ -251,16 +272,12 @@ class JointStateFrames:
             raise ValueError(
                 f"a joint state of {count} joints, got {len(position)}, {len(velocity)} and {len(effort)} values"
             )
-        return b"".join(
-            (
-                self._head.pack(self._length, seq, secs, nsecs, 0, self._names, count),
-                _float64_bytes(position),
-                self._count_field,
-                _float64_bytes(velocity),
-                self._count_field,
-                _float64_bytes(effort),
-            )
-        )
+        _STAMP.pack_into(self._frame, 4, seq, secs, nsecs)
+        values = self._values
+        values[0] = position
+        values[1] = velocity
+        values[2] = effort
+        return bytes(self._frame)
 
 
 class WrenchStampedFrames:
