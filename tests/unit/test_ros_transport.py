@@ -278,6 +278,64 @@ def test_direct_reads_return_the_handed_over_state_first_then_read_the_socket(mo
     simulator.close()
 
 
+def test_direct_reads_of_the_simulators_states_give_what_the_plain_path_gives(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The usual state (its layout learnt, the controller's order) and the others, read directly: genpy's numbers."""
+    import random
+
+    monkeypatch.setattr(rospy, "Publisher", _Publisher)
+    monkeypatch.setattr(rospy, "on_shutdown", lambda hook: None)
+    monkeypatch.setattr(rospy, "get_param", lambda name, default=None: default)
+    ours, simulator = socket.socketpair()
+    connection = SimpleNamespace(socket=ours, read_buff=io.BytesIO())
+    subscriptions = []
+
+    def subscriber(*args: object, **kwargs: object) -> _Publisher:
+        sub = _Publisher()
+        sub.impl.connections = [connection] if len(subscriptions) == 1 else []  # the joint states only
+        sub.resolved_name = str(args[0])
+        subscriptions.append(sub)
+        return sub
+
+    monkeypatch.setattr(rospy, "Subscriber", subscriber)
+    transport = RosTransport(NAMES, "ur5", fast_path=True)
+    rng = random.Random(31)
+
+    def state(secs: int, names: list[str]) -> object:
+        message = _state(names, [rng.uniform(-3, 3) for _ in names], [rng.uniform(-50, 50) for _ in names], secs)
+        message.velocity = [rng.uniform(-1, 1) for _ in names]
+        return message
+
+    first = state(1, NAMES)
+    first._connection_header = {"callerid": SIMULATOR}
+    rospy_thread = threading.Thread(target=_feed, args=(transport, first), daemon=True)
+    rospy_thread.start()
+    for _ in range(5000):
+        if transport._state_direct is not None:
+            break
+        threading.Event().wait(0.001)
+    assert transport.wait_for_state(5.0).time == 1.5
+    for secs in range(2, 200):
+        names = ["c", "a", "b"] if 50 <= secs < 60 else NAMES  # another order for a while: reordered by name
+        message = state(secs, names)
+        simulator.sendall(_wire(message))
+        if secs % 40 == 0:
+            simulator.sendall(_wire(message))  # a repeat of the same step is no new step
+        sample = transport.wait_for_state(5.0)
+        order = [names.index(n) for n in NAMES]
+        assert sample.time == secs + 0.5
+        for ours_values, theirs in ((sample.q, message.position), (sample.qd, message.velocity)):
+            assert ours_values.tobytes() == struct.pack("<3d", *(theirs[i] for i in order))
+        assert sample.tau.tobytes() == struct.pack("<3d", *(message.effort[i] for i in order))
+        if secs not in (50, 60):  # the usual state: arrays of its own (at a change of order: views of the message)
+            assert sample.q.flags.aligned and sample.qd.flags.aligned and sample.tau.flags.aligned
+    with pytest.raises(TransportError, match="no joint state"):
+        transport.wait_for_state(0.1)  # the last repeat was not handed out
+    transport.shutdown()
+    rospy_thread.join(5.0)
+    ours.close()
+    simulator.close()
+
+
 def test_a_repeated_state_is_not_a_new_step(transport: RosTransport) -> None:
     """A simulator repeats its first state until the first command: the repeat is not handed out again."""
     _feed(transport, _state(NAMES, [0.1, 0.2, 0.3], [], secs=1))

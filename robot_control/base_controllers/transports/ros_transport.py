@@ -325,7 +325,7 @@ class RosTransport(RobotTransport):
             self._placement.start()
 
     def _store(self, sample: JointStateSample) -> None:
-        """The newest state (lock held)."""
+        """The newest state (lock held, or on the loop's thread while it reads directly)."""
         self._state = sample
         self._seq += 1
 
@@ -343,7 +343,8 @@ class RosTransport(RobotTransport):
             if steady is not None and steady[:2] != self._stamp_wire:
                 secs, nsecs, (q, qd, tau) = steady
                 self._stamp_wire = (secs, nsecs)
-                return JointStateSample(time=ros_wire.stamp_to_sec(secs, nsecs), q=q, qd=qd, tau=tau)
+                # The wrench is the previous one until wait_for_state reads this step's (no array made for it).
+                return JointStateSample(ros_wire.stamp_to_sec(secs, nsecs), q, qd, tau, self._wrench)
         try:
             wire = self._decoder.decode(raw)
             if self._seq and (wire.secs, wire.nsecs) == self._stamp_wire:
@@ -434,9 +435,10 @@ class RosTransport(RobotTransport):
                     f"no joint state on /{self.robot_name}/joint_states for {timeout:.1f} s: is the simulator running?"
                 )
             sample = self._decode_state(raw)
-        with self._cond:
-            self._store(sample)
-            self._returned_seq = self._seq
+        # No lock: once the connection is handed over only this thread stores states (rospy's thread of
+        # the subscription is parked, and ignores a second publisher) until _release_direct, on this thread.
+        self._store(sample)
+        self._returned_seq = self._seq
         return sample
 
     def _wrench_direct_until(self, direct: DirectConnection, time_s: float, wait: float) -> None:
