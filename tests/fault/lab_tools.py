@@ -93,18 +93,30 @@ def roslaunch(
     return Process(command, env, log)
 
 
-def wait_sim_time(env: dict[str, str], sim_time: float, timeout: float = 240.0) -> float:
-    """Block until ``/clock`` reaches ``sim_time`` s; the time seen."""
-    result = subprocess.run(
+def watch_sim_time(env: dict[str, str], sim_time: float, timeout: float = 240.0) -> subprocess.Popen:
+    """Start waiting for ``/clock`` to reach ``sim_time`` s: a process that subscribes as soon as the master is up.
+
+    Started with the launch, it is subscribed long before a fast lab gets there; ``sim_time_reached`` waits for it.
+    """
+    return subprocess.Popen(
         [sys.executable, str(HERE / "lab_sim_clock.py"), str(sim_time), "--timeout", str(timeout)],
         env=env,
-        capture_output=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
         text=True,
-        timeout=timeout + 30.0,
-        check=False,
     )
-    assert result.returncode == 0, f"/clock did not reach {sim_time} s: {result.stderr}"
-    return float(result.stdout.split()[-1])
+
+
+def sim_time_reached(watch: subprocess.Popen, sim_time: float, timeout: float = 240.0) -> float:
+    """Block until ``watch`` (``watch_sim_time``) saw ``/clock`` reach ``sim_time`` s; the time seen."""
+    stdout, stderr = watch.communicate(timeout=timeout + 30.0)
+    assert watch.returncode == 0, f"/clock did not reach {sim_time} s: {stderr}"
+    return float(stdout.split()[-1])
+
+
+def wait_sim_time(env: dict[str, str], sim_time: float, timeout: float = 240.0) -> float:
+    """Block until ``/clock`` reaches ``sim_time`` s; the time seen."""
+    return sim_time_reached(watch_sim_time(env, sim_time, timeout), sim_time, timeout)
 
 
 def node_pid(env: dict[str, str], node: str) -> int:

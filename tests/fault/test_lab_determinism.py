@@ -34,7 +34,17 @@ from pathlib import Path
 import numpy as np
 import pytest
 import rosgraph
-from lab_tools import LAB_LAUNCH, Process, free_port, read_summary, ros_env, roslaunch, wait_for, wait_sim_time
+from lab_tools import (
+    LAB_LAUNCH,
+    Process,
+    free_port,
+    read_summary,
+    ros_env,
+    roslaunch,
+    sim_time_reached,
+    wait_for,
+    watch_sim_time,
+)
 
 #: The run: short, the push early (the exercise starts after about 0.9 s of homing).
 EXERCISE = {"exercise": "2.3", "duration": 2.5, "push_time": 0.5, "push_duration": 1.0}
@@ -89,8 +99,10 @@ def lab_pid(env: dict[str, str]) -> int:
 
 
 def stop_the_lab_during_the_push(env: dict[str, str], _launch: Process) -> None:
+    # Watching /clock from the start: a fast lab reaches STOP_AT soon after it registers.
+    watch = watch_sim_time(env, STOP_AT)
     pid = lab_pid(env)
-    wait_sim_time(env, STOP_AT)
+    sim_time_reached(watch, STOP_AT)
     os.kill(pid, signal.SIGSTOP)
     try:
         time.sleep(STOP_FOR)

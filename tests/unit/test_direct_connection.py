@@ -89,3 +89,28 @@ def test_a_timeout_a_stop_and_a_closed_publisher(pair: tuple[socket.socket, sock
     theirs.close()
     with pytest.raises(ConnectionError, match="closed the connection"):
         direct.newest(1.0, _never)
+
+
+def test_a_whole_frame_is_the_message_of_exactly_one_frame_and_unread_gives_it_back(
+    pair: tuple[socket.socket, socket.socket],
+) -> None:
+    ours, theirs = pair
+    direct = _connection(ours)
+    theirs.sendall(_frame(b"one"))
+    message = direct.whole_frame()
+    assert message is not None and bytes(message) == b"one"
+    direct.unread(message)  # put back: the next read gives it first
+    assert direct.whole_frame() is None  # something buffered: nothing read
+    assert direct.newest(1.0, _never) == b"one"
+    theirs.sendall(_frame(b"first") + _frame(b"second"))
+    assert direct.whole_frame() is None  # two frames: kept for newest
+    assert direct.newest(1.0, _never) == b"second"
+    theirs.sendall(_frame(b"cut in two")[:6])
+    assert direct.whole_frame() is None
+    theirs.sendall(_frame(b"cut in two")[6:])
+    assert direct.newest(1.0, _never) == b"cut in two"
+    assert direct.whole_frame() is None  # POLL elapsed with nothing
+    theirs.close()
+    assert direct.whole_frame() is None  # the end: newest says so
+    with pytest.raises(ConnectionError):
+        direct.newest(1.0, _never)

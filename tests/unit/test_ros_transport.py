@@ -336,6 +336,113 @@ def test_direct_reads_of_the_simulators_states_give_what_the_plain_path_gives(mo
     simulator.close()
 
 
+def _wrench_wire(secs: int, force: float) -> bytes:
+    message = pytest.importorskip("geometry_msgs.msg").WrenchStamped()
+    message.header.stamp = rospy.Time(secs, 500_000_000)
+    message.header.frame_id = "world"
+    message.wrench.force.x, message.wrench.torque.z = force, -force
+    return _wire(message)
+
+
+def test_lockstep_steps_read_in_one_pass_give_what_the_general_path_gives(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Both connections read directly; the simulator's steps, and among them frames cut, doubled, late or unusual.
+
+    Each sample must be genpy's numbers of the newest state, in the controller's order, with the wrench of its
+    step: whether the steady step read it in one pass or the general path did (``_steady_step`` put it back).
+    """
+    import random
+
+    monkeypatch.setattr(rospy, "Publisher", _Publisher)
+    monkeypatch.setattr(rospy, "on_shutdown", lambda hook: None)
+    monkeypatch.setattr(rospy, "get_param", lambda name, default=None: default)
+    monkeypatch.setattr(ros_transport, "WRENCH_IN_STEP_WAIT", 60.0)  # no wall-clock bound in the test
+    sockets = [socket.socketpair(), socket.socketpair()]  # the wrench's, the joint state's
+    connections = [SimpleNamespace(socket=ours, read_buff=io.BytesIO()) for ours, _ in sockets]
+    wrench_sim, state_sim = (theirs for _, theirs in sockets)
+    subscriptions: list = []
+
+    def subscriber(*args: object, **kwargs: object) -> _Publisher:
+        sub = _Publisher()
+        sub.impl.connections = [connections[len(subscriptions)]]
+        sub.resolved_name = str(args[0])
+        subscriptions.append(sub)
+        return sub
+
+    monkeypatch.setattr(rospy, "Subscriber", subscriber)
+    transport = RosTransport(NAMES, "ur5", fast_path=True)
+    rng = random.Random(37)
+
+    def state(secs: int, names: list[str]) -> object:
+        message = _state(names, [rng.uniform(-3, 3) for _ in names], [rng.uniform(-50, 50) for _ in names], secs)
+        message.velocity = [rng.uniform(-1, 1) for _ in names]
+        return message
+
+    # rospy's threads deliver the first wrench and state, then hand the connections over and park.
+    threads = [
+        threading.Thread(target=_feed_wrench, args=(transport, 1, 1.0), daemon=True),
+        threading.Thread(target=_feed, args=(transport, state(1, NAMES)), daemon=True),
+    ]
+    for thread in threads:
+        thread.start()
+        for _ in range(5000):
+            if (transport._wrench_direct, transport._state_direct)[threads.index(thread)] is not None:
+                break
+            threading.Event().wait(0.001)
+    assert transport.wait_for_state(5.0).time == 1.5
+    steady = 0
+    real_steady = transport._steady_step
+
+    def counting(direct: object) -> object:
+        nonlocal steady
+        sample = real_steady(direct)
+        steady += sample is not None
+        return sample
+
+    monkeypatch.setattr(transport, "_steady_step", counting)
+    for secs in range(2, 400):
+        names = ["c", "a", "b"] if 100 <= secs < 110 else NAMES  # another order for a while
+        message = state(secs, names)
+        frame = _wire(message)
+        kind = rng.random()
+        if kind < 0.03:  # the wrench after the state (a late wrench thread)
+            state_sim.sendall(frame)
+            late = threading.Timer(0.01, wrench_sim.sendall, args=(_wrench_wire(secs, secs),))
+            late.start()
+        elif kind < 0.06:  # a stale wrench first, then the step's own
+            wrench_sim.sendall(_wrench_wire(secs - 1, -1.0))
+            wrench_sim.sendall(_wrench_wire(secs, secs))
+            state_sim.sendall(frame)
+        elif kind < 0.09:  # an older state, then this one, in one read
+            wrench_sim.sendall(_wrench_wire(secs, secs))
+            state_sim.sendall(_wire(state(secs, names)) + frame)
+        elif kind < 0.12:  # the state in two pieces
+            wrench_sim.sendall(_wrench_wire(secs, secs))
+            cut = rng.randrange(1, len(frame))
+            state_sim.sendall(frame[:cut])
+            threading.Timer(0.01, state_sim.sendall, args=(frame[cut:],)).start()
+        else:
+            wrench_sim.sendall(_wrench_wire(secs, secs))
+            state_sim.sendall(frame)
+            if kind > 0.97:
+                state_sim.sendall(frame)  # the same step again (a simulator repeats it): no new step
+        sample = transport.wait_for_state(5.0)
+        if kind < 0.03:
+            late.join()
+        order = [names.index(n) for n in NAMES]
+        assert sample.time == secs + 0.5
+        assert sample.q.tobytes() == struct.pack("<3d", *(message.position[i] for i in order))
+        assert sample.qd.tobytes() == struct.pack("<3d", *(message.velocity[i] for i in order))
+        assert sample.tau.tobytes() == struct.pack("<3d", *(message.effort[i] for i in order))
+        assert sample.wrench.tolist() == [secs, 0.0, 0.0, 0.0, 0.0, -secs], f"step {secs}"
+    assert 300 < steady < 398, f"{steady} steps read in one pass"
+    transport.shutdown()
+    for thread in threads:
+        thread.join(5.0)
+    for pair in sockets:
+        for end in pair:
+            end.close()
+
+
 def test_a_repeated_state_is_not_a_new_step(transport: RosTransport) -> None:
     """A simulator repeats its first state until the first command: the repeat is not handed out again."""
     _feed(transport, _state(NAMES, [0.1, 0.2, 0.3], [], secs=1))

@@ -162,7 +162,7 @@ class _StateDecoder:
             effort = np.frombuffer(data, _FLOAT64, n_tau, at_tau)
         return ros_wire.JointStateWire(secs, nsecs, self._names, position, velocity, effort)
 
-    def joint_values(self, data: bytearray) -> tuple[int, int, np.ndarray] | None:
+    def joint_values(self, data: bytearray | memoryview) -> tuple[int, int, np.ndarray] | None:
         """(secs, nsecs, values) of a state of the learnt layout with one value per joint in each array, else None.
 
         ``values`` is a (3, joints) array of its own, aligned, copied out of
@@ -172,7 +172,7 @@ class _StateDecoder:
         if (
             self._rows is None
             or len(data) != self._size
-            or not data.startswith(self._fixed, 12)
+            or bytes(data[12 : self._counts_at]) != self._fixed
             or self._counts.unpack_from(data, self._counts_at) != self._expected
         ):
             return None
@@ -450,12 +450,58 @@ class RosTransport(RobotTransport):
                 return
             self._store_wrench(raw)
 
+    def _steady_step(self, direct: DirectConnection) -> JointStateSample | None:
+        """The next step as the simulator sends it in lockstep, read in one pass; None: the general path reads it.
+
+        Each step the simulator writes the wrench's frame, then the joint
+        state's, then waits for the command: the loop finds one whole frame on
+        each socket (``DirectConnection.whole_frame``). In the steady case the
+        state has the learnt layout (``_StateDecoder.joint_values``), the
+        controller's order and a new stamp, and the wrench the same stamp:
+        both are decoded here, with the calls of the general path
+        (``_next_state_direct``, ``_wrench_of``) left out. Any other frame is
+        put back (``unread``) and the general path reads it; both give the
+        same numbers (``tests/unit/test_ros_transport.py``, and the whole
+        runs of ``tests/fault/test_lab_fast_path.py``).
+        """
+        wrenches = self._wrench_direct
+        if wrenches is None or self._order is not None or not self._wrench_in_step:
+            return None
+        message = direct.whole_frame()
+        if message is None:
+            return None
+        values = self._decoder.joint_values(message)
+        if values is None or values[:2] == self._stamp_wire:
+            direct.unread(message)
+            return None
+        secs, nsecs, (q, qd, tau) = values
+        self._stamp_wire = (secs, nsecs)
+        time_s = ros_wire.stamp_to_sec(secs, nsecs)
+        sample = JointStateSample(time_s, q, qd, tau, self._wrench)
+        self._store(sample)  # no lock: see _next_state_direct
+        self._returned_seq = self._seq
+        frame = wrenches.whole_frame()
+        if frame is not None:
+            wrench_secs, wrench_nsecs, wrench = ros_wire.decode_wrench_stamped(frame)
+            if (wrench_secs, wrench_nsecs) == (secs, nsecs):
+                self._wrench, self._wrench_time = wrench, time_s
+                sample.wrench = wrench
+                return sample
+            wrenches.unread(frame)
+        sample.wrench = self._wrench_of(time_s)
+        return sample
+
     # ------------------------------------------------------------------ the interface
     def wait_for_state(self, timeout: float) -> JointStateSample:
         direct = self._state_direct
         # The state rospy's thread delivered before it handed the connection over comes first.
         unread = self._seq > self._returned_seq
-        state = self._next_state_direct(direct, timeout) if direct is not None and not unread else None
+        state = None
+        if direct is not None and not unread:
+            steady = self._steady_step(direct)
+            if steady is not None:
+                return steady
+            state = self._next_state_direct(direct, timeout)
         if state is None:
             state = self._wait_for_state_plain(timeout)
         state.wrench = self._wrench_of(state.time)

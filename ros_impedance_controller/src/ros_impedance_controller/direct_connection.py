@@ -109,6 +109,32 @@ class DirectConnection:
                 return self._chunk[4:size]  # one whole message and nothing before it: a lockstep tick's
             self._buffer += self._chunk_view[:size]
 
+    def whole_frame(self) -> memoryview | None:
+        """One read, when nothing is buffered: the message of the one whole frame it brought, else None.
+
+        The message is a view of this connection's read buffer, valid until
+        the next read (copy what is kept; ``unread`` gives it back). None
+        when something is buffered (nothing read), when the read waited
+        ``POLL`` s for nothing, when the publisher closed the connection (the
+        next ``newest`` says so) and when the read brought less or more than
+        one frame (kept for ``newest``). The lab's loop reads a lockstep
+        step this way: one system call, no copy of the frame.
+        """
+        if self._buffer:
+            return None
+        try:
+            size = self._socket.recv_into(self._chunk)
+        except BlockingIOError:  # POLL elapsed
+            return None
+        if size >= 4 and _UINT32.unpack_from(self._chunk)[0] == size - 4:
+            return self._chunk_view[4:size]
+        self._buffer += self._chunk_view[:size]
+        return None
+
+    def unread(self, message: bytes | bytearray | memoryview) -> None:
+        """Put a message taken with ``whole_frame`` back, framed, ahead of anything read since."""
+        self._buffer[:0] = _UINT32.pack(len(message)) + bytes(message)
+
     def _pop_newest(self) -> bytearray | None:
         buffer, offset, newest = self._buffer, 0, None
         while len(buffer) - offset >= 4:

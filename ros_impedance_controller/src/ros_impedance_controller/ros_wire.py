@@ -76,7 +76,7 @@ def stamp_to_sec(secs: int, nsecs: int) -> float:
     return float(secs) + float(nsecs) / 1e9
 
 
-def header_stamp(buff: bytes | bytearray) -> tuple[int, int]:
+def header_stamp(buff: bytes | bytearray | memoryview) -> tuple[int, int]:
     """(secs, nsecs) of the Header a serialised message starts with (at least 12 bytes: check them first)."""
     _, secs, nsecs = _STAMP.unpack_from(buff, 0)
     return secs, nsecs
@@ -182,7 +182,7 @@ def encode_names(names: Sequence[str]) -> bytes:
     return b"".join(parts)
 
 
-def decode_wrench_stamped(buff: bytes | bytearray) -> tuple[int, int, np.ndarray]:
+def decode_wrench_stamped(buff: bytes | bytearray | memoryview) -> tuple[int, int, np.ndarray]:
     """(secs, nsecs, [fx, fy, fz, tx, ty, tz]) of a serialised geometry_msgs/WrenchStamped (the array: owned)."""
     end = len(buff)
     try:
