@@ -118,7 +118,7 @@ class DirectTopic:
                 return
             if getattr(connection, "done", False):
                 return
-            outbox = self._outbox(connection, sock)
+            outbox = self._outboxes.get(connection) or self._new_outbox(connection, sock)
             if outbox.offer(data):
                 connection.stat_bytes = getattr(connection, "stat_bytes", 0) + len(data)
                 connection.stat_num_msg = getattr(connection, "stat_num_msg", 0) + 1
@@ -128,10 +128,8 @@ class DirectTopic:
             rospy.logdebug(f"closing the connection to {getattr(connection, 'endpoint_id', '?')}: {exc}")
             connection.close()
 
-    def _outbox(self, connection: Any, sock: socket.socket) -> FrameOutbox:
-        outbox = self._outboxes.get(connection)
-        if outbox is None:
-            outbox = self._outboxes[connection] = FrameOutbox(_socket_send(sock))
+    def _new_outbox(self, connection: Any, sock: socket.socket) -> FrameOutbox:
+        outbox = self._outboxes[connection] = FrameOutbox(_socket_send(sock))
         return outbox
 
     def _forget_closed(self, connections: list) -> None:

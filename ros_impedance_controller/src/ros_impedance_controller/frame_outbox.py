@@ -58,8 +58,14 @@ class FrameOutbox:
         if self._rest and not self.flush():
             self.dropped += 1
             return False
-        self._rest = self._write(memoryview(frame))
         self.sent += 1
+        try:
+            written = self._send(frame)
+        except (BlockingIOError, InterruptedError):
+            written = 0
+        if written < len(frame):  # the usual case, all of it taken, needs no view of the frame
+            rest = memoryview(frame)[max(written, 0) :]
+            self._rest = self._write(rest) if written > 0 else rest
         return True
 
     def flush(self) -> bool:
