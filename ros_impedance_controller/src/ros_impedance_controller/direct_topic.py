@@ -54,8 +54,8 @@ def synchronous_publisher(
         )
 
 
-def _socket_send(sock: socket.socket) -> Callable[[memoryview], int]:
-    def send(data: memoryview) -> int:
+def _socket_send(sock: socket.socket) -> Callable[[bytes | memoryview], int]:
+    def send(data: bytes | memoryview) -> int:
         return sock.send(data, socket.MSG_DONTWAIT)
 
     return send

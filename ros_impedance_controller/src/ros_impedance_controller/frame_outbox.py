@@ -36,7 +36,7 @@ class FrameOutbox:
     ``OSError`` is the connection's end and is raised to the caller.
     """
 
-    def __init__(self, send: Callable[[memoryview], int]) -> None:
+    def __init__(self, send: Callable[[bytes | memoryview], int]) -> None:
         self._send = send
         self._rest = memoryview(b"")
         #: Frames offered while an earlier one was not yet written whole: not sent.
