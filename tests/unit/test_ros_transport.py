@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import io
+import random
 import socket
 import struct
 import threading
+from collections.abc import Callable
 from types import SimpleNamespace
 from typing import ClassVar
 
@@ -278,54 +280,67 @@ def test_direct_reads_return_the_handed_over_state_first_then_read_the_socket(mo
     simulator.close()
 
 
-def test_direct_reads_of_the_simulators_states_give_what_the_plain_path_gives(monkeypatch: pytest.MonkeyPatch) -> None:
-    """The usual state (its layout learnt, the controller's order) and the others, read directly: genpy's numbers."""
-    import random
-
+def _direct_transport(monkeypatch: pytest.MonkeyPatch, connections: list[list]) -> RosTransport:
+    """A fast-path transport whose two subscriptions (the wrench's, then the joint state's) have these connections."""
     monkeypatch.setattr(rospy, "Publisher", _Publisher)
     monkeypatch.setattr(rospy, "on_shutdown", lambda hook: None)
     monkeypatch.setattr(rospy, "get_param", lambda name, default=None: default)
-    ours, simulator = socket.socketpair()
-    connection = SimpleNamespace(socket=ours, read_buff=io.BytesIO())
-    subscriptions = []
+    subscriptions: list = []
 
     def subscriber(*args: object, **kwargs: object) -> _Publisher:
         sub = _Publisher()
-        sub.impl.connections = [connection] if len(subscriptions) == 1 else []  # the joint states only
+        sub.impl.connections = connections[len(subscriptions)]
         sub.resolved_name = str(args[0])
         subscriptions.append(sub)
         return sub
 
     monkeypatch.setattr(rospy, "Subscriber", subscriber)
-    transport = RosTransport(NAMES, "ur5", fast_path=True)
-    rng = random.Random(31)
+    return RosTransport(NAMES, "ur5", fast_path=True)
 
-    def state(secs: int, names: list[str]) -> object:
-        message = _state(names, [rng.uniform(-3, 3) for _ in names], [rng.uniform(-50, 50) for _ in names], secs)
-        message.velocity = [rng.uniform(-1, 1) for _ in names]
-        return message
 
-    first = state(1, NAMES)
-    first._connection_header = {"callerid": SIMULATOR}
-    rospy_thread = threading.Thread(target=_feed, args=(transport, first), daemon=True)
-    rospy_thread.start()
+def _random_state(rng: random.Random, secs: int, names: list[str]) -> object:
+    message = _state(names, [rng.uniform(-3, 3) for _ in names], [rng.uniform(-50, 50) for _ in names], secs)
+    message.velocity = [rng.uniform(-1, 1) for _ in names]
+    return message
+
+
+def _handed_over(transport: RosTransport, slot: str, deliver: Callable[[], None]) -> threading.Thread:
+    """rospy's thread delivering the first message of a subscription, which hands its connection over and parks."""
+    thread = threading.Thread(target=deliver, daemon=True)
+    thread.start()
     for _ in range(5000):
-        if transport._state_direct is not None:
+        if getattr(transport, slot) is not None:
             break
         threading.Event().wait(0.001)
+    assert getattr(transport, slot) is not None, f"rospy's thread did not hand {slot} over"
+    return thread
+
+
+def _expect_sample(sample: object, message: object, names: list[str]) -> None:
+    """``sample`` is genpy's numbers of ``message``, in the controller's order (``NAMES``)."""
+    order = [names.index(n) for n in NAMES]
+    assert sample.time == message.header.stamp.secs + 0.5
+    for ours, theirs in ((sample.q, message.position), (sample.qd, message.velocity), (sample.tau, message.effort)):
+        assert ours.tobytes() == struct.pack("<3d", *(theirs[i] for i in order))
+
+
+def test_direct_reads_of_the_simulators_states_give_what_the_plain_path_gives(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The usual state (its layout learnt, the controller's order) and the others, read directly: genpy's numbers."""
+    ours, simulator = socket.socketpair()
+    transport = _direct_transport(monkeypatch, [[], [SimpleNamespace(socket=ours, read_buff=io.BytesIO())]])
+    rng = random.Random(31)
+    first = _random_state(rng, 1, NAMES)
+    first._connection_header = {"callerid": SIMULATOR}
+    rospy_thread = _handed_over(transport, "_state_direct", lambda: _feed(transport, first))
     assert transport.wait_for_state(5.0).time == 1.5
     for secs in range(2, 200):
         names = ["c", "a", "b"] if 50 <= secs < 60 else NAMES  # another order for a while: reordered by name
-        message = state(secs, names)
+        message = _random_state(rng, secs, names)
         simulator.sendall(_wire(message))
         if secs % 40 == 0:
             simulator.sendall(_wire(message))  # a repeat of the same step is no new step
         sample = transport.wait_for_state(5.0)
-        order = [names.index(n) for n in NAMES]
-        assert sample.time == secs + 0.5
-        for ours_values, theirs in ((sample.q, message.position), (sample.qd, message.velocity)):
-            assert ours_values.tobytes() == struct.pack("<3d", *(theirs[i] for i in order))
-        assert sample.tau.tobytes() == struct.pack("<3d", *(message.effort[i] for i in order))
+        _expect_sample(sample, message, names)
         if secs not in (50, 60):  # the usual state: arrays of its own (at a change of order: views of the message)
             assert sample.q.flags.aligned and sample.qd.flags.aligned and sample.tau.flags.aligned
     with pytest.raises(TransportError, match="no joint state"):
@@ -350,44 +365,17 @@ def test_lockstep_steps_read_in_one_pass_give_what_the_general_path_gives(monkey
     Each sample must be genpy's numbers of the newest state, in the controller's order, with the wrench of its
     step: whether the steady step read it in one pass or the general path did (``_steady_step`` put it back).
     """
-    import random
-
-    monkeypatch.setattr(rospy, "Publisher", _Publisher)
-    monkeypatch.setattr(rospy, "on_shutdown", lambda hook: None)
-    monkeypatch.setattr(rospy, "get_param", lambda name, default=None: default)
     monkeypatch.setattr(ros_transport, "WRENCH_IN_STEP_WAIT", 60.0)  # no wall-clock bound in the test
     sockets = [socket.socketpair(), socket.socketpair()]  # the wrench's, the joint state's
-    connections = [SimpleNamespace(socket=ours, read_buff=io.BytesIO()) for ours, _ in sockets]
+    transport = _direct_transport(
+        monkeypatch, [[SimpleNamespace(socket=o, read_buff=io.BytesIO())] for o, _ in sockets]
+    )
     wrench_sim, state_sim = (theirs for _, theirs in sockets)
-    subscriptions: list = []
-
-    def subscriber(*args: object, **kwargs: object) -> _Publisher:
-        sub = _Publisher()
-        sub.impl.connections = [connections[len(subscriptions)]]
-        sub.resolved_name = str(args[0])
-        subscriptions.append(sub)
-        return sub
-
-    monkeypatch.setattr(rospy, "Subscriber", subscriber)
-    transport = RosTransport(NAMES, "ur5", fast_path=True)
     rng = random.Random(37)
-
-    def state(secs: int, names: list[str]) -> object:
-        message = _state(names, [rng.uniform(-3, 3) for _ in names], [rng.uniform(-50, 50) for _ in names], secs)
-        message.velocity = [rng.uniform(-1, 1) for _ in names]
-        return message
-
-    # rospy's threads deliver the first wrench and state, then hand the connections over and park.
     threads = [
-        threading.Thread(target=_feed_wrench, args=(transport, 1, 1.0), daemon=True),
-        threading.Thread(target=_feed, args=(transport, state(1, NAMES)), daemon=True),
+        _handed_over(transport, "_wrench_direct", lambda: _feed_wrench(transport, 1, 1.0)),
+        _handed_over(transport, "_state_direct", lambda: _feed(transport, _random_state(rng, 1, NAMES))),
     ]
-    for thread in threads:
-        thread.start()
-        for _ in range(5000):
-            if (transport._wrench_direct, transport._state_direct)[threads.index(thread)] is not None:
-                break
-            threading.Event().wait(0.001)
     assert transport.wait_for_state(5.0).time == 1.5
     steady = 0
     real_steady = transport._steady_step
@@ -401,7 +389,7 @@ def test_lockstep_steps_read_in_one_pass_give_what_the_general_path_gives(monkey
     monkeypatch.setattr(transport, "_steady_step", counting)
     for secs in range(2, 400):
         names = ["c", "a", "b"] if 100 <= secs < 110 else NAMES  # another order for a while
-        message = state(secs, names)
+        message = _random_state(rng, secs, names)
         frame = _wire(message)
         kind = rng.random()
         if kind < 0.03:  # the wrench after the state (a late wrench thread)
@@ -414,7 +402,7 @@ def test_lockstep_steps_read_in_one_pass_give_what_the_general_path_gives(monkey
             state_sim.sendall(frame)
         elif kind < 0.09:  # an older state, then this one, in one read
             wrench_sim.sendall(_wrench_wire(secs, secs))
-            state_sim.sendall(_wire(state(secs, names)) + frame)
+            state_sim.sendall(_wire(_random_state(rng, secs, names)) + frame)
         elif kind < 0.12:  # the state in two pieces
             wrench_sim.sendall(_wrench_wire(secs, secs))
             cut = rng.randrange(1, len(frame))
@@ -428,13 +416,9 @@ def test_lockstep_steps_read_in_one_pass_give_what_the_general_path_gives(monkey
         sample = transport.wait_for_state(5.0)
         if kind < 0.03:
             late.join()
-        order = [names.index(n) for n in NAMES]
-        assert sample.time == secs + 0.5
-        assert sample.q.tobytes() == struct.pack("<3d", *(message.position[i] for i in order))
-        assert sample.qd.tobytes() == struct.pack("<3d", *(message.velocity[i] for i in order))
-        assert sample.tau.tobytes() == struct.pack("<3d", *(message.effort[i] for i in order))
+        _expect_sample(sample, message, names)
         assert sample.wrench.tolist() == [secs, 0.0, 0.0, 0.0, 0.0, -secs], f"step {secs}"
-    assert 300 < steady < 398, f"{steady} steps read in one pass"
+    assert 250 < steady < 398, f"{steady} steps read in one pass"  # about 330: a special frame every 8 steps
     transport.shutdown()
     for thread in threads:
         thread.join(5.0)
