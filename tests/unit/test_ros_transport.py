@@ -325,7 +325,7 @@ def _expect_sample(sample: object, message: object, names: list[str]) -> None:
 
 
 def test_direct_reads_of_the_simulators_states_give_what_the_plain_path_gives(monkeypatch: pytest.MonkeyPatch) -> None:
-    """The usual state (its layout learnt, the controller's order) and the others, read directly: genpy's numbers."""
+    """States read directly without the wrench's connection (the general path): genpy's numbers, reordered."""
     ours, simulator = socket.socketpair()
     transport = _direct_transport(monkeypatch, [[], [SimpleNamespace(socket=ours, read_buff=io.BytesIO())]])
     rng = random.Random(31)
@@ -341,8 +341,6 @@ def test_direct_reads_of_the_simulators_states_give_what_the_plain_path_gives(mo
             simulator.sendall(_wire(message))  # a repeat of the same step is no new step
         sample = transport.wait_for_state(5.0)
         _expect_sample(sample, message, names)
-        if secs not in (50, 60):  # the usual state: arrays of its own (at a change of order: views of the message)
-            assert sample.q.flags.aligned and sample.qd.flags.aligned and sample.tau.flags.aligned
     with pytest.raises(TransportError, match="no joint state"):
         transport.wait_for_state(0.1)  # the last repeat was not handed out
     transport.shutdown()

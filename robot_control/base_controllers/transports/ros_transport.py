@@ -331,20 +331,7 @@ class RosTransport(RobotTransport):
 
     # ------------------------------------------------------------------ fast path (wire format)
     def _decode_state(self, raw: bytes | bytearray) -> JointStateSample | None:
-        """A wire-format joint state as a sample, the stamp kept for the next command; None: a repeat.
-
-        The simulator's usual state (the learnt layout, its joints in the
-        controller's order, a new stamp) gives a sample of its own aligned
-        arrays (``_StateDecoder.joint_values``); any other goes through the
-        full decoding below. Both give the same numbers.
-        """
-        if self._order is None and isinstance(raw, bytearray):
-            steady = self._decoder.joint_values(raw)
-            if steady is not None and steady[:2] != self._stamp_wire:
-                secs, nsecs, (q, qd, tau) = steady
-                self._stamp_wire = (secs, nsecs)
-                # The wrench is the previous one until wait_for_state reads this step's (no array made for it).
-                return JointStateSample(ros_wire.stamp_to_sec(secs, nsecs), q, qd, tau, self._wrench)
+        """A wire-format joint state as a sample, the stamp kept for the next command; None: a repeat."""
         try:
             wire = self._decoder.decode(raw)
             if self._seq and (wire.secs, wire.nsecs) == self._stamp_wire:
@@ -477,6 +464,7 @@ class RosTransport(RobotTransport):
         secs, nsecs, (q, qd, tau) = values
         self._stamp_wire = (secs, nsecs)
         time_s = ros_wire.stamp_to_sec(secs, nsecs)
+        # The wrench is the previous one until this step's is read (no array made for it).
         sample = JointStateSample(time_s, q, qd, tau, self._wrench)
         self._store(sample)  # no lock: see _next_state_direct
         self._returned_seq = self._seq
