@@ -11,7 +11,11 @@ run, a browser), each rostest suite and each lab launch of ``tests/fault``
 is a unit of its own, and the determinism runs (with their busy processes)
 run one after the other. No test depends on the wall clock: a Ctrl-C launch
 may run beside the busy processes (its record is written before the plots,
-whatever a SIGTERM does to them). The longest units are handed out first,
+whatever a SIGTERM does to them). The one suite that a loaded machine can
+fail, ``inspect_plot.test`` (rosbag's queue of 100 messages drops the
+states it cannot take in time, and the suite asks for 95 % of them in the
+bag), joins the determinism runs' unit instead: never beside their busy
+processes. The longest units are handed out first,
 so that the workers finish together.
 """
 
@@ -28,9 +32,10 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 TESTS = Path(__file__).resolve().parent
 #: Helpers of the tests only (a headless browser, the convex-program reference), importable by every test.
 sys.path.append(str(TESTS / "tools"))
-#: Modules whose tests run one after the other on one worker, as one unit of this name.
+#: Modules (or single tests, ``module::test``) that run one after the other on one worker, as one unit of this name.
 SERIAL_GROUPS = {
     "fault/test_lab_determinism.py": "lab_launches_under_load",
+    "test_rostest_suites.py::test_rostest_suite[ros/inspect_plot.test]": "lab_launches_under_load",
 }
 #: Modules each of whose tests is a unit of its own (a suite, a lab launch).
 ONE_BY_ONE = ("test_rostest_suites.py", "fault/")
@@ -60,8 +65,10 @@ def _module(path: str) -> str:
 def scope(nodeid: str) -> str:
     """The scheduling unit of the test ``nodeid`` (see the module docstring)."""
     module = _module(nodeid)
-    if module in SERIAL_GROUPS:
-        return SERIAL_GROUPS[module]
+    test = f"{module}::{nodeid.split('::', 1)[1]}" if "::" in nodeid else module
+    for name in (module, test):
+        if name in SERIAL_GROUPS:
+            return SERIAL_GROUPS[name]
     if module.startswith(ONE_BY_ONE):
         return nodeid
     return module
