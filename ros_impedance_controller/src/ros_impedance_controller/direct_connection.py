@@ -105,9 +105,13 @@ class DirectConnection:
                 continue
             if not size:
                 raise ConnectionError("the publisher closed the connection")
-            if not self._buffer and size >= 4 and _UINT32.unpack_from(self._chunk)[0] == size - 4:
-                return self._chunk[4:size]  # one whole message and nothing before it: a lockstep tick's
+            if self._one_frame(size):
+                return self._chunk[4:size]  # a lockstep tick's: no copy through the buffer
             self._buffer += self._chunk_view[:size]
+
+    def _one_frame(self, size: int) -> bool:
+        """Whether the read of ``size`` bytes into the chunk is one whole frame, with nothing buffered before it."""
+        return not self._buffer and size >= 4 and _UINT32.unpack_from(self._chunk)[0] == size - 4
 
     def whole_frame(self) -> memoryview | None:
         """One read, when nothing is buffered: the message of the one whole frame it brought, else None.
@@ -126,7 +130,7 @@ class DirectConnection:
             size = self._socket.recv_into(self._chunk)
         except BlockingIOError:  # POLL elapsed
             return None
-        if size >= 4 and _UINT32.unpack_from(self._chunk)[0] == size - 4:
+        if self._one_frame(size):
             return self._chunk_view[4:size]
         self._buffer += self._chunk_view[:size]
         return None

@@ -63,7 +63,8 @@ class FrameOutbox:
             written = self._send(frame)
         except (BlockingIOError, InterruptedError):
             written = 0
-        if written < len(frame):  # the usual case, all of it taken, needs no view of the frame
+        # Usually one send takes the whole frame; only a rest needs a view of it.
+        if written < len(frame):
             rest = memoryview(frame)[max(written, 0) :]
             self._rest = self._write(rest) if written > 0 else rest
         return True
