@@ -34,7 +34,19 @@ with the lab node under ``lab_cpu_probe.py`` (thread-CPU counters around the
 transport's wait for a state and its sending of /command). It splits the lab's
 CPU per tick into the transport's part and the controller's own code over ROS,
 and compares the latter with the same repetition's in-process controller.
-That run's rate is not reported: the counters cost a little.
+That run's rate is not reported: the counters cost a little. Each repetition
+also measures the transport's floor (``socket_floor.py``: the same three
+frames a tick between two processes on one CPU, system calls alone), which
+the row gives beside the transport.
+
+The two goals of the lab's CPU, lab CPU <= 2x the in-process controller and
+in-process tick <= 3x the core step, pull apart: a faster controller makes
+the first ratio larger. ``in_process_rtf`` gives, per repetition, the
+smallest tick that keeps the lab's CPU at 2x its controller
+(``tick_bound_us``: the tick less the controller's CPU, plus transport /
+(2 - the controller's slowdown over ROS)) and that bound over the core step
+(``ratio_bound``), with this transport and with one at its floor
+(``floor_ratio_bound``).
 """
 
 from __future__ import annotations
@@ -50,6 +62,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 # A master port and ROS_HOME of its own: the tests' tool.
 sys.path.append(str(ROOT / "tests" / "tools"))
+import socket_floor  # noqa: E402
 from bench_transport import ping_pong, sim_core_row  # noqa: E402
 from ros_env import free_port, lab_launch, ros_env  # noqa: E402
 
@@ -174,7 +187,8 @@ class Repetition:
     position mode, exercise 2.3's, us;
     ``in_process``: the in-process run; ``runs``: each closed-loop variant's
     summary (the lab's ``summary.json`` and its placement); ``split``: the
-    probe run's split of the lab's CPU.
+    probe run's split of the lab's CPU; ``floor_us``: the transport's floor
+    (``socket_floor.py``), us of CPU per tick.
     """
 
     bound: float
@@ -183,10 +197,26 @@ class Repetition:
     in_process: InProcess
     runs: dict[str, dict]
     split: LabSplit
+    floor_us: float
 
     def ceiling(self) -> float:
         """Ticks/s of a lockstep tick that costs one bare round trip plus the in-process tick."""
         return 1.0 / (1.0 / self.bound + self.in_process.tick_us * 1e-6)
+
+    def tick_bound_us(self, transport_us: float) -> float:
+        """Smallest in-process tick (us) whose controller keeps the lab's CPU at 2x it, with ``transport_us``.
+
+        Over ROS the lab's CPU per tick is T + s C, with T the transport, C
+        the controller's in-process CPU and s its slowdown over ROS (the
+        split's controller over C). T + s C <= 2 C needs C >= T / (2 - s);
+        the tick is the rest of the in-process tick (the simulator's step)
+        plus C. Infinite when s >= 2.
+        """
+        slowdown = self.split.controller / self.in_process.controller_us
+        if slowdown >= 2.0:
+            return float("inf")
+        rest = self.in_process.tick_us - self.in_process.controller_us
+        return rest + transport_us / (2.0 - slowdown)
 
 
 def measure(variants: dict[str, list[str]], repeats: int = REPEATS) -> list[Repetition]:
@@ -204,6 +234,7 @@ def measure(variants: dict[str, list[str]], repeats: int = REPEATS) -> list[Repe
                 in_process=InProcess.of(_in_process_run(Path(tmp) / f"in_process{i}")),
                 runs={name: _ros_run(Path(tmp) / f"{name}{i}", extra) for name, extra in variants.items()},
                 split=_split_run(Path(tmp) / f"split{i}"),
+                floor_us=socket_floor.measure(repeats=3)["floor_us"],
             )
             repetitions.append(repetition)
     return repetitions
@@ -271,6 +302,9 @@ def in_process_row(repetitions: list[Repetition]) -> dict:
     core_us = _median([repetition.core_us for repetition in repetitions])
     position_core_us = _median([repetition.position_core_us for repetition in repetitions])
     position_ratio = _median([r.in_process.tick_us / r.position_core_us for r in repetitions])
+    tick_bound = _median([r.tick_bound_us(r.split.transport) for r in repetitions])
+    ratio_bound = _median([r.tick_bound_us(r.split.transport) / r.core_us for r in repetitions])
+    floor_ratio_bound = _median([r.tick_bound_us(r.floor_us) / r.core_us for r in repetitions])
     return {
         "name": "in_process_rtf",
         "ours": _median([run.rtf for run in runs]),
@@ -282,12 +316,17 @@ def in_process_row(repetitions: list[Repetition]) -> dict:
         "controller_cpu_us": _median([run.controller_us for run in runs]),
         "position_core_us": position_core_us,
         "position_ratio": position_ratio,
+        "tick_bound_us": tick_bound,
+        "ratio_bound": ratio_bound,
+        "floor_ratio_bound": floor_ratio_bound,
         "note": f"exercise 2.3, in-process transport, simulated s per wall s; wall {tick_us:.0f} us and "
         f"CPU {_median([run.cpu_us for run in runs]):.0f} us per tick (controller and simulator), of which the "
         f"controller {_median([run.controller_us for run in runs]):.0f} us; ratio = wall tick / the core step "
         f"measured just before it (sim_core_rate's measurement, {core_us:.1f} us), median of "
         f"{len(runs)} paired repetitions; over the core step in exercise 2.3's position mode "
-        f"({position_core_us:.1f} us, the same measurement): {position_ratio:.2f}",
+        f"({position_core_us:.1f} us, the same measurement): {position_ratio:.2f}; the smallest tick that keeps "
+        f"the lab's CPU at 2x its controller (the module's text): {tick_bound:.0f} us, {ratio_bound:.2f}x the "
+        f"core step with this transport, {floor_ratio_bound:.2f}x with a transport at its floor",
     }
 
 
@@ -311,6 +350,7 @@ def split_row(repetitions: list[Repetition]) -> dict:
     wait, send = _median([split.wait for split in splits]), _median([split.send for split in splits])
     transport, controller = _median([split.transport for split in splits]), _median([s.controller for s in splits])
     cold = _median([r.split.controller / r.in_process.controller_us for r in repetitions])
+    floor = _median([repetition.floor_us for repetition in repetitions])
     return {
         "name": "lab_cpu_split",
         "ours_us": transport,
@@ -321,11 +361,15 @@ def split_row(repetitions: list[Repetition]) -> dict:
         "wait_us": wait,
         "send_us": send,
         "cold_ratio": cold,
+        "floor_us": floor,
+        "floor_ratio": _median([r.split.transport / r.floor_us for r in repetitions]),
         "note": f"the lab node's CPU per tick over ROS (lab_cpu_probe.py's counters, a run of its own per "
         f"repetition): waiting for and reading the state and the wrench {wait:.0f} us, sending /command "
         f"{send:.0f} us, the controller's own code {controller:.0f} us; ratio = transport / controller; the "
         f"controller's code over ROS takes {cold:.2f}x its in-process time (the same repetition's in-process "
-        f"run): after each switch from the simulator's process it runs on cold caches; medians of "
+        f"run): after each switch from the simulator's process it runs on cold caches; the transport's floor "
+        f"(socket_floor.py: its three frames a tick, system calls alone, two processes on one CPU) {floor:.1f} us, "
+        f"the transport {_median([r.split.transport / r.floor_us for r in repetitions]):.2f}x it; medians of "
         f"{len(splits)} paired repetitions",
     }
 

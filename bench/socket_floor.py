@@ -1,0 +1,216 @@
+#!/usr/bin/env python3
+"""The floor of the lab's transport: one lockstep tick's system calls alone, between two processes on one CPU.
+
+``make bench``'s ``lab_cpu_split`` compares the lab node's transport (its
+wait for a joint state and a wrench, its sending of /command) with the
+controller's own code. This module measures what no Python transport of
+that exchange can go under on the host of the run: the same three frames a
+tick, the same sockets and the same placement, and nothing else.
+
+- An *echo* process plays the simulator node: it waits for a command frame
+  and answers with a joint-state frame, then a wrench frame, each on a TCP
+  connection of its own (loopback, TCP_NODELAY, as TCPROS connects).
+- A *pinger* process plays the lab node's loop: one blocking ``recv_into``
+  of the state (SO_RCVTIMEO, as ``DirectConnection`` reads), one of the
+  wrench, one ``sendall`` of the command. No decoding, no encoding: the
+  frames are bytes built once, of the lab's sizes (sensor_msgs/JointState
+  of the six UR5 joints with their names, geometry_msgs/WrenchStamped).
+- Both run on one CPU, as ``cpu:=auto`` places the pair: each hand-over is
+  a context switch on that CPU.
+
+``floor_us``: the pinger's thread CPU per round, the median of ``repeats``
+blocks of ``rounds`` rounds. It holds the system calls, the switch back
+from the echo process and the cold caches it leaves. The lab node's
+``wait + send`` over it is how much of the transport is Python.
+
+Run alone: ``python3 bench/socket_floor.py`` prints the measurement as JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import socket
+import statistics
+import struct
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+#: Rounds before the first timed block (connections settled, caches warm).
+WARMUP = 500
+#: Timed blocks and rounds per block.
+REPEATS = 7
+ROUNDS = 2000
+#: Longest blocking read (s) before the pinger gives up on a silent echo.
+READ_TIMEOUT = 5.0
+#: What ``DirectConnection`` sets between two looks at its stop flag, s.
+POLL = 0.05
+_UINT32 = struct.Struct("<I")
+
+
+def _frames() -> tuple[bytes, bytes, bytes]:
+    """The state, wrench and command frames, as genpy serialises the lab's messages (values irrelevant)."""
+    from io import BytesIO
+
+    from geometry_msgs.msg import WrenchStamped
+    from sensor_msgs.msg import JointState
+
+    from ros_impedance_controller.sim_config import UR5_JOINT_NAMES
+
+    def framed(message) -> bytes:
+        buffer = BytesIO()
+        message.serialize(buffer)
+        body = buffer.getvalue()
+        return _UINT32.pack(len(body)) + body
+
+    six = [0.1] * len(UR5_JOINT_NAMES)
+    state = JointState(name=list(UR5_JOINT_NAMES), position=six, velocity=six, effort=six)
+    command = JointState(name=list(UR5_JOINT_NAMES), position=six, velocity=six, effort=six)
+    return framed(state), framed(WrenchStamped()), framed(command)
+
+
+def _timeval(seconds: float) -> bytes:
+    return struct.pack("@ll", int(seconds), int(round((seconds % 1.0) * 1e6)))
+
+
+def _place_on(cpu: int | None) -> None:
+    """This process (one thread) on ``cpu`` only; None leaves it where the kernel puts it."""
+    if cpu is not None:
+        os.sched_setaffinity(0, {cpu})
+
+
+def _read_exactly(sock: socket.socket, chunk: memoryview, size: int) -> None:
+    """Read ``size`` bytes into ``chunk``: one ``recv_into`` as a rule; ConnectionError if the peer left."""
+    got = sock.recv_into(chunk, size)
+    while got < size:
+        count = sock.recv_into(chunk[got:size])
+        if not count:
+            raise ConnectionError("the peer closed the connection")
+        got += count
+
+
+def role_echo(port: int, cpu: int | None) -> None:
+    """The simulator's side: connect three times (state, wrench, command), answer each command until it leaves."""
+    _place_on(cpu)
+    state, wrench, command = _frames()
+    connections = []
+    for _ in range(3):
+        sock = socket.create_connection(("127.0.0.1", port))
+        sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        connections.append(sock)
+    state_sock, wrench_sock, command_sock = connections
+    chunk = memoryview(bytearray(len(command)))
+    try:
+        while True:
+            _read_exactly(command_sock, chunk, len(command))
+            state_sock.sendall(state)
+            wrench_sock.sendall(wrench)
+    except (ConnectionError, OSError):
+        return
+
+
+def role_pinger(cpu: int | None, rounds: int, repeats: int) -> dict:
+    """The lab's side: accept the echo's three connections, time ``repeats`` blocks of ``rounds`` rounds."""
+    _place_on(cpu)
+    state, wrench, command = _frames()
+    listener = socket.create_server(("127.0.0.1", 0))
+    echo = subprocess.Popen(
+        [
+            sys.executable,
+            str(Path(__file__).resolve()),
+            "--role",
+            "echo",
+            "--port",
+            str(listener.getsockname()[1]),
+            *(["--cpu", str(cpu)] if cpu is not None else []),
+        ],
+        start_new_session=True,
+    )
+    try:
+        listener.settimeout(READ_TIMEOUT * 6)
+        state_sock, wrench_sock, command_sock = (listener.accept()[0] for _ in range(3))
+        for sock in (state_sock, wrench_sock, command_sock):
+            sock.settimeout(None)
+            sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        state_sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO, _timeval(POLL))
+        chunk = memoryview(bytearray(65536))
+
+        def one_round() -> None:
+            command_sock.sendall(command)
+            _read_exactly(state_sock, chunk, len(state))
+            _read_exactly(wrench_sock, chunk, len(wrench))
+
+        for _ in range(WARMUP):
+            one_round()
+        blocks = []
+        for _ in range(repeats):
+            start = time.thread_time_ns()
+            for _ in range(rounds):
+                one_round()
+            blocks.append((time.thread_time_ns() - start) / rounds / 1e3)
+    finally:
+        listener.close()
+        echo.kill()
+        echo.wait()
+    return {"floor_us": statistics.median(blocks), "blocks_us": blocks, "cpu": cpu, "rounds": rounds}
+
+
+@contextmanager
+def _claimed_cpu() -> Iterator[int | None]:
+    """A CPU as ``cpu:=auto`` picks one (the least busy no pair claims), claimed meanwhile; None if none is free."""
+    from base_controllers.transports.cpu_pairing import busy_fractions, claim_least_busy, cpu_times
+
+    before = cpu_times()
+    time.sleep(0.2)
+    claim = claim_least_busy(busy_fractions(before, cpu_times()), os.sched_getaffinity(0))
+    try:
+        yield None if claim is None else claim.cpu
+    finally:
+        if claim is not None:
+            claim.release()
+
+
+def measure(rounds: int = ROUNDS, repeats: int = REPEATS) -> dict:
+    """The floor (module's text), in a fresh pinger process: ``floor_us``, its blocks and the CPU used."""
+    with _claimed_cpu() as cpu:
+        command = [
+            sys.executable,
+            str(Path(__file__).resolve()),
+            "--role",
+            "pinger",
+            "--rounds",
+            str(rounds),
+            "--repeats",
+            str(repeats),
+            *(["--cpu", str(cpu)] if cpu is not None else []),
+        ]
+        result = subprocess.run(command, capture_output=True, text=True, timeout=300, check=False)
+    if result.returncode != 0:
+        raise RuntimeError(f"the socket floor's pinger failed (exit {result.returncode}):\n{result.stderr[-2000:]}")
+    return json.loads(result.stdout.strip().splitlines()[-1])
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--role", choices=("echo", "pinger"))
+    parser.add_argument("--port", type=int)
+    parser.add_argument("--cpu", type=int)
+    parser.add_argument("--rounds", type=int, default=ROUNDS)
+    parser.add_argument("--repeats", type=int, default=REPEATS)
+    args = parser.parse_args()
+    if args.role == "echo":
+        role_echo(args.port, args.cpu)
+    elif args.role == "pinger":
+        print(json.dumps(role_pinger(args.cpu, args.rounds, args.repeats)))
+    else:
+        print(json.dumps(measure(args.rounds, args.repeats)))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
