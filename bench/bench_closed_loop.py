@@ -36,8 +36,9 @@ CPU per tick into the transport's part and the controller's own code over ROS,
 and compares the latter with the same repetition's in-process controller.
 That run's rate is not reported: the counters cost a little. Each repetition
 also measures the transport's floor (``socket_floor.py``: the same three
-frames a tick between two processes on one CPU, system calls alone), which
-the row gives beside the transport.
+frames a tick between two processes on one CPU, system calls alone, with a
+simulator step between a command and its answer; and bare, without it),
+which the row gives beside the transport.
 
 The two goals of the lab's CPU, lab CPU <= 2x the in-process controller and
 in-process tick <= 3x the core step, pull apart: a faster controller makes
@@ -188,7 +189,8 @@ class Repetition:
     ``in_process``: the in-process run; ``runs``: each closed-loop variant's
     summary (the lab's ``summary.json`` and its placement); ``split``: the
     probe run's split of the lab's CPU; ``floor_us``: the transport's floor
-    (``socket_floor.py``), us of CPU per tick.
+    (``socket_floor.py``, a simulator step between command and answer) and
+    ``bare_floor_us`` (without the step), us of CPU per tick.
     """
 
     bound: float
@@ -198,6 +200,7 @@ class Repetition:
     runs: dict[str, dict]
     split: LabSplit
     floor_us: float
+    bare_floor_us: float
 
     def ceiling(self) -> float:
         """Ticks/s of a lockstep tick that costs one bare round trip plus the in-process tick."""
@@ -234,7 +237,8 @@ def measure(variants: dict[str, list[str]], repeats: int = REPEATS) -> list[Repe
                 in_process=InProcess.of(_in_process_run(Path(tmp) / f"in_process{i}")),
                 runs={name: _ros_run(Path(tmp) / f"{name}{i}", extra) for name, extra in variants.items()},
                 split=_split_run(Path(tmp) / f"split{i}"),
-                floor_us=socket_floor.measure(repeats=3)["floor_us"],
+                floor_us=socket_floor.measure(repeats=3, step=True)["floor_us"],
+                bare_floor_us=socket_floor.measure(repeats=3, step=False)["floor_us"],
             )
             repetitions.append(repetition)
     return repetitions
@@ -351,6 +355,7 @@ def split_row(repetitions: list[Repetition]) -> dict:
     transport, controller = _median([split.transport for split in splits]), _median([s.controller for s in splits])
     cold = _median([r.split.controller / r.in_process.controller_us for r in repetitions])
     floor = _median([repetition.floor_us for repetition in repetitions])
+    bare = _median([repetition.bare_floor_us for repetition in repetitions])
     return {
         "name": "lab_cpu_split",
         "ours_us": transport,
@@ -362,14 +367,16 @@ def split_row(repetitions: list[Repetition]) -> dict:
         "send_us": send,
         "cold_ratio": cold,
         "floor_us": floor,
+        "bare_floor_us": bare,
         "floor_ratio": _median([r.split.transport / r.floor_us for r in repetitions]),
         "note": f"the lab node's CPU per tick over ROS (lab_cpu_probe.py's counters, a run of its own per "
         f"repetition): waiting for and reading the state and the wrench {wait:.0f} us, sending /command "
         f"{send:.0f} us, the controller's own code {controller:.0f} us; ratio = transport / controller; the "
         f"controller's code over ROS takes {cold:.2f}x its in-process time (the same repetition's in-process "
         f"run): after each switch from the simulator's process it runs on cold caches; the transport's floor "
-        f"(socket_floor.py: its three frames a tick, system calls alone, two processes on one CPU) {floor:.1f} us, "
-        f"the transport {_median([r.split.transport / r.floor_us for r in repetitions]):.2f}x it; medians of "
+        f"(socket_floor.py: its three frames a tick, system calls alone, two processes on one CPU, a simulator "
+        f"step between command and answer) {floor:.1f} us ({bare:.1f} us without the step), the transport "
+        f"{_median([r.split.transport / r.floor_us for r in repetitions]):.2f}x it; medians of "
         f"{len(splits)} paired repetitions",
     }
 

@@ -9,7 +9,10 @@ tick, the same sockets and the same placement, and nothing else.
 
 - An *echo* process plays the simulator node: it waits for a command frame
   and answers with a joint-state frame, then a wrench frame, each on a TCP
-  connection of its own (loopback, TCP_NODELAY, as TCPROS connects).
+  connection of its own (loopback, TCP_NODELAY, as TCPROS connects). With
+  ``step`` it steps a simulator core between the two (position mode, as
+  exercise 2.3, holding q0), whose work leaves the pinger's caches as cold
+  as the simulator node leaves the lab's.
 - A *pinger* process plays the lab node's loop: one blocking ``recv_into``
   of the state (SO_RCVTIMEO, as ``DirectConnection`` reads), one of the
   wrench, one ``sendall`` of the command. No decoding, no encoding: the
@@ -21,7 +24,8 @@ tick, the same sockets and the same placement, and nothing else.
 ``floor_us``: the pinger's thread CPU per round, the median of ``repeats``
 blocks of ``rounds`` rounds. It holds the system calls, the switch back
 from the echo process and the cold caches it leaves. The lab node's
-``wait + send`` over it is how much of the transport is Python.
+``wait + send`` over the floor with ``step`` is how much of the transport is
+Python.
 
 Run alone: ``python3 bench/socket_floor.py`` prints the measurement as JSON.
 """
@@ -37,7 +41,7 @@ import struct
 import subprocess
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -46,8 +50,8 @@ WARMUP = 500
 #: Timed blocks and rounds per block.
 REPEATS = 7
 ROUNDS = 2000
-#: Longest blocking read (s) before the pinger gives up on a silent echo.
-READ_TIMEOUT = 5.0
+#: Longest wait (s) for the echo's connections and its first answers (its simulator loads first).
+STARTUP_TIMEOUT = 30.0
 #: What ``DirectConnection`` sets between two looks at its stop flag, s.
 POLL = 0.05
 _UINT32 = struct.Struct("<I")
@@ -85,19 +89,41 @@ def _place_on(cpu: int | None) -> None:
 
 
 def _read_exactly(sock: socket.socket, chunk: memoryview, size: int) -> None:
-    """Read ``size`` bytes into ``chunk``: one ``recv_into`` as a rule; ConnectionError if the peer left."""
-    got = sock.recv_into(chunk, size)
+    """Read ``size`` bytes into ``chunk``, one ``recv_into`` as a rule; ConnectionError if the peer left.
+
+    A read that times out (SO_RCVTIMEO, the lab's ``POLL``) is tried again,
+    as the lab's loop does: a slow echo is not a failure (``measure``'s
+    timeout ends a stuck one).
+    """
+    got = 0
     while got < size:
-        count = sock.recv_into(chunk[got:size])
+        try:
+            count = sock.recv_into(chunk[got:size] if got else chunk, size - got)
+        except BlockingIOError:
+            continue
         if not count:
             raise ConnectionError("the peer closed the connection")
         got += count
 
 
-def role_echo(port: int, cpu: int | None) -> None:
-    """The simulator's side: connect three times (state, wrench, command), answer each command until it leaves."""
+def _stepper() -> Callable[[], object]:
+    """One step of a position-mode simulator core holding q0 (``bench_transport``'s, the node's defaults)."""
+    import numpy as np
+    from bench_transport import Q0, _core_simulator
+
+    simulator = _core_simulator("position")
+    q0, zeros = np.array(Q0), np.zeros(len(Q0))
+    return lambda: simulator.step(q0, zeros, zeros)
+
+
+def role_echo(port: int, cpu: int | None, step: bool) -> None:
+    """The simulator's side: connect three times (state, wrench, command), answer each command until it leaves.
+
+    With ``step``, a simulator step between a command and its answer.
+    """
     _place_on(cpu)
     state, wrench, command = _frames()
+    work = _stepper() if step else None
     connections = []
     for _ in range(3):
         sock = socket.create_connection(("127.0.0.1", port))
@@ -108,13 +134,15 @@ def role_echo(port: int, cpu: int | None) -> None:
     try:
         while True:
             _read_exactly(command_sock, chunk, len(command))
+            if work is not None:
+                work()
             state_sock.sendall(state)
             wrench_sock.sendall(wrench)
     except (ConnectionError, OSError):
         return
 
 
-def role_pinger(cpu: int | None, rounds: int, repeats: int) -> dict:
+def role_pinger(cpu: int | None, rounds: int, repeats: int, step: bool) -> dict:
     """The lab's side: accept the echo's three connections, time ``repeats`` blocks of ``rounds`` rounds."""
     _place_on(cpu)
     state, wrench, command = _frames()
@@ -127,17 +155,17 @@ def role_pinger(cpu: int | None, rounds: int, repeats: int) -> dict:
             "echo",
             "--port",
             str(listener.getsockname()[1]),
-            *(["--cpu", str(cpu)] if cpu is not None else []),
+            *_options(cpu, step),
         ],
         start_new_session=True,
     )
     try:
-        listener.settimeout(READ_TIMEOUT * 6)
+        listener.settimeout(STARTUP_TIMEOUT)
         state_sock, wrench_sock, command_sock = (listener.accept()[0] for _ in range(3))
         for sock in (state_sock, wrench_sock, command_sock):
             sock.settimeout(None)
             sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-        state_sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO, _timeval(POLL))
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO, _timeval(STARTUP_TIMEOUT))
         chunk = memoryview(bytearray(65536))
 
         def one_round() -> None:
@@ -145,8 +173,9 @@ def role_pinger(cpu: int | None, rounds: int, repeats: int) -> dict:
             _read_exactly(state_sock, chunk, len(state))
             _read_exactly(wrench_sock, chunk, len(wrench))
 
-        for _ in range(WARMUP):
+        for _ in range(WARMUP):  # the first answer waits for the echo's simulator to load
             one_round()
+        state_sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO, _timeval(POLL))
         blocks = []
         for _ in range(repeats):
             start = time.thread_time_ns()
@@ -157,7 +186,7 @@ def role_pinger(cpu: int | None, rounds: int, repeats: int) -> dict:
         listener.close()
         echo.kill()
         echo.wait()
-    return {"floor_us": statistics.median(blocks), "blocks_us": blocks, "cpu": cpu, "rounds": rounds}
+    return {"floor_us": statistics.median(blocks), "blocks_us": blocks, "cpu": cpu, "rounds": rounds, "step": step}
 
 
 @contextmanager
@@ -175,7 +204,12 @@ def _claimed_cpu() -> Iterator[int | None]:
             claim.release()
 
 
-def measure(rounds: int = ROUNDS, repeats: int = REPEATS) -> dict:
+def _options(cpu: int | None, step: bool) -> list[str]:
+    """The command-line options of a role for ``cpu`` and ``step``."""
+    return [*(["--cpu", str(cpu)] if cpu is not None else []), *(["--step"] if step else [])]
+
+
+def measure(rounds: int = ROUNDS, repeats: int = REPEATS, step: bool = True) -> dict:
     """The floor (module's text), in a fresh pinger process: ``floor_us``, its blocks and the CPU used."""
     with _claimed_cpu() as cpu:
         command = [
@@ -187,7 +221,7 @@ def measure(rounds: int = ROUNDS, repeats: int = REPEATS) -> dict:
             str(rounds),
             "--repeats",
             str(repeats),
-            *(["--cpu", str(cpu)] if cpu is not None else []),
+            *_options(cpu, step),
         ]
         result = subprocess.run(command, capture_output=True, text=True, timeout=300, check=False)
     if result.returncode != 0:
@@ -202,13 +236,14 @@ def main() -> int:
     parser.add_argument("--cpu", type=int)
     parser.add_argument("--rounds", type=int, default=ROUNDS)
     parser.add_argument("--repeats", type=int, default=REPEATS)
+    parser.add_argument("--step", action="store_true", help="a simulator step in the echo between command and answer")
     args = parser.parse_args()
     if args.role == "echo":
-        role_echo(args.port, args.cpu)
+        role_echo(args.port, args.cpu, args.step)
     elif args.role == "pinger":
-        print(json.dumps(role_pinger(args.cpu, args.rounds, args.repeats)))
+        print(json.dumps(role_pinger(args.cpu, args.rounds, args.repeats, args.step)))
     else:
-        print(json.dumps(measure(args.rounds, args.repeats)))
+        print(json.dumps(measure(args.rounds, args.repeats, args.step)))
     return 0
 
 
