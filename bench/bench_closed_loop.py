@@ -356,6 +356,7 @@ def split_row(repetitions: list[Repetition]) -> dict:
     cold = _median([r.split.controller / r.in_process.controller_us for r in repetitions])
     floor = _median([repetition.floor_us for repetition in repetitions])
     bare = _median([repetition.bare_floor_us for repetition in repetitions])
+    floor_ratio = _median([r.split.transport / r.floor_us for r in repetitions])
     return {
         "name": "lab_cpu_split",
         "ours_us": transport,
@@ -368,7 +369,7 @@ def split_row(repetitions: list[Repetition]) -> dict:
         "cold_ratio": cold,
         "floor_us": floor,
         "bare_floor_us": bare,
-        "floor_ratio": _median([r.split.transport / r.floor_us for r in repetitions]),
+        "floor_ratio": floor_ratio,
         "note": f"the lab node's CPU per tick over ROS (lab_cpu_probe.py's counters, a run of its own per "
         f"repetition): waiting for and reading the state and the wrench {wait:.0f} us, sending /command "
         f"{send:.0f} us, the controller's own code {controller:.0f} us; ratio = transport / controller; the "
@@ -376,7 +377,7 @@ def split_row(repetitions: list[Repetition]) -> dict:
         f"run): after each switch from the simulator's process it runs on cold caches; the transport's floor "
         f"(socket_floor.py: its three frames a tick, system calls alone, two processes on one CPU, a simulator "
         f"step between command and answer) {floor:.1f} us ({bare:.1f} us without the step), the transport "
-        f"{_median([r.split.transport / r.floor_us for r in repetitions]):.2f}x it; medians of "
+        f"{floor_ratio:.2f}x it; medians of "
         f"{len(splits)} paired repetitions",
     }
 

@@ -45,6 +45,8 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
+from ros_impedance_controller.direct_connection import POLL
+
 #: Rounds before the first timed block (connections settled, caches warm).
 WARMUP = 500
 #: Timed blocks and rounds per block.
@@ -52,8 +54,6 @@ REPEATS = 7
 ROUNDS = 2000
 #: Longest wait (s) for the echo's connections and its first answers (its simulator loads first).
 STARTUP_TIMEOUT = 30.0
-#: What ``DirectConnection`` sets between two looks at its stop flag, s.
-POLL = 0.05
 _UINT32 = struct.Struct("<I")
 
 
