@@ -8,7 +8,8 @@ that exchange can go under on the host of the run: the same three frames a
 tick, the same sockets and the same placement, and nothing else.
 
 - An *echo* process plays the simulator node: it waits for a command frame
-  and answers with a joint-state frame, then a wrench frame, each on a TCP
+  and answers with a wrench frame, then a joint-state frame (the
+  simulator's order), each on a TCP
   connection of its own (loopback, TCP_NODELAY, as TCPROS connects). With
   ``step`` it steps a simulator core between the two (position mode, as
   exercise 2.3, holding q0), whose work leaves the pinger's caches as cold
@@ -45,7 +46,7 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from ros_impedance_controller.direct_connection import POLL
+from ros_impedance_controller.direct_connection import POLL, timeval
 
 #: Rounds before the first timed block (connections settled, caches warm).
 WARMUP = 500
@@ -58,7 +59,10 @@ _UINT32 = struct.Struct("<I")
 
 
 def _frames() -> tuple[bytes, bytes, bytes]:
-    """The state, wrench and command frames, as genpy serialises the lab's messages (values irrelevant)."""
+    """The state, wrench and command frames, as genpy serialises the lab's messages (values irrelevant).
+
+    The state and the command are the same frame: a JointState of the six joints with their names.
+    """
     from io import BytesIO
 
     from geometry_msgs.msg import WrenchStamped
@@ -73,13 +77,8 @@ def _frames() -> tuple[bytes, bytes, bytes]:
         return _UINT32.pack(len(body)) + body
 
     six = [0.1] * len(UR5_JOINT_NAMES)
-    state = JointState(name=list(UR5_JOINT_NAMES), position=six, velocity=six, effort=six)
-    command = JointState(name=list(UR5_JOINT_NAMES), position=six, velocity=six, effort=six)
-    return framed(state), framed(WrenchStamped()), framed(command)
-
-
-def _timeval(seconds: float) -> bytes:
-    return struct.pack("@ll", int(seconds), int(round((seconds % 1.0) * 1e6)))
+    joint_state = framed(JointState(name=list(UR5_JOINT_NAMES), position=six, velocity=six, effort=six))
+    return joint_state, framed(WrenchStamped()), joint_state
 
 
 def _place_on(cpu: int | None) -> None:
@@ -136,8 +135,8 @@ def role_echo(port: int, cpu: int | None, step: bool) -> None:
             _read_exactly(command_sock, chunk, len(command))
             if work is not None:
                 work()
-            state_sock.sendall(state)
             wrench_sock.sendall(wrench)
+            state_sock.sendall(state)
     except (ConnectionError, OSError):
         return
 
@@ -165,7 +164,7 @@ def role_pinger(cpu: int | None, rounds: int, repeats: int, step: bool) -> dict:
         for sock in (state_sock, wrench_sock, command_sock):
             sock.settimeout(None)
             sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO, _timeval(STARTUP_TIMEOUT))
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO, timeval(STARTUP_TIMEOUT))
         chunk = memoryview(bytearray(65536))
 
         def one_round() -> None:
@@ -175,7 +174,7 @@ def role_pinger(cpu: int | None, rounds: int, repeats: int, step: bool) -> dict:
 
         for _ in range(WARMUP):  # the first answer waits for the echo's simulator to load
             one_round()
-        state_sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO, _timeval(POLL))
+        state_sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO, timeval(POLL))
         blocks = []
         for _ in range(repeats):
             start = time.thread_time_ns()

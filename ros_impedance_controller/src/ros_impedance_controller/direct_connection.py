@@ -42,7 +42,7 @@ _RECV_SIZE = 65536
 _UINT32 = struct.Struct("<I")
 
 
-def _timeval(seconds: float) -> bytes:
+def timeval(seconds: float) -> bytes:
     """A ``struct timeval`` for SO_RCVTIMEO (0: no timeout)."""
     return struct.pack("@ll", int(seconds), int(round((seconds % 1.0) * 1e6)))
 
@@ -68,7 +68,7 @@ class DirectConnection:
         # Blocking reads that give up after POLL s: one system call a read (Python's own
         # timeouts poll() before every recv()).
         self._socket.settimeout(None)
-        self._socket.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO, _timeval(POLL))
+        self._socket.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO, timeval(POLL))
 
     @classmethod
     def of(cls, subscriber: Any) -> DirectConnection | None:
@@ -164,7 +164,7 @@ class DirectConnection:
         if read_buff is None:  # rospy closed the connection
             return
         try:
-            self._socket.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO, _timeval(0.0))
+            self._socket.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO, timeval(0.0))
         except OSError:  # closed meanwhile: rospy's thread reconnects
             pass
         read_buff.seek(0)
